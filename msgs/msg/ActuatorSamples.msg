@@ -1,0 +1,15 @@
+# A block of consecutive actuator drive samples emitted by fly_drive at the drive rate.
+# Sample i of the block is at stand time header.stamp + i / sample_rate_hz.
+# The plant integrates these; its output is a pure function of this stream.
+
+std_msgs/Header header
+# Drive sample rate [Hz] (default 10 kHz).
+float64 sample_rate_hz
+# Index of the block's first sample since the drive started (gapless across blocks).
+uint64 first_index
+# Power actuator commanded unloaded displacement [m], one per sample.
+float64[] delta1_m
+# Left control actuator displacement [m], one per sample.
+float64[] delta2_m
+# Right control actuator displacement [m], one per sample.
+float64[] delta3_m

@@ -1,0 +1,8 @@
+//! `flystand experiment` (being written).
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`flystand experiment` is not built yet")
+}

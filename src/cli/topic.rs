@@ -1,0 +1,8 @@
+//! `flystand topic` (being written).
+
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_args: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`flystand topic` is not built yet")
+}
