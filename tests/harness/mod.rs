@@ -44,7 +44,10 @@ pub fn assert_private_netns() {
 pub fn bin_path(exe: &str) -> PathBuf {
     // Test binaries live in target/<profile>/deps; executables in target/<profile>.
     let me = std::env::current_exe().expect("current_exe");
-    let profile_dir = me.parent().and_then(Path::parent).expect("target/<profile>");
+    let profile_dir = me
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>");
     let p = profile_dir.join(exe);
     assert!(
         p.exists(),

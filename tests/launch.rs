@@ -1,0 +1,183 @@
+//! `flystand launch` as a process supervisor: it passes the ROS arguments, prefixes logs, stops
+//! everything on SIGINT, and stops everything (naming the culprit) when one node dies.
+//! The node executables are small shell stand-ins in a temp folder (`--exe-dir`), so these tests
+//! exercise the launcher alone; the real node set is launched by the end-to-end stand tests.
+
+mod harness;
+
+use std::path::Path;
+use std::time::Duration;
+
+use harness::{bin_path, wait_until, Stand};
+
+/// Writes an executable stand-in for each node: it prints its arguments and pid, then runs `body`.
+fn fake_nodes(dir: &Path, body: &dyn Fn(&str) -> String) {
+    for n in [
+        "fly_plant",
+        "fly_torque_sensor",
+        "fly_estimator",
+        "fly_controller",
+        "fly_drive",
+        "fly_recorder",
+    ] {
+        let p = dir.join(n);
+        let script = format!(
+            "#!/bin/sh\necho \"up pid=$$ args=$*\"\necho $$ > {pidfile}\n{body}\n",
+            pidfile = dir.join(format!("{n}.pid")).display(),
+            body = body(n)
+        );
+        std::fs::write(&p, script).unwrap();
+        std::fs::set_permissions(&p, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    }
+}
+
+fn pid_alive(pid: i32) -> bool {
+    // A zombie still has /proc/<pid>; treat state Z as dead.
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => !s.contains(") Z "),
+        Err(_) => false,
+    }
+}
+
+fn read_pid(dir: &Path, n: &str) -> Option<i32> {
+    std::fs::read_to_string(dir.join(format!("{n}.pid")))
+        .ok()
+        .and_then(|s| s.trim().parse().ok())
+}
+
+#[test]
+fn sigint_stops_every_node_and_exits_zero() {
+    let mut stand = Stand::new_without_dds("launch_sigint");
+    let dir = stand.dir.path().join("bin");
+    std::fs::create_dir(&dir).unwrap();
+    fake_nodes(&dir, &|_| {
+        "trap 'echo got-int; exit 0' INT\nwhile :; do sleep 0.05; done".into()
+    });
+    let params = harness::repo_root().join("config/stand.yaml");
+    let args = [
+        "launch",
+        "--exe-dir",
+        dir.to_str().unwrap(),
+        "--params-file",
+        params.to_str().unwrap(),
+        "--namespace",
+        "/fly2",
+        "--",
+        "-p",
+        "x:=1",
+    ];
+    let p = stand.spawn("launch", bin_path("flystand"), &args);
+    p.wait_log(Duration::from_secs(10), "[launch] started")
+        .unwrap();
+    // Every node got the namespace, the parameter file and the extra arguments, and its log
+    // lines come prefixed with its name.
+    for n in ["fly_plant", "fly_drive", "fly_controller"] {
+        p.wait_log(Duration::from_secs(10), &format!("[{n}"))
+            .unwrap();
+    }
+    let log = p.log();
+    assert!(
+        log.contains(&format!(
+            "args=--ros-args -r __ns:=/fly2 --params-file {} -p x:=1",
+            params.display()
+        )),
+        "{log}"
+    );
+    let dirc = dir.clone();
+    wait_until(Duration::from_secs(10), "pid files", || {
+        ["fly_plant", "fly_drive"]
+            .iter()
+            .all(|n| read_pid(&dirc, n).is_some())
+    })
+    .unwrap();
+    let pids: Vec<i32> = [
+        "fly_plant",
+        "fly_torque_sensor",
+        "fly_estimator",
+        "fly_controller",
+        "fly_drive",
+    ]
+    .iter()
+    .map(|n| read_pid(&dir, n).unwrap())
+    .collect();
+    p.signal(libc::SIGINT);
+    let st = p.wait_exit(Duration::from_secs(10)).unwrap();
+    assert_eq!(st.code(), Some(0), "{}", p.log());
+    assert!(
+        p.log().contains("got-int"),
+        "nodes did not get SIGINT: {}",
+        p.log()
+    );
+    for pid in pids {
+        assert!(!pid_alive(pid), "node pid {pid} still alive");
+    }
+}
+
+#[test]
+fn one_node_dying_stops_the_rest_and_names_it() {
+    let mut stand = Stand::new_without_dds("launch_death");
+    let dir = stand.dir.path().join("bin");
+    std::fs::create_dir(&dir).unwrap();
+    fake_nodes(&dir, &|n| {
+        if n == "fly_plant" {
+            // Dies once the others are up.
+            "sleep 0.5; echo plant-fails >&2; exit 7".into()
+        } else {
+            "while :; do sleep 0.05; done".into()
+        }
+    });
+    let params = harness::repo_root().join("config/stand.yaml");
+    let p = stand.spawn(
+        "launch",
+        bin_path("flystand"),
+        &[
+            "launch",
+            "--exe-dir",
+            dir.to_str().unwrap(),
+            "--params-file",
+            params.to_str().unwrap(),
+        ],
+    );
+    let st = p.wait_exit(Duration::from_secs(20)).unwrap();
+    assert_ne!(st.code(), Some(0));
+    let log = p.log();
+    assert!(log.contains("fly_plant exited with code 7"), "{log}");
+    assert!(
+        log.contains("plant-fails"),
+        "stderr of the node not relayed: {log}"
+    );
+    let drive = read_pid(&dir, "fly_drive").unwrap();
+    assert!(
+        !pid_alive(drive),
+        "fly_drive still alive after fly_plant died"
+    );
+}
+
+#[test]
+fn bad_arguments_are_rejected_before_anything_starts() {
+    let mut stand = Stand::new_without_dds("launch_bad");
+    let p = stand.spawn(
+        "launch",
+        bin_path("flystand"),
+        &["launch", "--nodes", "fly_wing"],
+    );
+    let st = p.wait_exit(Duration::from_secs(10)).unwrap();
+    assert_ne!(st.code(), Some(0));
+    assert!(
+        p.log().contains("unknown node \"fly_wing\"; valid nodes:"),
+        "{}",
+        p.log()
+    );
+    let p = stand.spawn(
+        "launch2",
+        bin_path("flystand"),
+        &["launch", "--params-file", "/nonexistent/stand.yaml"],
+    );
+    p.wait_exit(Duration::from_secs(10)).unwrap();
+    assert!(
+        p.log()
+            .contains("parameter file /nonexistent/stand.yaml not found"),
+        "{}",
+        p.log()
+    );
+}
