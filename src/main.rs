@@ -6,7 +6,11 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 #[derive(Parser)]
-#[command(name = "flystand", version, about = "Torque-sensor test stand of the Harvard microrobotic fly")]
+#[command(
+    name = "flystand",
+    version,
+    about = "Torque-sensor test stand of the Harvard microrobotic fly"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

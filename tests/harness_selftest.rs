@@ -36,7 +36,11 @@ fn exit_status_of_a_failing_child_is_seen() {
     let p = stand.spawn("failer", "sh", &["-c", "echo bye >&2; exit 3"]);
     let st = p.wait_exit(Duration::from_secs(10)).unwrap();
     assert_eq!(st.code(), Some(3));
-    assert!(p.log().contains("bye"), "stderr not captured: {:?}", p.log());
+    assert!(
+        p.log().contains("bye"),
+        "stderr not captured: {:?}",
+        p.log()
+    );
 }
 
 /// `std_msgs/msg/String`, as a serde struct in .msg field order.
