@@ -16,6 +16,7 @@
 pub mod cdr;
 pub mod hash;
 pub mod spec;
+pub mod topics;
 
 pub use cdr::{decode, encode, CodecError};
 
