@@ -245,6 +245,86 @@ fn gen_struct(
         gen_constants(out, spec);
     }
     gen_trait_impl(out, spec);
+    gen_validate(out, spec);
+}
+
+/// Types with structural rules in `validate::structure` (function name = snake type name).
+const STRUCTURE_RULES: [&str; 2] = ["fly_msgs/msg/ActuatorSamples", "sensor_msgs/msg/JointState"];
+
+fn snake(s: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if c.is_ascii_uppercase() {
+            if i > 0 {
+                out.push('_');
+            }
+            out.push(c.to_ascii_lowercase());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+fn gen_validate(out: &mut String, spec: &MsgSpec) {
+    let full = spec.type_name();
+    let _ = writeln!(out, "    impl crate::Validate for {} {{", spec.name);
+    let mut body = String::new();
+    for f in &spec.fields {
+        let id = ident(&f.name);
+        let call = match (&f.base, f.multiplicity) {
+            (BaseType::Primitive(p @ (Primitive::Float32 | Primitive::Float64)), m) => {
+                let f32 = *p == Primitive::Float32;
+                if m == Multiplicity::Single {
+                    let v = if f32 {
+                        format!("f64::from(self.{id})")
+                    } else {
+                        format!("self.{id}")
+                    };
+                    format!("crate::validate::finite({v}, prefix, {:?})?;", f.name)
+                } else {
+                    let it = if f32 {
+                        ".map(|v| f64::from(*v))"
+                    } else {
+                        ".copied()"
+                    };
+                    format!(
+                        "crate::validate::finite_each(self.{id}.iter(){it}, prefix, {:?})?;",
+                        f.name
+                    )
+                }
+            }
+            (BaseType::Nested(_), Multiplicity::Single) => {
+                format!(
+                    "crate::validate::nested(&self.{id}, prefix, {:?})?;",
+                    f.name
+                )
+            }
+            (BaseType::Nested(_), _) => format!(
+                "crate::validate::nested_each(self.{id}.iter(), prefix, {:?})?;",
+                f.name
+            ),
+            _ => continue,
+        };
+        let _ = writeln!(body, "            {call}");
+    }
+    if body.is_empty() {
+        out.push_str("        fn validate_fields(&self, _prefix: &str) -> ::std::result::Result<(), crate::Invalid> {\n");
+    } else {
+        out.push_str("        fn validate_fields(&self, prefix: &str) -> ::std::result::Result<(), crate::Invalid> {\n");
+        out.push_str(&body);
+    }
+    out.push_str("            Ok(())\n        }\n");
+    if STRUCTURE_RULES.contains(&full.as_str()) {
+        let _ = writeln!(
+            out,
+            "        fn validate(&self) -> ::std::result::Result<(), crate::Invalid> {{\n            \
+             self.validate_fields(\"\")?;\n            crate::validate::structure::{}_{}(self)\n        }}",
+            spec.package,
+            snake(&spec.name)
+        );
+    }
+    out.push_str("    }\n\n");
 }
 
 fn gen_default(out: &mut String, spec: &MsgSpec) {

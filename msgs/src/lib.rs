@@ -17,8 +17,10 @@ pub mod cdr;
 pub mod hash;
 pub mod spec;
 pub mod topics;
+pub mod validate;
 
 pub use cdr::{decode, encode, CodecError};
+pub use validate::{Invalid, Validate};
 
 use std::sync::OnceLock;
 
