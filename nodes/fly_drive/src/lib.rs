@@ -1,1 +1,6 @@
-//! (being written)
+//! Actuator drive of the stand: the power sinusoid and the two control channels, with ramps,
+//! slew-rate limits, the actuator limits of Table I and a command watchdog.
+//!
+//! [`core`] is the pure, deterministic part (time is an input); the DDS shell wraps it.
+
+pub mod core;

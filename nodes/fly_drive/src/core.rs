@@ -1,0 +1,563 @@
+//! Pure drive core: waveform generation, ramps, limits and watchdog.
+//!
+//! Power channel: `delta1(t) = offset + amplitude * sin(phase)`, the phase integrated sample by
+//! sample from the (ramped) frequency, so it stays continuous when the frequency changes.
+//! Control channels `delta2` (left) and `delta3` (right) follow their targets with a slew-rate limit.
+//! Limits (Table I of the paper, or narrower configured ones) are enforced on the targets and on
+//! every output sample, including `amplitude + |offset| <= power_limit_m` during ramps.
+//! No clock, threads or I/O: the caller passes stand time in seconds.
+
+use std::f64::consts::TAU;
+
+/// Table I: power actuator displacement range, +-415 um.
+pub const TABLE_I_POWER_LIMIT_M: f64 = 415e-6;
+/// Table I: control actuator displacement range, +-110 um.
+pub const TABLE_I_CONTROL_LIMIT_M: f64 = 110e-6;
+
+/// Drive parameters. `Default` is the paper's stand: 80 Hz, control range +-100 um.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Drive sample rate [Hz] (the shell's block clock).
+    pub sample_rate_hz: f64,
+    /// Samples per block (the shell's block size).
+    pub block_size: usize,
+    /// Largest |delta1| = amplitude + |offset| [m]; at most Table I's 415 um.
+    pub power_limit_m: f64,
+    /// Largest |delta2|, |delta3| [m]; at most Table I's 110 um (the paper used 100 um).
+    pub control_limit_m: f64,
+    /// Lowest power drive frequency [Hz].
+    pub frequency_min_hz: f64,
+    /// Highest power drive frequency [Hz].
+    pub frequency_max_hz: f64,
+    /// Frequency at start-up [Hz] (amplitude is zero until commanded).
+    pub initial_frequency_hz: f64,
+    /// Frequency ramp rate [Hz/s].
+    pub frequency_rate_hz_per_s: f64,
+    /// Power amplitude ramp rate [m/s].
+    pub amplitude_rate_m_per_s: f64,
+    /// Power DC offset ramp rate [m/s].
+    pub offset_rate_m_per_s: f64,
+    /// Control channel slew-rate limit [m/s].
+    pub control_slew_m_per_s: f64,
+    /// No accepted command for longer than this -> SAFE [s].
+    pub watchdog_timeout_s: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            sample_rate_hz: 10_000.0,
+            block_size: 100,
+            power_limit_m: TABLE_I_POWER_LIMIT_M,
+            control_limit_m: 100e-6,
+            frequency_min_hz: 1.0,
+            frequency_max_hz: 200.0,
+            initial_frequency_hz: 80.0,
+            frequency_rate_hz_per_s: 200.0,
+            amplitude_rate_m_per_s: 1e-3,
+            offset_rate_m_per_s: 10e-3,
+            control_slew_m_per_s: 20e-3,
+            watchdog_timeout_s: 0.5,
+        }
+    }
+}
+
+/// A configuration parameter outside its allowed range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The parameter's value lies outside `[min, max]`.
+    #[error("parameter `{parameter}` = {value} {unit} is outside the allowed range [{min}, {max}] {unit}")]
+    OutOfRange {
+        parameter: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+    },
+}
+
+fn check(
+    parameter: &'static str,
+    value: f64,
+    min: f64,
+    max: f64,
+    unit: &'static str,
+) -> Result<(), ConfigError> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            parameter,
+            value,
+            min,
+            max,
+            unit,
+        })
+    }
+}
+
+impl Config {
+    /// Checks every parameter against its allowed range (Table I bounds the limits).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check("sample_rate_hz", self.sample_rate_hz, 100.0, 1e6, "Hz")?;
+        check(
+            "block_size",
+            self.block_size as f64,
+            1.0,
+            100_000.0,
+            "samples",
+        )?;
+        check(
+            "power_limit_m",
+            self.power_limit_m,
+            1e-9,
+            TABLE_I_POWER_LIMIT_M,
+            "m",
+        )?;
+        check(
+            "control_limit_m",
+            self.control_limit_m,
+            0.0,
+            TABLE_I_CONTROL_LIMIT_M,
+            "m",
+        )?;
+        // The highest frequency keeps at least 10 samples per cycle.
+        let f_top = (self.sample_rate_hz / 10.0).min(1000.0);
+        check("frequency_max_hz", self.frequency_max_hz, 0.1, f_top, "Hz")?;
+        check(
+            "frequency_min_hz",
+            self.frequency_min_hz,
+            0.1,
+            self.frequency_max_hz,
+            "Hz",
+        )?;
+        check(
+            "initial_frequency_hz",
+            self.initial_frequency_hz,
+            self.frequency_min_hz,
+            self.frequency_max_hz,
+            "Hz",
+        )?;
+        check(
+            "frequency_rate_hz_per_s",
+            self.frequency_rate_hz_per_s,
+            1e-3,
+            1e5,
+            "Hz/s",
+        )?;
+        check(
+            "amplitude_rate_m_per_s",
+            self.amplitude_rate_m_per_s,
+            1e-9,
+            1.0,
+            "m/s",
+        )?;
+        check(
+            "offset_rate_m_per_s",
+            self.offset_rate_m_per_s,
+            1e-9,
+            1.0,
+            "m/s",
+        )?;
+        check(
+            "control_slew_m_per_s",
+            self.control_slew_m_per_s,
+            1e-9,
+            1.0,
+            "m/s",
+        )?;
+        check(
+            "watchdog_timeout_s",
+            self.watchdog_timeout_s,
+            1e-3,
+            3600.0,
+            "s",
+        )?;
+        Ok(())
+    }
+}
+
+/// A drive command (fields of `fly_msgs/DriveCommand`); only the fields flagged in `fields` apply.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DriveCommand {
+    /// Bitmask of `SET_*` flags.
+    pub fields: u8,
+    pub power_frequency_hz: f64,
+    pub power_amplitude_m: f64,
+    pub power_offset_m: f64,
+    pub delta2_m: f64,
+    pub delta3_m: f64,
+}
+
+impl DriveCommand {
+    pub const SET_FREQUENCY: u8 = 1;
+    pub const SET_AMPLITUDE: u8 = 2;
+    pub const SET_OFFSET: u8 = 4;
+    pub const SET_DELTA2: u8 = 8;
+    pub const SET_DELTA3: u8 = 16;
+    pub const SET_ALL: u8 = 31;
+
+    /// A command setting all five fields.
+    pub fn all(
+        frequency_hz: f64,
+        amplitude_m: f64,
+        offset_m: f64,
+        delta2_m: f64,
+        delta3_m: f64,
+    ) -> Self {
+        Self {
+            fields: Self::SET_ALL,
+            power_frequency_hz: frequency_hz,
+            power_amplitude_m: amplitude_m,
+            power_offset_m: offset_m,
+            delta2_m,
+            delta3_m,
+        }
+    }
+}
+
+/// Why a command was rejected (it is then counted and has no effect, not even on the watchdog).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandError {
+    /// A field the command sets is NaN or infinite.
+    #[error("command field `{field}` = {value} is not a finite number")]
+    NonFinite { field: &'static str, value: f64 },
+    /// The bitmask sets no field.
+    #[error("command sets no field (fields = 0; allowed bits 1..=31)")]
+    NoFields,
+    /// The bitmask has bits outside `SET_ALL`.
+    #[error("command fields bitmask {fields:#04x} has bits outside SET_ALL (0x1f)")]
+    UnknownFields { fields: u8 },
+    /// The command time is NaN or infinite.
+    #[error("command time {value} s is not finite")]
+    NonFiniteTime { value: f64 },
+}
+
+/// Why a block could not be generated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// The block time is NaN or infinite.
+    #[error("block time {value} s is not finite")]
+    NonFiniteTime { value: f64 },
+    /// The sample rate is not a finite number in [100, 1e6] Hz.
+    #[error("sample rate {value} Hz is outside the allowed range [100, 1e6] Hz")]
+    SampleRate { value: f64 },
+}
+
+/// Drive state machine (`fly_msgs/DriveState` STATE_*).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    /// No command accepted yet: outputs at neutral, watchdog not armed.
+    Idle = 0,
+    /// Following commands; the watchdog is armed.
+    Running = 1,
+    /// The watchdog tripped: ramping to neutral; left only on a new accepted command.
+    Safe = 2,
+}
+
+/// The values of the five channels (present or target).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Channels {
+    pub power_frequency_hz: f64,
+    pub power_amplitude_m: f64,
+    pub power_offset_m: f64,
+    pub delta2_m: f64,
+    pub delta3_m: f64,
+}
+
+/// Snapshot of the drive (fields of `fly_msgs/DriveState`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveState {
+    pub state: RunState,
+    /// Seconds since the last accepted command at `now`; infinite if none was ever accepted.
+    pub command_age_s: f64,
+    /// Present (ramped) values.
+    pub present: Channels,
+    /// Targets after clamping.
+    pub target: Channels,
+    /// The last accepted command was clamped to the limits.
+    pub limited: bool,
+    pub commands_accepted: u64,
+    pub commands_rejected: u64,
+    pub samples_emitted: u64,
+}
+
+/// A block of consecutive samples (fields of `fly_msgs/ActuatorSamples`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SampleBlock {
+    /// Stand time of the first sample [s]; sample i is at `stamp_s + i / sample_rate_hz`.
+    pub stamp_s: f64,
+    pub sample_rate_hz: f64,
+    /// Index of the first sample since start (gapless across blocks).
+    pub first_index: u64,
+    pub delta1_m: Vec<f64>,
+    pub delta2_m: Vec<f64>,
+    pub delta3_m: Vec<f64>,
+}
+
+/// What an accepted command did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CommandOutcome {
+    /// Some value was clamped to the limits.
+    pub limited: bool,
+}
+
+/// The drive core. See the module docs.
+#[derive(Debug, Clone)]
+pub struct Drive {
+    cfg: Config,
+    state: RunState,
+    present: Channels,
+    target: Channels,
+    /// Phase of the power sinusoid [rad], in [0, 2 pi).
+    phase_rad: f64,
+    last_command_s: Option<f64>,
+    limited: bool,
+    commands_accepted: u64,
+    commands_rejected: u64,
+    next_index: u64,
+}
+
+/// Moves `from` toward `to` by at most `max_step`.
+fn ramp(from: f64, to: f64, max_step: f64) -> f64 {
+    from + (to - from).clamp(-max_step, max_step)
+}
+
+/// Clamps `value` into `[-limit, limit]`, setting `*hit` when it had to.
+fn clamp_flag(value: f64, lo: f64, hi: f64, hit: &mut bool) -> f64 {
+    let c = value.clamp(lo, hi);
+    if c != value {
+        *hit = true;
+    }
+    c
+}
+
+impl Drive {
+    /// A drive at rest (IDLE, amplitude zero) after validating `cfg`.
+    pub fn new(cfg: Config) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let neutral = Channels {
+            power_frequency_hz: cfg.initial_frequency_hz,
+            ..Channels::default()
+        };
+        Ok(Self {
+            cfg,
+            state: RunState::Idle,
+            present: neutral,
+            target: neutral,
+            phase_rad: 0.0,
+            last_command_s: None,
+            limited: false,
+            commands_accepted: 0,
+            commands_rejected: 0,
+            next_index: 0,
+        })
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// Applies a command at stand time `now_s`: rejects non-finite fields, clamps targets to the limits.
+    /// An accepted command feeds the watchdog and leaves IDLE or SAFE.
+    pub fn apply_command(
+        &mut self,
+        now_s: f64,
+        cmd: &DriveCommand,
+    ) -> Result<CommandOutcome, CommandError> {
+        let result = self.check_command(now_s, cmd);
+        if result.is_err() {
+            self.commands_rejected += 1;
+            return result.map(|_| CommandOutcome { limited: false });
+        }
+        let c = &self.cfg;
+        let l = c.power_limit_m;
+        let mut limited = false;
+        let mut t = self.target;
+        if cmd.fields & DriveCommand::SET_FREQUENCY != 0 {
+            t.power_frequency_hz = clamp_flag(
+                cmd.power_frequency_hz,
+                c.frequency_min_hz,
+                c.frequency_max_hz,
+                &mut limited,
+            );
+        }
+        let set_a = cmd.fields & DriveCommand::SET_AMPLITUDE != 0;
+        let set_o = cmd.fields & DriveCommand::SET_OFFSET != 0;
+        if set_a {
+            t.power_amplitude_m = clamp_flag(cmd.power_amplitude_m, 0.0, l, &mut limited);
+        }
+        if set_o {
+            t.power_offset_m = clamp_flag(cmd.power_offset_m, -l, l, &mut limited);
+        }
+        // amplitude + |offset| <= limit: the field this command sets yields; if both, the amplitude.
+        if t.power_amplitude_m + t.power_offset_m.abs() > l {
+            if set_o && !set_a {
+                let room = l - t.power_amplitude_m;
+                t.power_offset_m = clamp_flag(t.power_offset_m, -room, room, &mut limited);
+            } else {
+                t.power_amplitude_m = clamp_flag(
+                    t.power_amplitude_m,
+                    0.0,
+                    l - t.power_offset_m.abs(),
+                    &mut limited,
+                );
+            }
+        }
+        let lc = c.control_limit_m;
+        if cmd.fields & DriveCommand::SET_DELTA2 != 0 {
+            t.delta2_m = clamp_flag(cmd.delta2_m, -lc, lc, &mut limited);
+        }
+        if cmd.fields & DriveCommand::SET_DELTA3 != 0 {
+            t.delta3_m = clamp_flag(cmd.delta3_m, -lc, lc, &mut limited);
+        }
+        self.target = t;
+        self.limited = limited;
+        self.state = RunState::Running;
+        self.last_command_s = Some(now_s);
+        self.commands_accepted += 1;
+        Ok(CommandOutcome { limited })
+    }
+
+    fn check_command(&self, now_s: f64, cmd: &DriveCommand) -> Result<(), CommandError> {
+        if !now_s.is_finite() {
+            return Err(CommandError::NonFiniteTime { value: now_s });
+        }
+        if cmd.fields == 0 {
+            return Err(CommandError::NoFields);
+        }
+        if cmd.fields & !DriveCommand::SET_ALL != 0 {
+            return Err(CommandError::UnknownFields { fields: cmd.fields });
+        }
+        let named = [
+            (
+                DriveCommand::SET_FREQUENCY,
+                "power_frequency_hz",
+                cmd.power_frequency_hz,
+            ),
+            (
+                DriveCommand::SET_AMPLITUDE,
+                "power_amplitude_m",
+                cmd.power_amplitude_m,
+            ),
+            (
+                DriveCommand::SET_OFFSET,
+                "power_offset_m",
+                cmd.power_offset_m,
+            ),
+            (DriveCommand::SET_DELTA2, "delta2_m", cmd.delta2_m),
+            (DriveCommand::SET_DELTA3, "delta3_m", cmd.delta3_m),
+        ];
+        for (bit, field, value) in named {
+            if cmd.fields & bit != 0 && !value.is_finite() {
+                return Err(CommandError::NonFinite { field, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// Trips the watchdog if the last command is older than the timeout at `t_s`.
+    fn watchdog(&mut self, t_s: f64) {
+        if self.state != RunState::Running {
+            return;
+        }
+        if let Some(last) = self.last_command_s {
+            if t_s - last > self.cfg.watchdog_timeout_s {
+                self.state = RunState::Safe;
+                self.target = Channels {
+                    power_frequency_hz: self.target.power_frequency_hz,
+                    ..Channels::default()
+                };
+            }
+        }
+    }
+
+    /// Generates `n_samples` samples at `sample_rate_hz`, the first at stand time `now_s`.
+    pub fn step_block(
+        &mut self,
+        now_s: f64,
+        n_samples: usize,
+        sample_rate_hz: f64,
+    ) -> Result<SampleBlock, StepError> {
+        let mut block = SampleBlock::default();
+        self.step_block_into(now_s, n_samples, sample_rate_hz, &mut block)?;
+        Ok(block)
+    }
+
+    /// Like [`Drive::step_block`], reusing `out`'s buffers.
+    pub fn step_block_into(
+        &mut self,
+        now_s: f64,
+        n_samples: usize,
+        sample_rate_hz: f64,
+        out: &mut SampleBlock,
+    ) -> Result<(), StepError> {
+        if !now_s.is_finite() {
+            return Err(StepError::NonFiniteTime { value: now_s });
+        }
+        if !(sample_rate_hz.is_finite() && (100.0..=1e6).contains(&sample_rate_hz)) {
+            return Err(StepError::SampleRate {
+                value: sample_rate_hz,
+            });
+        }
+        let dt = 1.0 / sample_rate_hz;
+        out.stamp_s = now_s;
+        out.sample_rate_hz = sample_rate_hz;
+        out.first_index = self.next_index;
+        out.delta1_m.clear();
+        out.delta2_m.clear();
+        out.delta3_m.clear();
+        let c = &self.cfg;
+        let (df, da, dof, dc) = (
+            c.frequency_rate_hz_per_s * dt,
+            c.amplitude_rate_m_per_s * dt,
+            c.offset_rate_m_per_s * dt,
+            c.control_slew_m_per_s * dt,
+        );
+        let l = c.power_limit_m;
+        for i in 0..n_samples {
+            self.watchdog(now_s + i as f64 * dt);
+            let (t, p) = (self.target, &mut self.present);
+            p.power_frequency_hz = ramp(p.power_frequency_hz, t.power_frequency_hz, df);
+            // Keep amplitude + |offset| <= l at every sample: each may only use the room the other leaves.
+            p.power_amplitude_m = ramp(p.power_amplitude_m, t.power_amplitude_m, da)
+                .min(l - p.power_offset_m.abs())
+                .max(0.0);
+            let room = l - p.power_amplitude_m;
+            p.power_offset_m = ramp(p.power_offset_m, t.power_offset_m, dof).clamp(-room, room);
+            p.delta2_m = ramp(p.delta2_m, t.delta2_m, dc);
+            p.delta3_m = ramp(p.delta3_m, t.delta3_m, dc);
+            let d1 = (p.power_offset_m + p.power_amplitude_m * self.phase_rad.sin()).clamp(-l, l);
+            out.delta1_m.push(d1);
+            out.delta2_m.push(p.delta2_m);
+            out.delta3_m.push(p.delta3_m);
+            self.phase_rad = (self.phase_rad + TAU * p.power_frequency_hz * dt).rem_euclid(TAU);
+        }
+        self.next_index += n_samples as u64;
+        Ok(())
+    }
+
+    /// Present state machine value.
+    pub fn run_state(&self) -> RunState {
+        self.state
+    }
+
+    /// Index the next sample will have.
+    pub fn next_index(&self) -> u64 {
+        self.next_index
+    }
+
+    /// Snapshot at stand time `now_s` (only `command_age_s` depends on it).
+    pub fn snapshot(&self, now_s: f64) -> DriveState {
+        DriveState {
+            state: self.state,
+            command_age_s: self.last_command_s.map_or(f64::INFINITY, |t| now_s - t),
+            present: self.present,
+            target: self.target,
+            limited: self.limited,
+            commands_accepted: self.commands_accepted,
+            commands_rejected: self.commands_rejected,
+            samples_emitted: self.next_index,
+        }
+    }
+}
