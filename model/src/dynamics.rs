@@ -1,0 +1,466 @@
+//! Wing dynamics (eqs. 3-18, re-derived; docs/model.md "Equation of motion"), both wings, and
+//! the body wrench, integrated with fixed-step RK4.
+//!
+//! Per wing, in the wing-space coordinate theta (eq. 4), with delta1 = g(theta, delta2) the exact
+//! inverse of eq. (1) and g' = d delta1 / d theta:
+//!
+//! I(psi) theta'' = [k (delta1_cmd - delta1) - b g' theta'] g'      (eqs. 5-8, F = k delta1_cmd)
+//!                - sign(theta') F_drag r_cp                          (eq. 17)
+//!                - (J_zz - J_yy) sin(psi) cos(psi) dpsi/dtheta theta'^2   (from eq. 10)
+//!
+//! with I = J_yy cos^2 psi + J_zz sin^2 psi, psi = pi/2 - alpha from eq. (11).
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+use thiserror::Error;
+
+use crate::kinematics::{self, KinematicsError};
+use crate::params::{FlyParams, Linkage, ParamError};
+
+/// Smallest half-stroke used to normalise eq. (11) [rad] (an undriven wing's amplitude -> 0).
+pub const HALF_STROKE_FLOOR_RAD: f64 = 1.0e-3;
+
+/// Which wing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Side {
+    /// Left wing (+y), moved by delta2.
+    Left,
+    /// Right wing (-y), moved by delta3.
+    Right,
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        })
+    }
+}
+
+/// Dynamic-model failures.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ModelError {
+    /// An actuator input is NaN or infinite.
+    #[error("actuator input `{name}` = {value} is not finite")]
+    NonFiniteInput { name: &'static str, value: f64 },
+    /// The step is not a finite positive number of seconds.
+    #[error("integration step dt_s = {dt_s} must be finite and in (0, 1e-3] s")]
+    InvalidStep { dt_s: f64 },
+    /// A wing was driven past the linkage singularity (or out of its reach).
+    #[error("{side} wing: {source}")]
+    Linkage { side: Side, source: KinematicsError },
+    /// A drive setpoint value is outside its allowed range.
+    #[error("drive setpoint `{name}` = {value} is out of range {range}")]
+    InvalidSetpoint {
+        name: &'static str,
+        value: f64,
+        range: String,
+    },
+    /// No periodic state was reached within the allowed number of cycles.
+    #[error(
+        "no periodic state after {cycles} cycles (last cycle-to-cycle change {change_rad} rad)"
+    )]
+    NotSettled { cycles: u32, change_rad: f64 },
+    /// The parameters are invalid.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+}
+
+/// Actuator displacements at one instant [m].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ActuatorInput {
+    /// Power actuator's commanded *unloaded* displacement; its force is k_act * delta1_m (eq. 5).
+    pub delta1_m: f64,
+    /// Left control actuator (pivot) displacement, positive outward.
+    pub delta2_m: f64,
+    /// Right control actuator (pivot) displacement, positive outward.
+    pub delta3_m: f64,
+}
+
+impl ActuatorInput {
+    fn check(&self) -> Result<(), ModelError> {
+        for (name, value) in [
+            ("delta1_m", self.delta1_m),
+            ("delta2_m", self.delta2_m),
+            ("delta3_m", self.delta3_m),
+        ] {
+            if !value.is_finite() {
+                return Err(ModelError::NonFiniteInput { name, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One wing's state: stroke angle, rate and the last stroke extremes (they set eq. 11's
+/// theta_w,max and mid-stroke).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WingState {
+    /// Stroke angle theta_w [rad].
+    pub theta_rad: f64,
+    /// Stroke rate [rad/s].
+    pub omega_rad_s: f64,
+    /// Last stroke maximum [rad].
+    pub last_max_rad: f64,
+    /// Last stroke minimum [rad].
+    pub last_min_rad: f64,
+}
+
+impl WingState {
+    /// Mid-stroke angle of eq. (11) [rad].
+    pub fn mid_rad(&self) -> f64 {
+        0.5 * (self.last_max_rad + self.last_min_rad)
+    }
+
+    /// theta_w,max of eq. (11): half the last stroke [rad].
+    pub fn half_rad(&self) -> f64 {
+        (0.5 * (self.last_max_rad - self.last_min_rad)).max(HALF_STROKE_FLOOR_RAD)
+    }
+
+    /// At rest at the kinematic angle of (delta1, delta2), eq. (11) normalised by the kinematic
+    /// stroke of the operating range.
+    fn at_rest(p: &FlyParams, delta1_m: f64, delta2_m: f64) -> Result<Self, KinematicsError> {
+        let theta = kinematics::stroke_angle(&p.linkage, delta1_m, delta2_m)?;
+        let half = kinematics::stroke_stats(&p.linkage, p.operating.power_max_m, delta2_m)
+            .map(|s| 0.5 * s.total_rad)
+            .unwrap_or(FRAC_PI_4);
+        Ok(WingState {
+            theta_rad: theta,
+            omega_rad_s: 0.0,
+            last_max_rad: theta + half,
+            last_min_rad: theta - half,
+        })
+    }
+}
+
+/// State of both wings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FlyState {
+    /// Left wing (delta2).
+    pub left: WingState,
+    /// Right wing (delta3).
+    pub right: WingState,
+}
+
+impl FlyState {
+    /// Both wings at rest at theta_w(0, 0) (= 0 for the paper's linkage).
+    pub fn rest(p: &FlyParams) -> Self {
+        let fallback = WingState {
+            theta_rad: 0.0,
+            omega_rad_s: 0.0,
+            last_max_rad: FRAC_PI_4,
+            last_min_rad: -FRAC_PI_4,
+        };
+        let w = WingState::at_rest(p, 0.0, 0.0).unwrap_or(fallback);
+        FlyState { left: w, right: w }
+    }
+
+    /// Both wings at rest in static equilibrium with `input` (theta = theta_w(delta1, delta2|3)).
+    pub fn at_equilibrium(p: &FlyParams, input: &ActuatorInput) -> Result<Self, ModelError> {
+        input.check()?;
+        let left = WingState::at_rest(p, input.delta1_m, input.delta2_m).map_err(|source| {
+            ModelError::Linkage {
+                side: Side::Left,
+                source,
+            }
+        })?;
+        let right = WingState::at_rest(p, input.delta1_m, input.delta3_m).map_err(|source| {
+            ModelError::Linkage {
+                side: Side::Right,
+                source,
+            }
+        })?;
+        Ok(FlyState { left, right })
+    }
+}
+
+/// Constants of the equation of motion, gathered once per step.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Consts {
+    pub linkage: Linkage,
+    pub k: f64,
+    pub b: f64,
+    pub j_yy: f64,
+    pub j_zz: f64,
+    pub r_cp: f64,
+    pub a: f64,
+    pub bt: f64,
+    pub c: f64,
+}
+
+impl Consts {
+    pub fn new(p: &FlyParams) -> Self {
+        Consts {
+            linkage: p.linkage,
+            k: p.power.stiffness_n_per_m,
+            b: p.power_damping_n_s_per_m,
+            j_yy: p.wing.j_yy_kg_m2,
+            j_zz: p.wing.j_zz_kg_m2,
+            r_cp: p.wing.r_cp_m,
+            a: p.aero.a,
+            bt: p.aero.b,
+            c: p.aero.c_kg_m,
+        }
+    }
+}
+
+/// sin(x)/x, exact at 0.
+#[inline(always)]
+fn sinc(x: f64) -> f64 {
+    if x.abs() < 1e-4 {
+        1.0 - x * x / 6.0
+    } else {
+        x.sin() / x
+    }
+}
+
+/// Eq. (11) rotation: (psi, sin psi, cos psi, sin(psi) * dpsi/dtheta).
+#[inline(always)]
+pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) {
+    let u_raw = (theta - mid) / half;
+    if u_raw.abs() >= 1.0 {
+        return (0.0, 0.0, 1.0, 0.0);
+    }
+    let w = (1.0 - u_raw * u_raw).sqrt();
+    let psi = FRAC_PI_4 * w;
+    let (sp, cp) = psi.sin_cos();
+    // psi = pi/4 sqrt(1 - u^2): dpsi/dtheta = -(pi/4) u / (w half); times sin(psi) stays finite.
+    let sp_dpsi = -FRAC_PI_4 * FRAC_PI_4 * u_raw * sinc(psi) / half;
+    (psi, sp, cp, sp_dpsi)
+}
+
+/// Angular acceleration of one wing [rad/s^2], or `None` past the linkage singularity.
+#[inline(always)]
+pub(crate) fn accel(
+    k: &Consts,
+    theta: f64,
+    omega: f64,
+    d1cmd: f64,
+    d2: f64,
+    mid: f64,
+    half: f64,
+) -> Option<f64> {
+    let (st, ct) = theta.sin_cos();
+    let (d1, g) = kinematics::inverse_raw(&k.linkage, st, ct, d2)?;
+    if g.is_nan() || g <= 0.0 {
+        return None;
+    }
+    let generalized_act = (k.k * (d1cmd - d1) - k.b * g * omega) * g; // eqs. (5)-(8)
+    let (_, sp, cp, sp_dpsi) = rotation(theta, mid, half);
+    // alpha = pi/2 - psi: sin(alpha) = cos(psi), cos(alpha) = sin(psi), cos(2 alpha) = -cos(2 psi).
+    let c2a = cp * cp - sp * sp;
+    let drag_coef = k.a * cp * cp + k.bt * c2a * c2a * sp; // C_N sin(alpha) + C_T cos(alpha), eq. (16)
+    let drag_torque = -k.c * omega * omega.abs() * drag_coef * k.r_cp; // eq. (17)
+    let inertia = k.j_yy * cp * cp + k.j_zz * sp * sp; // eq. (10)
+    let gyro = (k.j_zz - k.j_yy) * cp * sp_dpsi * omega * omega; // (1/2) dI/dtheta theta'^2
+    Some((generalized_act + drag_torque - gyro) / inertia)
+}
+
+/// One RK4 step of one wing with the drive command at the step's start, middle and end.
+#[inline(always)]
+pub(crate) fn rk4_wing(
+    k: &Consts,
+    w: &WingState,
+    d1: [f64; 3],
+    d2: f64,
+    h: f64,
+) -> Option<(f64, f64)> {
+    let (mid, half) = (w.mid_rad(), w.half_rad());
+    let (t0, o0) = (w.theta_rad, w.omega_rad_s);
+    let a1 = accel(k, t0, o0, d1[0], d2, mid, half)?;
+    let (t1, o1) = (t0 + 0.5 * h * o0, o0 + 0.5 * h * a1);
+    let a2 = accel(k, t1, o1, d1[1], d2, mid, half)?;
+    let (t2, o2) = (t0 + 0.5 * h * o1, o0 + 0.5 * h * a2);
+    let a3 = accel(k, t2, o2, d1[1], d2, mid, half)?;
+    let (t3, o3) = (t0 + h * o2, o0 + h * a3);
+    let a4 = accel(k, t3, o3, d1[2], d2, mid, half)?;
+    let theta = t0 + h / 6.0 * (o0 + 2.0 * o1 + 2.0 * o2 + o3);
+    let omega = o0 + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+    if theta.is_finite() && omega.is_finite() {
+        Some((theta, omega))
+    } else {
+        None
+    }
+}
+
+/// A stroke reversal found inside one step: (is_maximum, extreme angle).
+#[inline(always)]
+pub(crate) fn reversal(t0: f64, o0: f64, o1: f64, h: f64) -> Option<(bool, f64)> {
+    if (o0 > 0.0 && o1 <= 0.0) || (o0 < 0.0 && o1 >= 0.0) {
+        // Linear rate across the step: the extreme is the area under it up to the zero.
+        let s = o0 / (o0 - o1);
+        Some((o0 > 0.0, t0 + 0.5 * o0 * s * h))
+    } else {
+        None
+    }
+}
+
+/// Advances one wing; on failure the wing is left unchanged.
+#[inline(always)]
+pub(crate) fn advance_wing(
+    k: &Consts,
+    w: &mut WingState,
+    d1: [f64; 3],
+    d2: f64,
+    h: f64,
+    side: Side,
+) -> Result<Option<(bool, f64)>, ModelError> {
+    let Some((theta, omega)) = rk4_wing(k, w, d1, d2, h) else {
+        return Err(linkage_error(k, w.theta_rad, d2, side));
+    };
+    let rev = reversal(w.theta_rad, w.omega_rad_s, omega, h);
+    if let Some((is_max, ext)) = rev {
+        if is_max {
+            w.last_max_rad = ext;
+        } else {
+            w.last_min_rad = ext;
+        }
+    }
+    w.theta_rad = theta;
+    w.omega_rad_s = omega;
+    Ok(rev)
+}
+
+fn linkage_error(k: &Consts, theta: f64, d2: f64, side: Side) -> ModelError {
+    // The step's stages left the singularity-free region: name where.
+    let source = match kinematics::inverse_with_slope(&k.linkage, theta, d2) {
+        Err(e) => e,
+        Ok((_, g)) => KinematicsError::PastToggle {
+            theta_rad: theta,
+            delta2_m: d2,
+            d_delta1_d_theta_m_per_rad: g.min(0.0),
+        },
+    };
+    ModelError::Linkage { side, source }
+}
+
+/// Advances both wings by dt_s with the input held over the step (RK4). On error the state is
+/// unchanged. No allocation.
+pub fn step(
+    p: &FlyParams,
+    s: &mut FlyState,
+    input: &ActuatorInput,
+    dt_s: f64,
+) -> Result<(), ModelError> {
+    input.check()?;
+    if !(dt_s > 0.0 && dt_s <= 1.0e-3) {
+        return Err(ModelError::InvalidStep { dt_s });
+    }
+    let k = Consts::new(p);
+    let d1 = [input.delta1_m; 3];
+    let mut next = *s;
+    advance_wing(&k, &mut next.left, d1, input.delta2_m, dt_s, Side::Left)?;
+    advance_wing(&k, &mut next.right, d1, input.delta3_m, dt_s, Side::Right)?;
+    *s = next;
+    Ok(())
+}
+
+/// A force and torque about the body's centre of mass, body frame (REP-103: x head, y left,
+/// z dorsal) [N, N m].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Wrench {
+    /// Force [N].
+    pub force_n: [f64; 3],
+    /// Torque [N m]: z = yaw, y = pitch (the paper's names).
+    pub torque_nm: [f64; 3],
+}
+
+/// One wing's instantaneous kinematics and quasi-steady aerodynamics (eqs. 11-16).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct WingOutput {
+    /// Stroke angle theta_w [rad], positive toward dorsal (+z).
+    pub stroke_rad: f64,
+    /// Stroke rate [rad/s].
+    pub stroke_rate_rad_s: f64,
+    /// Passive rotation joint angle sign(theta_dot) * psi, psi = pi/2 - alpha [rad].
+    pub rotation_rad: f64,
+    /// Angle of attack alpha of eq. (11) [rad].
+    pub angle_of_attack_rad: f64,
+    /// Lift (along +x) [N].
+    pub lift_n: f64,
+    /// Drag magnitude (against the stroke velocity) [N].
+    pub drag_n: f64,
+    /// Total aerodynamic force on the wing, body frame [N].
+    pub force_n: [f64; 3],
+    /// Centre of pressure, body frame, from the centre of mass [m].
+    pub center_of_pressure_m: [f64; 3],
+}
+
+/// Both wings and the body wrench they produce.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct FlyOutput {
+    /// Left wing.
+    pub left: WingOutput,
+    /// Right wing.
+    pub right: WingOutput,
+    /// Sum of both wings' forces and their torques about the centre of mass.
+    pub body_wrench: Wrench,
+}
+
+/// a x b.
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// One wing's output from its state.
+pub(crate) fn wing_output(p: &FlyParams, w: &WingState, side: Side) -> WingOutput {
+    let (theta, omega) = (w.theta_rad, w.omega_rad_s);
+    let (psi, sp, cp, _) = rotation(theta, w.mid_rad(), w.half_rad());
+    let q = p.aero.c_kg_m * omega * omega;
+    let c2a = cp * cp - sp * sp;
+    let f_n = q * p.aero.a * cp; // eqs. (12), (14)
+    let f_t = q * p.aero.b * c2a * c2a; // eqs. (13), (15)
+                                        // Eq. (16): drag = F_N sin(alpha) + F_T cos(alpha), lift = F_N cos(alpha) - F_T sin(alpha).
+    let drag = f_n * cp + f_t * sp;
+    let lift = f_n * sp - f_t * cp;
+    let y_sign = match side {
+        Side::Left => 1.0,
+        Side::Right => -1.0,
+    };
+    let (st, ct) = theta.sin_cos();
+    let span = [0.0, y_sign * ct, st];
+    let motion = [0.0, -y_sign * st, ct]; // direction of the centre of pressure for theta_dot > 0
+    let dir = if omega >= 0.0 { 1.0 } else { -1.0 };
+    let b = &p.body;
+    let cop = [
+        b.wing_base_x_m,
+        y_sign * b.wing_base_y_m + p.wing.r_cp_m * span[1],
+        b.wing_base_z_m + p.wing.r_cp_m * span[2],
+    ];
+    let force = [lift, -dir * drag * motion[1], -dir * drag * motion[2]];
+    WingOutput {
+        stroke_rad: theta,
+        stroke_rate_rad_s: omega,
+        rotation_rad: dir * psi,
+        angle_of_attack_rad: FRAC_PI_2 - psi,
+        lift_n: lift,
+        drag_n: drag,
+        force_n: force,
+        center_of_pressure_m: cop,
+    }
+}
+
+/// Instantaneous output of both wings and the body wrench. `input` is accepted for symmetry with
+/// `step` (the forces depend on the state only).
+pub fn output(p: &FlyParams, s: &FlyState, _input: &ActuatorInput) -> FlyOutput {
+    let left = wing_output(p, &s.left, Side::Left);
+    let right = wing_output(p, &s.right, Side::Right);
+    let mut wrench = Wrench::default();
+    for w in [&left, &right] {
+        let t = cross(w.center_of_pressure_m, w.force_n);
+        for (i, (f, tq)) in w.force_n.iter().zip(t).enumerate() {
+            wrench.force_n[i] += f;
+            wrench.torque_nm[i] += tq;
+        }
+    }
+    FlyOutput {
+        left,
+        right,
+        body_wrench: wrench,
+    }
+}

@@ -1,0 +1,341 @@
+//! Settled periodic response to a sinusoidal drive: the cycle statistics and averages that the
+//! paper's Figs. 7-10 and Tables III-IV report, the controller's feedforward map and the
+//! experiment's predictions use.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{advance_wing, cross, wing_output, Consts, ModelError, Side, WingState};
+use crate::kinematics::{self, StrokeStats};
+use crate::params::FlyParams;
+
+/// A sinusoidal power drive delta1 = offset + amplitude sin(2 pi f t) and fixed control pivots.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DriveSetpoint {
+    /// Drive frequency [Hz].
+    pub frequency_hz: f64,
+    /// Amplitude of the unloaded power command [m].
+    pub amplitude_m: f64,
+    /// DC offset of the unloaded power command [m].
+    pub offset_m: f64,
+    /// Left control actuator [m].
+    pub delta2_m: f64,
+    /// Right control actuator [m].
+    pub delta3_m: f64,
+}
+
+impl DriveSetpoint {
+    /// The paper's drive: +-300 um, no offset, both control actuators at delta2/delta3.
+    pub fn paper(frequency_hz: f64, delta2_m: f64, delta3_m: f64) -> Self {
+        DriveSetpoint {
+            frequency_hz,
+            amplitude_m: 300e-6,
+            offset_m: 0.0,
+            delta2_m,
+            delta3_m,
+        }
+    }
+
+    fn check(&self, p: &FlyParams) -> Result<(), ModelError> {
+        let bad = |name: &'static str, value: f64, range: String| ModelError::InvalidSetpoint {
+            name,
+            value,
+            range,
+        };
+        if !(self.frequency_hz.is_finite()
+            && self.frequency_hz > 0.0
+            && self.frequency_hz <= 1000.0)
+        {
+            return Err(bad(
+                "frequency_hz",
+                self.frequency_hz,
+                "(0, 1000] Hz".into(),
+            ));
+        }
+        let pm = p.operating.power_max_m;
+        if !(self.amplitude_m.is_finite() && self.amplitude_m >= 0.0) {
+            return Err(bad("amplitude_m", self.amplitude_m, format!("[0, {pm}] m")));
+        }
+        if !(self.offset_m.is_finite()
+            && self.offset_m.abs() + self.amplitude_m <= pm * (1.0 + 1e-12))
+        {
+            return Err(bad(
+                "offset_m",
+                self.offset_m,
+                format!("|offset| + amplitude <= {pm} m"),
+            ));
+        }
+        let cm = p.operating.control_max_m;
+        for (name, v) in [("delta2_m", self.delta2_m), ("delta3_m", self.delta3_m)] {
+            if !(v.is_finite() && v.abs() <= cm * (1.0 + 1e-12)) {
+                return Err(bad(name, v, format!("[-{cm}, {cm}] m")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How `steady_state` integrates and decides that the response has settled.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SteadyOptions {
+    /// RK4 steps per drive cycle (at least; more if the step would exceed `max_step_s`).
+    pub steps_per_cycle: u32,
+    /// Largest step [s] (keeps RK4 well inside its stability limit at low drive frequencies).
+    pub max_step_s: f64,
+    /// Settled when max, min and mean stroke change less than this from one period to the next [rad].
+    pub settle_tol_rad: f64,
+    /// Cycles always run before testing.
+    pub min_cycles: u32,
+    /// Give up after this many cycles.
+    pub max_cycles: u32,
+}
+
+impl Default for SteadyOptions {
+    fn default() -> Self {
+        SteadyOptions {
+            steps_per_cycle: 96,
+            max_step_s: 2.0e-4,
+            settle_tol_rad: 2.0e-4,
+            min_cycles: 3,
+            max_cycles: 400,
+        }
+    }
+}
+
+/// Cycle averages of the settled response.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CycleAverage {
+    /// Left wing stroke statistics.
+    pub left: StrokeStats,
+    /// Right wing stroke statistics.
+    pub right: StrokeStats,
+    /// Mean total lift (body +x) [N].
+    pub lift_n: f64,
+    /// Mean left-wing lift [N].
+    pub left_lift_n: f64,
+    /// Mean right-wing lift [N].
+    pub right_lift_n: f64,
+    /// Mean yaw torque (about body z) [N m].
+    pub torque_yaw_nm: f64,
+    /// Mean pitch torque (about body y) [N m].
+    pub torque_pitch_nm: f64,
+    /// Drive frequency [Hz].
+    pub frequency_hz: f64,
+    /// Drive cycles run before the response was periodic.
+    pub cycles_to_settle: u32,
+    /// Period of the settled response in drive cycles (1, or 2 for a sub-harmonic).
+    pub period_cycles: u32,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct CycleStats {
+    max: f64,
+    min: f64,
+    mean: f64,
+}
+
+impl CycleStats {
+    fn change(&self, o: &CycleStats) -> f64 {
+        (self.max - o.max)
+            .abs()
+            .max((self.min - o.min).abs())
+            .max((self.mean - o.mean).abs())
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct WingResult {
+    stats: StrokeStats,
+    lift_n: f64,
+    torque_nm: [f64; 3],
+    cycles: u32,
+    period: u32,
+}
+
+struct Drive {
+    n: u32,
+    h: f64,
+    omega_dt: f64,
+    amp: f64,
+    offset: f64,
+}
+
+impl Drive {
+    #[inline(always)]
+    fn at(&self, i: u32) -> [f64; 3] {
+        let ph = self.omega_dt * i as f64;
+        let hf = 0.5 * self.omega_dt;
+        [
+            self.offset + self.amp * ph.sin(),
+            self.offset + self.amp * (ph + hf).sin(),
+            self.offset + self.amp * (ph + self.omega_dt).sin(),
+        ]
+    }
+}
+
+fn run_cycle(
+    k: &Consts,
+    w: &mut WingState,
+    drive: &Drive,
+    d2: f64,
+    side: Side,
+) -> Result<CycleStats, ModelError> {
+    let mut st = CycleStats {
+        max: w.theta_rad,
+        min: w.theta_rad,
+        mean: 0.0,
+    };
+    let mut sum = 0.0;
+    for i in 0..drive.n {
+        sum += w.theta_rad;
+        if let Some((is_max, ext)) = advance_wing(k, w, drive.at(i), d2, drive.h, side)? {
+            if is_max {
+                st.max = st.max.max(ext);
+            } else {
+                st.min = st.min.min(ext);
+            }
+        }
+        st.max = st.max.max(w.theta_rad);
+        st.min = st.min.min(w.theta_rad);
+    }
+    st.mean = sum / drive.n as f64;
+    Ok(st)
+}
+
+fn settle_wing(
+    p: &FlyParams,
+    sp: &DriveSetpoint,
+    d2: f64,
+    side: Side,
+    opts: &SteadyOptions,
+) -> Result<WingResult, ModelError> {
+    let k = Consts::new(p);
+    let min_n = (1.0 / (sp.frequency_hz * opts.max_step_s)).ceil();
+    let n = (opts.steps_per_cycle.max(8) as f64).max(min_n).min(1.0e7) as u32;
+    let period = 1.0 / sp.frequency_hz;
+    let drive = Drive {
+        n,
+        h: period / n as f64,
+        omega_dt: std::f64::consts::TAU / n as f64,
+        amp: sp.amplitude_m,
+        offset: sp.offset_m,
+    };
+    let lerr = |source| ModelError::Linkage { side, source };
+    let theta0 = kinematics::stroke_angle(&p.linkage, sp.offset_m, d2).map_err(lerr)?;
+    let kin = kinematics::stroke_stats_offset(&p.linkage, sp.amplitude_m, sp.offset_m, d2)
+        .map_err(lerr)?;
+    let mut w = WingState {
+        theta_rad: theta0,
+        omega_rad_s: 0.0,
+        last_max_rad: kin.max_rad,
+        last_min_rad: kin.min_rad,
+    };
+    let mut hist: [CycleStats; 3] = [CycleStats::default(); 3];
+    let mut cycles = 0u32;
+    let mut change = f64::INFINITY;
+    let settled_period = loop {
+        if cycles >= opts.max_cycles.max(opts.min_cycles + 2) {
+            return Err(ModelError::NotSettled {
+                cycles,
+                change_rad: change,
+            });
+        }
+        let st = run_cycle(&k, &mut w, &drive, d2, side)?;
+        hist = [hist[1], hist[2], st];
+        cycles += 1;
+        if cycles > opts.min_cycles {
+            change = st.change(&hist[1]);
+            if change < opts.settle_tol_rad {
+                break 1;
+            }
+            if cycles > opts.min_cycles + 1 && st.change(&hist[0]) < opts.settle_tol_rad {
+                break 2;
+            }
+        }
+    };
+    // Average the forces over the settled period(s); wings are independent, so per-wing sums add.
+    let mut lift = 0.0;
+    let mut torque = [0.0; 3];
+    let mut sum = 0.0;
+    let mut max = f64::NEG_INFINITY;
+    let mut min = f64::INFINITY;
+    let total_steps = drive.n * settled_period;
+    for j in 0..total_steps {
+        let o = wing_output(p, &w, side);
+        let t = cross(o.center_of_pressure_m, o.force_n);
+        lift += o.force_n[0];
+        for (acc, ti) in torque.iter_mut().zip(t) {
+            *acc += ti;
+        }
+        sum += w.theta_rad;
+        max = max.max(w.theta_rad);
+        min = min.min(w.theta_rad);
+        if let Some((is_max, ext)) =
+            advance_wing(&k, &mut w, drive.at(j % drive.n), d2, drive.h, side)?
+        {
+            if is_max {
+                max = max.max(ext);
+            } else {
+                min = min.min(ext);
+            }
+        }
+    }
+    let m = total_steps as f64;
+    Ok(WingResult {
+        stats: StrokeStats {
+            max_rad: max,
+            min_rad: min,
+            mean_rad: sum / m,
+            total_rad: max - min,
+        },
+        lift_n: lift / m,
+        torque_nm: [torque[0] / m, torque[1] / m, torque[2] / m],
+        cycles,
+        period: settled_period,
+    })
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// Runs the model from rest under the sinusoidal drive until the response is periodic
+/// (detected: max, min and mean stroke repeat within `settle_tol_rad` after one or two drive
+/// cycles) and returns the averages over the settled period.
+pub fn steady_state(
+    p: &FlyParams,
+    sp: &DriveSetpoint,
+    opts: &SteadyOptions,
+) -> Result<CycleAverage, ModelError> {
+    sp.check(p)?;
+    if !(opts.max_step_s > 0.0 && opts.max_step_s.is_finite() && opts.settle_tol_rad > 0.0) {
+        return Err(ModelError::InvalidStep {
+            dt_s: opts.max_step_s,
+        });
+    }
+    let left = settle_wing(p, sp, sp.delta2_m, Side::Left, opts)?;
+    let right = if sp.delta3_m == sp.delta2_m {
+        // Mirror image: same stroke and lift, y-torques equal, z/x torques mirrored.
+        WingResult {
+            torque_nm: [-left.torque_nm[0], left.torque_nm[1], -left.torque_nm[2]],
+            ..left
+        }
+    } else {
+        settle_wing(p, sp, sp.delta3_m, Side::Right, opts)?
+    };
+    Ok(CycleAverage {
+        left: left.stats,
+        right: right.stats,
+        lift_n: left.lift_n + right.lift_n,
+        left_lift_n: left.lift_n,
+        right_lift_n: right.lift_n,
+        torque_yaw_nm: left.torque_nm[2] + right.torque_nm[2],
+        torque_pitch_nm: left.torque_nm[1] + right.torque_nm[1],
+        frequency_hz: sp.frequency_hz,
+        cycles_to_settle: left.cycles.max(right.cycles),
+        period_cycles: left.period.max(right.period),
+    })
+}
