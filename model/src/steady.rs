@@ -294,14 +294,6 @@ fn settle_wing(
     })
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
 /// Runs the model from rest under the sinusoidal drive until the response is periodic
 /// (detected: max, min and mean stroke repeat within `settle_tol_rad` after one or two drive
 /// cycles) and returns the averages over the settled period.
