@@ -14,6 +14,7 @@
 //! - [`Validate`]: rejects NaN/inf in received messages.
 
 pub mod cdr;
+pub mod dynamic;
 pub mod hash;
 pub mod spec;
 pub mod topics;
