@@ -864,6 +864,26 @@ impl Value {
         Ok(cur)
     }
 
+    /// As JSON (messages as objects in field order, NaN/inf as `null`).
+    pub fn to_json(&self) -> serde_json::Value {
+        use serde_json::Value as J;
+        match self {
+            Value::Bool(b) => J::Bool(*b),
+            Value::Byte(b) => J::from(*b),
+            Value::Int(i) => J::from(*i),
+            Value::UInt(u) => J::from(*u),
+            Value::Float(f) => serde_json::Number::from_f64(*f).map_or(J::Null, J::Number),
+            Value::String(s) => J::String(s.clone()),
+            Value::Array(items) => J::Array(items.iter().map(Value::to_json).collect()),
+            Value::Message(fields) => J::Object(
+                fields
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.to_json()))
+                    .collect(),
+            ),
+        }
+    }
+
     /// As a float, for numbers.
     pub fn as_f64(&self) -> Option<f64> {
         match self {

@@ -12,62 +12,8 @@ use fly_msgs::spec::{BaseType, MsgSpec, Multiplicity, Primitive};
 use fly_msgs::std_msgs::Header;
 use fly_msgs::{decode, encode, for_each_message_type, RosMessage};
 
-/// A small deterministic generator (xorshift), so the filled values differ per field.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-}
-
-fn filled_element(base: &BaseType, rng: &mut Rng) -> Value {
-    let r = rng.next();
-    match base {
-        BaseType::Primitive(p) => match p {
-            Primitive::Bool => Value::Bool(r % 2 == 1),
-            Primitive::Byte => Value::Byte(r as u8),
-            // f32-representable values so that widening keeps them exact.
-            Primitive::Float32 => Value::Float(((r % 2001) as f64 - 1000.0) * 0.125),
-            Primitive::Float64 => Value::Float(((r % 2_000_001) as f64 - 1e6) * 1.1e-7),
-            p => {
-                let (lo, hi) = p.int_range().unwrap();
-                let span = (hi - lo) as u128 + 1;
-                let v = lo + ((r as u128 % span) as i128);
-                if lo < 0 {
-                    Value::Int(v as i64)
-                } else {
-                    Value::UInt(v as u64)
-                }
-            }
-        },
-        BaseType::String { .. } => Value::String(format!("s{}", r % 1000)),
-        BaseType::Nested(n) => filled(fly_msgs::lookup(n).unwrap().spec(), rng),
-    }
-}
-
-fn filled(spec: &MsgSpec, rng: &mut Rng) -> Value {
-    Value::Message(
-        spec.fields
-            .iter()
-            .map(|f| {
-                let v = match f.multiplicity {
-                    Multiplicity::Single => filled_element(&f.base, rng),
-                    Multiplicity::Array(n) => {
-                        Value::Array((0..n).map(|_| filled_element(&f.base, rng)).collect())
-                    }
-                    _ => {
-                        let n = rng.next() % 4;
-                        Value::Array((0..n).map(|_| filled_element(&f.base, rng)).collect())
-                    }
-                };
-                (f.name.clone(), v)
-            })
-            .collect(),
-    )
-}
+mod common;
+use common::{filled, Rng};
 
 fn round_trip<T: RosMessage>(seed: u64) {
     let info = T::info();

@@ -3,25 +3,10 @@
 //! of rosbags' shipped ROS 2 Jazzy type store.
 
 use std::collections::BTreeMap;
-use std::io::Write;
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
 
 use fly_msgs::registry;
 
-fn python() -> PathBuf {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scripts/python-env");
-    let out = Command::new(&script)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {}: {e}", script.display()));
-    assert!(
-        out.status.success(),
-        "{} failed: {}",
-        script.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    PathBuf::from(String::from_utf8_lossy(&out.stdout).trim())
-}
+mod common;
 
 #[derive(serde::Deserialize)]
 struct Rosbags {
@@ -35,28 +20,7 @@ fn rihs01_matches_rosbags_and_ros2_jazzy() {
         .iter()
         .map(|t| serde_json::json!({"type_name": t.type_name, "msg_text": t.msg_text}))
         .collect();
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/python/rosbags_hashes.py");
-    let mut child = Command::new(python())
-        .arg(&script)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn python");
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(serde_json::to_string(&input).unwrap().as_bytes())
-        .expect("write stdin");
-    let out = child.wait_with_output().expect("python output");
-    assert!(
-        out.status.success(),
-        "rosbags_hashes.py failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let theirs: Rosbags = serde_json::from_slice(&out.stdout).expect("json from python");
-
+    let theirs: Rosbags = common::run_python("rosbags_hashes.py", &serde_json::Value::from(input));
     let mut checked_jazzy = 0;
     for t in registry() {
         let ours = t.type_hash();
