@@ -8,7 +8,6 @@ use fly_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use fly_msgs::dynamic::{self, DynamicError, EchoOptions, Value};
 use fly_msgs::geometry_msgs::{Vector3, Vector3Stamped, WrenchStamped};
 use fly_msgs::sensor_msgs::JointState;
-use fly_msgs::spec::{BaseType, MsgSpec, Multiplicity, Primitive};
 use fly_msgs::std_msgs::Header;
 use fly_msgs::{decode, encode, for_each_message_type, RosMessage};
 
