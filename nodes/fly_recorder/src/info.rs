@@ -1,0 +1,225 @@
+//! `flystand bag info`: what `ros2 bag info` prints, from the files themselves (metadata.yaml
+//! is cross-checked, and damage of a killed recording is listed).
+
+use std::fmt;
+use std::path::PathBuf;
+
+use crate::reader::{BagReader, Damage};
+
+/// One topic line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TopicLine {
+    pub name: String,
+    pub type_name: String,
+    pub count: u64,
+    pub serialization_format: String,
+}
+
+/// Summary of a bag.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BagInfo {
+    pub dir: PathBuf,
+    pub files: Vec<(String, u64)>,
+    pub size_bytes: u64,
+    pub storage_id: String,
+    pub ros_distro: String,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub message_count: u64,
+    pub topics: Vec<TopicLine>,
+    pub damage: Vec<Damage>,
+    /// Differences between metadata.yaml and the files (a killed recorder's stale counts).
+    pub warnings: Vec<String>,
+}
+
+impl BagInfo {
+    /// Collects the summary of an open bag.
+    pub fn of(reader: &BagReader) -> Self {
+        let files: Vec<(String, u64)> = reader
+            .files()
+            .map(|(p, n)| {
+                let name = p.file_name().map(|s| s.to_string_lossy().into_owned());
+                (name.unwrap_or_default(), n)
+            })
+            .collect();
+        let range = reader.time_range();
+        let mut warnings = Vec::new();
+        match reader.metadata() {
+            None => warnings.push("metadata.yaml is missing".to_string()),
+            Some(m) if m.message_count != reader.message_count() => warnings.push(format!(
+                "metadata.yaml lists {} message(s), the files hold {} readable",
+                m.message_count,
+                reader.message_count()
+            )),
+            Some(_) => {}
+        }
+        BagInfo {
+            dir: reader.dir().to_owned(),
+            size_bytes: files.iter().map(|f| f.1).sum(),
+            files,
+            storage_id: "mcap".into(),
+            ros_distro: reader
+                .metadata()
+                .map(|m| m.ros_distro.clone())
+                .unwrap_or_else(|| "(unknown)".into()),
+            start_ns: range.map(|r| r.0),
+            end_ns: range.map(|r| r.1),
+            message_count: reader.message_count(),
+            topics: reader
+                .topics()
+                .iter()
+                .map(|t| TopicLine {
+                    name: t.name.clone(),
+                    type_name: t.type_name.clone(),
+                    count: t.message_count,
+                    serialization_format: t.serialization_format.clone(),
+                })
+                .collect(),
+            damage: reader.damage().to_vec(),
+            warnings,
+        }
+    }
+
+    /// Duration between first and last message, ns.
+    pub fn duration_ns(&self) -> u64 {
+        match (self.start_ns, self.end_ns) {
+            (Some(s), Some(e)) => e - s,
+            _ => 0,
+        }
+    }
+}
+
+/// `1.5 MiB`-style size.
+pub fn human_bytes(n: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = n as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{n} B")
+    } else {
+        format!("{v:.1} {}", UNITS[u])
+    }
+}
+
+/// `Dec 13 2026 09:49:43.123456789` (UTC) for ns since the epoch.
+pub fn format_utc(ns: u64) -> String {
+    let secs = ns / 1_000_000_000;
+    let frac = ns % 1_000_000_000;
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    const MONTHS: [&str; 12] = [
+        "Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec",
+    ];
+    format!(
+        "{} {day:02} {year} {:02}:{:02}:{:02}.{frac:09} UTC",
+        MONTHS[(month - 1) as usize],
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+impl fmt::Display for BagInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        const W: usize = 19;
+        let files: Vec<&str> = self.files.iter().map(|x| x.0.as_str()).collect();
+        writeln!(f, "{:W$}{}", "Files:", files.join(&format!("\n{:W$}", "")))?;
+        writeln!(f, "{:W$}{}", "Bag size:", human_bytes(self.size_bytes))?;
+        writeln!(f, "{:W$}{}", "Storage id:", self.storage_id)?;
+        writeln!(f, "{:W$}{}", "ROS Distro:", self.ros_distro)?;
+        let d = self.duration_ns();
+        writeln!(
+            f,
+            "{:W$}{}.{:09}s",
+            "Duration:",
+            d / 1_000_000_000,
+            d % 1_000_000_000
+        )?;
+        for (label, t) in [("Start:", self.start_ns), ("End:", self.end_ns)] {
+            match t {
+                Some(t) => writeln!(
+                    f,
+                    "{label:W$}{} ({}.{:09})",
+                    format_utc(t),
+                    t / 1_000_000_000,
+                    t % 1_000_000_000
+                )?,
+                None => writeln!(f, "{label:W$}-")?,
+            }
+        }
+        writeln!(f, "{:W$}{}", "Messages:", self.message_count)?;
+        let name_w = self.topics.iter().map(|t| t.name.len()).max().unwrap_or(0);
+        let type_w = self
+            .topics
+            .iter()
+            .map(|t| t.type_name.len())
+            .max()
+            .unwrap_or(0);
+        for (i, t) in self.topics.iter().enumerate() {
+            let label = if i == 0 { "Topic information:" } else { "" };
+            writeln!(
+                f,
+                "{label:W$}Topic: {:name_w$} | Type: {:type_w$} | Count: {} | Serialization Format: {}",
+                t.name, t.type_name, t.count, t.serialization_format
+            )?;
+        }
+        if self.topics.is_empty() {
+            writeln!(f, "{:W$}", "Topic information:")?;
+        }
+        for d in &self.damage {
+            writeln!(f, "{:W$}{d}", "Damaged:")?;
+        }
+        for w in &self.warnings {
+            writeln!(f, "{:W$}{w}", "Warning:")?;
+        }
+        if !self.damage.is_empty() || self.warnings.iter().any(|w| w.contains("metadata.yaml")) {
+            writeln!(
+                f,
+                "{:W$}run `flystand bag reindex {}`",
+                "Repair:",
+                self.dir.display()
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_formatting_matches_known_dates() {
+        assert_eq!(format_utc(0), "Jan 01 1970 00:00:00.000000000 UTC");
+        // 2026-12-13 09:49:43.5 UTC
+        assert_eq!(
+            format_utc(1_797_155_383_500_000_000),
+            "Dec 13 2026 09:49:43.500000000 UTC"
+        );
+        assert_eq!(
+            format_utc(951_782_400_000_000_000),
+            "Feb 29 2000 00:00:00.000000000 UTC"
+        );
+    }
+
+    #[test]
+    fn sizes_are_human() {
+        assert_eq!(human_bytes(512), "512 B");
+        assert_eq!(human_bytes(1536), "1.5 KiB");
+        assert_eq!(human_bytes(5 * 1024 * 1024), "5.0 MiB");
+    }
+}

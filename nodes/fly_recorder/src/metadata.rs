@@ -1,0 +1,292 @@
+//! `metadata.yaml` of a rosbag2 bag, version 9 (Jazzy), field for field and in rosbag2's order.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{BagError, BagResult};
+
+/// The metadata version this crate writes.
+pub const METADATA_VERSION: u32 = 9;
+/// File name of the bag's metadata inside the bag directory.
+pub const METADATA_FILE: &str = "metadata.yaml";
+
+/// Top level of metadata.yaml: one key.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MetadataFile {
+    pub rosbag2_bagfile_information: BagMetadata,
+}
+
+/// A duration in nanoseconds.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct Nanoseconds {
+    pub nanoseconds: u64,
+}
+
+/// A time in nanoseconds since the Unix epoch.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct TimeSinceEpoch {
+    pub nanoseconds_since_epoch: u64,
+}
+
+/// `rosbag2_bagfile_information` (rosbag2 `BagMetadata`, version 9).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct BagMetadata {
+    pub version: u32,
+    pub storage_identifier: String,
+    pub duration: Nanoseconds,
+    pub starting_time: TimeSinceEpoch,
+    pub message_count: u64,
+    pub topics_with_message_count: Vec<TopicWithCount>,
+    pub compression_format: String,
+    pub compression_mode: String,
+    pub relative_file_paths: Vec<String>,
+    pub files: Vec<FileInformation>,
+    /// `~` when empty, as rosbag2 writes it.
+    pub custom_data: Option<BTreeMap<String, String>>,
+    pub ros_distro: String,
+}
+
+/// One topic and its message count over the whole bag.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TopicWithCount {
+    pub topic_metadata: TopicMetadata,
+    pub message_count: u64,
+}
+
+/// rosbag2 `TopicMetadata`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TopicMetadata {
+    pub name: String,
+    #[serde(rename = "type")]
+    pub type_name: String,
+    pub serialization_format: String,
+    /// Version 9: a YAML list of QoS maps (version 8 and older: a YAML string).
+    pub offered_qos_profiles: serde_yaml::Value,
+    pub type_description_hash: String,
+}
+
+/// Per-file entry of `files`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FileInformation {
+    pub path: String,
+    pub starting_time: TimeSinceEpoch,
+    pub duration: Nanoseconds,
+    pub message_count: u64,
+}
+
+impl BagMetadata {
+    /// Renders the metadata as the `serialized_metadata` text of the MCAP `rosbag2` record
+    /// (the map without the top-level key, as rosbag2 stores it).
+    pub fn to_serialized(&self) -> String {
+        serde_yaml::to_string(self).unwrap_or_default()
+    }
+
+    /// Renders the whole metadata.yaml text.
+    pub fn to_yaml(&self) -> String {
+        serde_yaml::to_string(&MetadataFile {
+            rosbag2_bagfile_information: self.clone(),
+        })
+        .unwrap_or_default()
+    }
+
+    /// Parses metadata.yaml text; `path` only names the culprit in errors.
+    pub fn from_yaml(text: &str, path: &Path) -> BagResult<Self> {
+        let file: MetadataFile = serde_yaml::from_str(text).map_err(|e| BagError::BadMetadata {
+            path: path.to_owned(),
+            reason: e.to_string(),
+        })?;
+        let m = file.rosbag2_bagfile_information;
+        if m.version == 0 || m.version > METADATA_VERSION {
+            return Err(BagError::Unsupported {
+                path: path.to_owned(),
+                field: "version",
+                value: m.version.to_string(),
+                expected: "1 to 9",
+            });
+        }
+        if m.storage_identifier != "mcap" {
+            return Err(BagError::Unsupported {
+                path: path.to_owned(),
+                field: "storage_identifier",
+                value: m.storage_identifier.clone(),
+                expected: "mcap",
+            });
+        }
+        let mode = m.compression_mode.to_ascii_lowercase();
+        if !(mode.is_empty() || mode == "none") {
+            return Err(BagError::Unsupported {
+                path: path.to_owned(),
+                field: "compression_mode",
+                value: m.compression_mode.clone(),
+                expected: "\"\" (MCAP chunk compression only)",
+            });
+        }
+        for t in &m.topics_with_message_count {
+            if t.topic_metadata.serialization_format != "cdr" {
+                return Err(BagError::Unsupported {
+                    path: path.to_owned(),
+                    field: "serialization_format",
+                    value: format!(
+                        "{} (topic {})",
+                        t.topic_metadata.serialization_format, t.topic_metadata.name
+                    ),
+                    expected: "cdr",
+                });
+            }
+        }
+        let listed: u64 = m
+            .topics_with_message_count
+            .iter()
+            .map(|t| t.message_count)
+            .sum();
+        if listed != m.message_count {
+            return Err(BagError::BadMetadata {
+                path: path.to_owned(),
+                reason: format!(
+                    "message_count {} differs from the sum of the topics' counts {listed}",
+                    m.message_count
+                ),
+            });
+        }
+        Ok(m)
+    }
+
+    /// Reads `dir/metadata.yaml`.
+    pub fn read_dir(dir: &Path) -> BagResult<Self> {
+        let path = dir.join(METADATA_FILE);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(BagError::MissingMetadata {
+                    dir: dir.to_owned(),
+                    mcap_files: count_mcap_files(dir),
+                })
+            }
+            Err(e) => return Err(BagError::io(path, e)),
+        };
+        Self::from_yaml(&text, &path)
+    }
+
+    /// End of the bag (start + duration), ns since the epoch.
+    pub fn end_ns(&self) -> u64 {
+        self.starting_time.nanoseconds_since_epoch + self.duration.nanoseconds
+    }
+}
+
+/// Number of `.mcap` files directly inside `dir` (0 if unreadable).
+pub(crate) fn count_mcap_files(dir: &Path) -> usize {
+    mcap_files(dir).len()
+}
+
+/// `.mcap` files directly inside `dir`, sorted by their split index (`<stem>_<i>.mcap`), then name.
+pub(crate) fn mcap_files(dir: &Path) -> Vec<std::path::PathBuf> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut files: Vec<_> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap") && p.is_file())
+        .collect();
+    files.sort_by_key(|p| {
+        let stem = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let idx = stem
+            .rsplit_once('_')
+            .and_then(|(_, i)| i.parse::<u64>().ok())
+            .unwrap_or(u64::MAX);
+        (idx, stem)
+    });
+    files
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> BagMetadata {
+        BagMetadata {
+            version: 9,
+            storage_identifier: "mcap".into(),
+            duration: Nanoseconds { nanoseconds: 5 },
+            starting_time: TimeSinceEpoch {
+                nanoseconds_since_epoch: 10,
+            },
+            message_count: 3,
+            topics_with_message_count: vec![TopicWithCount {
+                topic_metadata: TopicMetadata {
+                    name: "/a".into(),
+                    type_name: "std_msgs/msg/String".into(),
+                    serialization_format: "cdr".into(),
+                    offered_qos_profiles: serde_yaml::from_str("- depth: 1").unwrap(),
+                    type_description_hash: "RIHS01_00".into(),
+                },
+                message_count: 3,
+            }],
+            compression_format: String::new(),
+            compression_mode: String::new(),
+            relative_file_paths: vec!["b_0.mcap".into()],
+            files: vec![],
+            custom_data: None,
+            ros_distro: "jazzy".into(),
+        }
+    }
+
+    #[test]
+    fn round_trips_and_keeps_rosbag2_field_order() {
+        let m = sample();
+        let text = m.to_yaml();
+        let keys: Vec<&str> = text
+            .lines()
+            .filter(|l| {
+                l.starts_with("  ")
+                    && !l.starts_with("   ")
+                    && !l.starts_with("  -")
+                    && l.contains(':')
+            })
+            .map(|l| l.trim().split(':').next().unwrap())
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "version",
+                "storage_identifier",
+                "duration",
+                "starting_time",
+                "message_count",
+                "topics_with_message_count",
+                "compression_format",
+                "compression_mode",
+                "relative_file_paths",
+                "files",
+                "custom_data",
+                "ros_distro"
+            ]
+        );
+        assert_eq!(BagMetadata::from_yaml(&text, Path::new("m")).unwrap(), m);
+    }
+
+    #[test]
+    fn missing_field_is_named() {
+        let text = sample().to_yaml().replace("  ros_distro: jazzy\n", "");
+        let e = BagMetadata::from_yaml(&text, Path::new("x/metadata.yaml")).unwrap_err();
+        assert!(e.to_string().contains("ros_distro"), "{e}");
+    }
+
+    #[test]
+    fn wrong_storage_and_count_mismatch_are_rejected() {
+        let text = sample()
+            .to_yaml()
+            .replace("storage_identifier: mcap", "storage_identifier: sqlite3");
+        let e = BagMetadata::from_yaml(&text, Path::new("m")).unwrap_err();
+        assert!(e.to_string().contains("sqlite3"), "{e}");
+        let text = sample()
+            .to_yaml()
+            .replace("message_count: 3\n  topics", "message_count: 4\n  topics");
+        let e = BagMetadata::from_yaml(&text, Path::new("m")).unwrap_err();
+        assert!(e.to_string().contains("differs"), "{e}");
+    }
+}
