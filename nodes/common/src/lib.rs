@@ -1,5 +1,18 @@
 //! fly_node: the ROS 2 plumbing every flystand node shares (command line, parameters, node
-//! builder, typed topics, logging, diagnostics, clock, shutdown). See `README.md` beside this crate.
+//! builder, typed topics, logging, diagnostics, clock, shutdown). Usage: `README.md` beside
+//! this crate.
 pub mod args;
+pub mod logging;
 pub mod names;
+pub mod node;
 pub mod params;
+pub mod qos;
+pub mod raw;
+pub mod shutdown;
+pub mod testing;
+pub mod topic;
+
+pub use node::{Discovery, DiscoveryRange, FlyNode, NodeBuilder, NodeConfig, NodeError};
+pub use params::{ParamSpec, ParamValue, ParamValues};
+pub use shutdown::Shutdown;
+pub use topic::{Pub, Sub, TopicStats};
