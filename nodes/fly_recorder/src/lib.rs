@@ -9,9 +9,12 @@
 pub mod error;
 pub mod info;
 pub mod metadata;
+pub mod pacing;
 pub mod qos;
 pub mod reader;
 pub mod reindex;
+pub mod session;
+pub mod topics;
 pub mod writer;
 
 pub use error::{BagError, BagResult};
@@ -19,4 +22,5 @@ pub use info::BagInfo;
 pub use metadata::BagMetadata;
 pub use reader::{BagMessage, BagReader, MessageFilter, OpenOptions, TopicInfo};
 pub use reindex::{reindex, ReindexOptions, ReindexReport};
+pub use session::{Recorder, TopicSink};
 pub use writer::{BagSummary, BagWriter, TopicId, TopicSpec, WriterOptions};
