@@ -1,1 +1,7 @@
-//! (being written)
+//! `fly_plant`: both wings of the fly model driven by the actuator drive's sample blocks.
+//!
+//! [`core`] is the pure deterministic core (`Plant::push_block`): its output is a function of the
+//! sample stream, the model parameters and the noise seed only. The DDS shell that subscribes
+//! to `drive/samples` and publishes `wing_angle` and `wing_forces` wraps it.
+
+pub mod core;
