@@ -2,6 +2,8 @@
 //! builder, typed topics, logging, diagnostics, clock, shutdown). Usage: `README.md` beside
 //! this crate.
 pub mod args;
+pub mod clock;
+pub mod diagnostics;
 pub mod logging;
 pub mod names;
 pub mod node;

@@ -16,6 +16,7 @@ use tokio::sync::watch;
 
 use crate::{
     args::{ArgsError, RosArgs},
+    clock::NodeClock,
     names::{NameError, NodeNames},
     params::{self, ParamError, ParamFile, ParamSpec, ParamValue, ParamValues, Source},
     qos,
@@ -352,14 +353,20 @@ impl NodeConfig {
             self.discovery.domain_id,
             self.discovery.range
         );
-        Ok(FlyNode {
+        let use_sim_time = self.params.bool(USE_SIM_TIME)?;
+        let mut node = FlyNode {
             node,
             context,
             config: self,
             params: shared,
             stats: Arc::new(Mutex::new(Vec::new())),
             shutdown,
-        })
+            clock: NodeClock::wall(),
+        };
+        if use_sim_time {
+            node.clock = NodeClock::follow(&mut node)?;
+        }
+        Ok(node)
     }
 }
 
@@ -371,9 +378,17 @@ pub struct FlyNode {
     params: Arc<ParamShared>,
     stats: Arc<Mutex<Vec<Arc<TopicStats>>>>,
     shutdown: Shutdown,
+    clock: NodeClock,
 }
 
 impl FlyNode {
+    /// The node's clock: `/clock` if `use_sim_time` was true at start-up, else the wall clock.
+    pub fn clock(&self) -> NodeClock {
+        self.clock.clone()
+    }
+    pub(crate) fn stats_handle(&self) -> Arc<Mutex<Vec<Arc<TopicStats>>>> {
+        Arc::clone(&self.stats)
+    }
     /// Node base name (after `__node`).
     pub fn name(&self) -> &str {
         &self.config.names.node

@@ -1,14 +1,23 @@
 //! Guards for tests and benchmarks that open DDS participants.
 
-/// Network interfaces of this network namespace (names under `/sys/class/net`).
+/// Network interfaces of the calling process's network namespace.
+///
+/// Read from `/proc/self/net/dev`, which follows the namespace of the reader; `/sys/class/net`
+/// shows the namespace sysfs was mounted in, so after `unshare -n` (without a new mount
+/// namespace) it still lists the host's interfaces.
 pub fn interfaces() -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir("/sys/class/net")
-        .map(|d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default();
+    let text = std::fs::read_to_string("/proc/self/net/dev").unwrap_or_default();
+    parse_net_dev(&text)
+}
+
+/// Interface names from the text of `/proc/net/dev` (two header lines, then `name: counters`).
+pub fn parse_net_dev(text: &str) -> Vec<String> {
+    let mut v: Vec<String> = text
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split_once(':').map(|(n, _)| n.trim().to_string()))
+        .filter(|n| !n.is_empty())
+        .collect();
     v.sort();
     v
 }
@@ -22,4 +31,16 @@ pub fn assert_private_netns() {
         "refusing to open a DDS participant: network interfaces are {ifs:?}, expected only [\"lo\"]. \
          Run inside a private network namespace: unshare -n sh -c 'ip link set lo up && <command>'"
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn net_dev_parsing() {
+        let text =
+            "Inter-|   Receive |  Transmit\n face |bytes packets\n    lo: 1 2 3\n  eth0: 4 5 6\n";
+        assert_eq!(parse_net_dev(text), vec!["eth0", "lo"]);
+    }
 }

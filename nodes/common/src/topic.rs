@@ -123,9 +123,9 @@ impl<T: RosMessage> Pub<T> {
         Pub { inner, stats }
     }
 
-    /// Publish one message.
-    pub fn publish(&self, msg: T) -> Result<(), PublishError> {
-        match self.inner.publish(msg) {
+    /// Count the outcome of one publish call.
+    fn account<E: std::fmt::Display>(&self, r: Result<(), E>) -> Result<(), PublishError> {
+        match r {
             Ok(()) => {
                 self.stats.count.fetch_add(1, Ordering::Relaxed);
                 Ok(())
@@ -140,21 +140,15 @@ impl<T: RosMessage> Pub<T> {
         }
     }
 
-    /// Publish, waiting (asynchronously) for room in the send window.
+    /// Publish one message (a reliable writer waits up to 100 ms for send-window room).
+    pub fn publish(&self, msg: T) -> Result<(), PublishError> {
+        self.account(self.inner.publish(msg))
+    }
+
+    /// Publish, waiting asynchronously for room in the send window.
     pub async fn publish_async(&self, msg: T) -> Result<(), PublishError> {
-        match self.inner.async_publish(msg).await {
-            Ok(()) => {
-                self.stats.count.fetch_add(1, Ordering::Relaxed);
-                Ok(())
-            }
-            Err(e) => {
-                self.stats.publish_errors.fetch_add(1, Ordering::Relaxed);
-                Err(PublishError {
-                    topic: self.stats.topic.clone(),
-                    reason: e.to_string(),
-                })
-            }
-        }
+        let r = self.inner.async_publish(msg).await;
+        self.account(r)
     }
 
     /// Fully qualified topic name.

@@ -1,0 +1,299 @@
+//! fly_node over real DDS (run inside a loopback-only network namespace):
+//! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --offline'`.
+
+use std::{
+    process::{Command, Stdio},
+    sync::atomic::Ordering,
+    time::{Duration, Instant},
+};
+
+use fly_msgs::{
+    diagnostic_msgs::DiagnosticArray, geometry_msgs::Vector3Stamped, rosgraph_msgs::Clock,
+    sensor_msgs::JointState, topics, RosMessage,
+};
+use fly_node::{raw, testing::assert_private_netns, FlyNode, NodeBuilder};
+use ros2_client::{parameters::raw as praw, rcl_interfaces, Name, ServiceMapping, ServiceTypeName};
+
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+fn node(name: &str, ns: &str, extra: &[&str]) -> FlyNode {
+    let mut args = vec!["--ros-args".to_string(), "-r".into(), format!("__ns:={ns}")];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    NodeBuilder::new(name)
+        .args(args)
+        .build()
+        .expect("node starts")
+}
+
+fn joint_state(x: f64) -> JointState {
+    JointState {
+        header: fly_msgs::std_msgs::Header {
+            stamp: fly_node::clock::wall_now(),
+            frame_id: "body".into(),
+        },
+        name: [
+            "left_stroke",
+            "right_stroke",
+            "left_rotation",
+            "right_rotation",
+        ]
+        .map(String::from)
+        .to_vec(),
+        position: vec![x, -x, 0.1, -0.1],
+        velocity: vec![1.0, 2.0, 3.0, 4.0],
+        effort: vec![],
+    }
+}
+
+/// Poll `cond` until it holds or `TIMEOUT` passes.
+async fn eventually(what: &str, mut cond: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !cond() {
+        assert!(t0.elapsed() < TIMEOUT, "timed out waiting for {what}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn typed_topics_deliver_valid_messages_and_reject_bad_ones() {
+    assert_private_netns();
+    let mut a = node("pub_node", "/t_pubsub", &[]);
+    let mut b = node("sub_node", "/t_pubsub", &[]);
+    let p = a.publisher::<JointState>(&topics::WING_ANGLE).unwrap();
+    let s = b.subscription::<JointState>(&topics::WING_ANGLE).unwrap();
+    assert_eq!(s.topic(), "/t_pubsub/wing_angle");
+    tokio::time::timeout(TIMEOUT, p.inner().wait_for_subscription(a.ros_node()))
+        .await
+        .expect("publisher matched");
+
+    p.publish(joint_state(0.25)).unwrap();
+    let (got, _) = tokio::time::timeout(TIMEOUT, s.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(got.position, vec![0.25, -0.25, 0.1, -0.1]);
+    assert_eq!(got.name[3], "right_rotation");
+
+    // NaN: dropped and counted; the next good one still arrives.
+    p.publish(joint_state(f64::NAN)).unwrap();
+    p.publish(joint_state(0.5)).unwrap();
+    let (got, _) = tokio::time::timeout(TIMEOUT, s.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(got.position[0], 0.5);
+    assert_eq!(s.stats().rejected_invalid.load(Ordering::Relaxed), 1);
+
+    // Bytes that do not decode as JointState: dropped and counted, node keeps running.
+    let dp = a.context().domain_participant();
+    let q: rustdds::QosPolicies = (&fly_node::qos::to_profile(&topics::WING_ANGLE.qos)).into();
+    let t = raw::topic(&dp, "/t_pubsub/wing_angle", JointState::DDS_TYPE_NAME, &q).unwrap();
+    let w = raw::RawWriter::new(&dp, &t, &q).unwrap();
+    eventually("raw writer matched", || {
+        raw::discovered_readers(&dp, "/t_pubsub/wing_angle") > 0
+    })
+    .await;
+    tokio::time::sleep(Duration::from_millis(300)).await; // let the reader match the new writer
+    w.write(vec![0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]).unwrap();
+    let stats = std::sync::Arc::clone(s.stats());
+    let t0 = Instant::now();
+    while stats.rejected_decode.load(Ordering::Relaxed) == 0 {
+        assert!(t0.elapsed() < TIMEOUT, "garbage never counted");
+        let _ = tokio::time::timeout(Duration::from_millis(50), s.recv()).await;
+    }
+    p.publish(joint_state(0.75)).unwrap();
+    let (got, _) = tokio::time::timeout(TIMEOUT, s.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(got.position[0], 0.75);
+    assert_eq!(b.topic_stats().len(), 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sim_time_follows_rosgraph_clock() {
+    assert_private_netns();
+    let mut drive = node("clock_src", "/t_clock", &[]);
+    let follower = node("clock_sink", "/t_clock", &["-p", "use_sim_time:=true"]);
+    let clock = follower.clock();
+    assert!(clock.is_sim() && !clock.has_time());
+    let p = drive.publisher::<Clock>(&topics::CLOCK).unwrap();
+    let t0 = Instant::now();
+    // Best-effort topic: keep sending until the follower has it.
+    while clock.now_ns() != 5_000_000_123 {
+        assert!(t0.elapsed() < TIMEOUT, "/clock never followed");
+        p.publish(Clock {
+            clock: fly_msgs::builtin_interfaces::Time::from_nanos(5_000_000_123),
+        })
+        .unwrap();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(clock.has_time());
+    tokio::time::timeout(TIMEOUT, clock.wait_until(5_000_000_000))
+        .await
+        .expect("wait_until returns for a time already reached");
+    assert!(!drive.clock().is_sim());
+}
+
+fn demo(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_fly_demo_node"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn fly_demo_node")
+}
+
+#[test]
+fn bad_parameter_stops_the_node_naming_parameter_and_range() {
+    let out = demo(&["--ros-args", "-p", "rate_hz:=1e9"])
+        .wait_with_output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("rate_hz") && err.contains("[1, 5000] Hz"),
+        "{err}"
+    );
+}
+
+async fn set_param(
+    client: &ros2_client::Client<
+        rcl_interfaces::SetParametersRequest,
+        rcl_interfaces::SetParametersResponse,
+    >,
+    name: &str,
+    value: ros2_client::ParameterValue,
+) -> praw::SetParametersResult {
+    let req = rcl_interfaces::SetParametersRequest {
+        parameter: vec![praw::Parameter {
+            name: name.into(),
+            value: value.into(),
+        }],
+    };
+    let resp = tokio::time::timeout(TIMEOUT, client.async_call_service(req))
+        .await
+        .expect("set_parameters answered")
+        .expect("service call");
+    resp.results.into_iter().next().expect("one result")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn demo_node_live_parameters_diagnostics_and_sigterm() {
+    assert_private_netns();
+    let mut child = demo(&["--ros-args", "-r", "__ns:=/t_demo", "-p", "rate_hz:=50.0"]);
+    let mut probe = node("probe", "/t_demo", &[]);
+    let angles = probe
+        .subscription::<JointState>(&topics::WING_ANGLE)
+        .unwrap();
+    let diags = probe
+        .subscription::<DiagnosticArray>(&topics::DIAGNOSTICS)
+        .unwrap();
+    let sp = probe
+        .publisher::<Vector3Stamped>(&topics::TORQUE_SETPOINT)
+        .unwrap();
+    let (first, _) = tokio::time::timeout(TIMEOUT, angles.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(first.position, vec![0.5; 4]);
+
+    let client = probe
+        .ros_node()
+        .create_client::<rcl_interfaces::SetParametersRequest, rcl_interfaces::SetParametersResponse>(
+            ServiceMapping::Enhanced,
+            &Name::new("/t_demo/fly_demo_node", "set_parameters").unwrap(),
+            &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+            ros2_client::QosProfile::publisher_default(),
+            ros2_client::QosProfile::publisher_default(),
+        )
+        .unwrap();
+    tokio::time::timeout(TIMEOUT, client.wait_for_service(probe.ros_node()))
+        .await
+        .expect("service found");
+
+    use ros2_client::ParameterValue as V;
+    let r = set_param(&client, "amplitude_rad", V::Double(1.25)).await;
+    assert!(r.successful, "{}", r.reason);
+    let r = set_param(&client, "amplitude_rad", V::Double(3.0)).await;
+    assert!(
+        !r.successful && r.reason.contains("[-1.6, 1.6]"),
+        "{}",
+        r.reason
+    );
+    let r = set_param(&client, "rate_hz", V::Double(10.0)).await;
+    assert!(
+        !r.successful && r.reason.contains("cannot change"),
+        "{}",
+        r.reason
+    );
+
+    let t0 = Instant::now();
+    loop {
+        assert!(t0.elapsed() < TIMEOUT, "live amplitude never took effect");
+        let (m, _) = tokio::time::timeout(TIMEOUT, angles.recv())
+            .await
+            .unwrap()
+            .unwrap();
+        if m.position[0] == 1.25 {
+            break;
+        }
+    }
+
+    // A NaN setpoint is rejected by the demo node and shows in its /diagnostics.
+    tokio::time::timeout(TIMEOUT, sp.inner().wait_for_subscription(probe.ros_node()))
+        .await
+        .expect("setpoint matched");
+    let mut bad = Vector3Stamped::default();
+    bad.vector.z = f64::NAN;
+    sp.publish(bad).unwrap();
+    let t0 = Instant::now();
+    loop {
+        assert!(
+            t0.elapsed() < TIMEOUT,
+            "rejection never shown in /diagnostics"
+        );
+        let (d, _) = tokio::time::timeout(TIMEOUT, diags.recv())
+            .await
+            .unwrap()
+            .unwrap();
+        let Some(st) = d
+            .status
+            .iter()
+            .find(|s| s.hardware_id == "/t_demo/fly_demo_node")
+        else {
+            continue;
+        };
+        let rejected = st
+            .values
+            .iter()
+            .find(|kv| kv.key == "/t_demo/torque_setpoint rejected")
+            .map(|kv| kv.value.clone());
+        if rejected.as_deref() == Some("1") {
+            break;
+        }
+    }
+
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed() < TIMEOUT, "no exit after SIGTERM");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(status.code(), Some(0), "{stdout}");
+    assert!(
+        stdout.contains("[INFO]") && stdout.contains("[fly_demo_node]: SIGTERM received"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("stopped cleanly"), "{stdout}");
+}
