@@ -57,3 +57,46 @@ fn urdf_joints_match_wing_angle_names_and_frames() {
         joints["right_stroke"]["child"]
     );
 }
+
+/// Every message path the Foxglove layout plots names a topic of the topic table and a numeric
+/// field of that topic's type (so a renamed field or topic breaks this test, not the layout).
+#[test]
+fn foxglove_layout_paths_exist_in_the_topic_table_and_types() {
+    let text = std::fs::read_to_string(harness::repo_root().join("config/foxglove/flystand.json"))
+        .unwrap();
+    let layout: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut paths = Vec::new();
+    for (panel, cfg) in layout["configById"].as_object().unwrap() {
+        if let Some(ps) = cfg["paths"].as_array() {
+            for p in ps {
+                paths.push((panel.clone(), p["value"].as_str().unwrap().to_string()));
+            }
+        }
+        if let Some(t) = cfg["topicPath"].as_str() {
+            assert!(
+                fly_msgs::topics::lookup(t, "/fly").is_some(),
+                "{panel}: unknown topic {t}"
+            );
+        }
+    }
+    assert!(paths.len() >= 10, "layout plots too little: {paths:?}");
+    for (panel, path) in paths {
+        let (topic, field) = path.split_once('.').unwrap();
+        let t = fly_msgs::topics::lookup(topic, "/fly")
+            .unwrap_or_else(|| panic!("{panel}: {topic} is not in the topic table"));
+        // Arrays are empty in a default value: check the field, then that it is an array.
+        let (base, indexed) = match field.split_once('[') {
+            Some((b, _)) => (b, true),
+            None => (field, false),
+        };
+        let v = fly_msgs::dynamic::default_value(t.type_name).unwrap();
+        let sel = v
+            .select(base)
+            .unwrap_or_else(|e| panic!("{panel}: {path}: {e}"));
+        match (indexed, sel) {
+            (true, fly_msgs::dynamic::Value::Array(_)) => {}
+            (false, fly_msgs::dynamic::Value::Float(_)) => {}
+            (_, other) => panic!("{panel}: {path} is not a plottable number: {other:?}"),
+        }
+    }
+}
