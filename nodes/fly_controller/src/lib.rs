@@ -1,1 +1,9 @@
-//! (being written)
+//! Torque controller of the stand: yaw and pitch torque tracking by feedforward from a torque map
+//! plus PI feedback on the measured cycle-averaged torque, with anti-windup; open-loop forwarding
+//! for characterization sweeps.
+//!
+//! [`core`] is the pure, deterministic part (time is an input); [`torque_map`] the feedforward map
+//! and its file format. The DDS shell wraps them.
+
+pub mod core;
+pub mod torque_map;
