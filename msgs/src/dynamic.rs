@@ -13,7 +13,7 @@ use std::fmt::Write as _;
 
 use crate::builtin_interfaces::Time;
 use crate::spec::{BaseType, Field, MsgSpec, Multiplicity, Primitive};
-use crate::{lookup_or_err, TypeInfo, UnknownType};
+use crate::{lookup_or_err, pyyaml, TypeInfo, UnknownType};
 
 /// A decoded message or a part of one.
 #[derive(Debug, Clone, PartialEq)]
@@ -358,7 +358,7 @@ fn short(v: &Value) -> String {
     match v {
         Value::Array(a) => format!("array of {}", a.len()),
         Value::Message(_) => "a message".into(),
-        other => scalar_text(other, false),
+        other => scalar_text(other, None),
     }
 }
 
@@ -864,7 +864,7 @@ impl Value {
         Ok(cur)
     }
 
-    /// As JSON (messages as objects in field order, NaN/inf as `null`).
+    /// As JSON (messages as objects; serde_json's map sorts their keys), NaN/inf as `null`.
     pub fn to_json(&self) -> serde_json::Value {
         use serde_json::Value as J;
         match self {
@@ -911,7 +911,7 @@ impl Value {
             Value::Array(items) if items.is_empty() => out.push_str("[]\n"),
             Value::Array(items) => yaml_sequence(items, 0, opts, &mut out),
             scalar => {
-                out.push_str(&scalar_text(scalar, true));
+                out.push_str(&scalar_echo(scalar, opts, 2));
                 out.push('\n');
             }
         }
@@ -931,7 +931,7 @@ fn flatten_into(v: &Value, path: String, out: &mut Vec<(String, String)>) {
                 flatten_into(v, format!("{path}[{i}]"), out);
             }
         }
-        scalar => out.push((path, scalar_text(scalar, false))),
+        scalar => out.push((path, scalar_text(scalar, None))),
     }
 }
 
@@ -1046,91 +1046,20 @@ pub fn yaml_float(x: f64) -> String {
     }
 }
 
-fn looks_like_yaml_non_string(s: &str) -> bool {
-    const WORDS: [&str; 23] = [
-        "~", "null", "Null", "NULL", "true", "True", "TRUE", "false", "False", "FALSE", "yes",
-        "Yes", "YES", "no", "No", "NO", "on", "On", "ON", "off", "Off", "OFF", "y",
-    ];
-    if WORDS.contains(&s) || s == "n" || s == "Y" || s == "N" {
-        return true;
-    }
-    let t = s.replace('_', "");
-    let t = t.strip_prefix(['-', '+']).unwrap_or(&t);
-    if t.is_empty() {
-        return false;
-    }
-    t.parse::<f64>().is_ok()
-        || matches!(t, ".inf" | ".Inf" | ".INF" | ".nan" | ".NaN" | ".NAN")
-        || t.starts_with("0x")
-        || t.starts_with("0o")
-        || (t.contains(':')
-            && t.split(':')
-                .all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit() || c == '.')))
-}
-
-fn yaml_string(s: &str) -> String {
-    let printable = |c: char| c == ' ' || (!c.is_control() && c != '\u{feff}');
-    if !s.chars().all(printable) {
-        let mut out = String::from("\"");
-        for c in s.chars() {
-            match c {
-                '\0' => out.push_str("\\0"),
-                '\x07' => out.push_str("\\a"),
-                '\x08' => out.push_str("\\b"),
-                '\t' => out.push_str("\\t"),
-                '\n' => out.push_str("\\n"),
-                '\x0b' => out.push_str("\\v"),
-                '\x0c' => out.push_str("\\f"),
-                '\r' => out.push_str("\\r"),
-                '\x1b' => out.push_str("\\e"),
-                '"' => out.push_str("\\\""),
-                '\\' => out.push_str("\\\\"),
-                c if (c as u32) < 0x100 && !printable(c) => {
-                    let _ = write!(out, "\\x{:02X}", c as u32);
-                }
-                c if !printable(c) => {
-                    let _ = write!(out, "\\u{:04X}", c as u32);
-                }
-                c => out.push(c),
-            }
-        }
-        out.push('"');
-        return out;
-    }
-    let first = s.chars().next();
-    let special_start = match first {
-        None => true,
-        Some(c) if "[]{},#&*!|>'\"%@`".contains(c) => true,
-        Some(c) if "-?:".contains(c) => s.len() == 1 || s[1..].starts_with(' '),
-        _ => false,
-    };
-    let needs_quotes = special_start
-        || looks_like_yaml_non_string(s)
-        || s.starts_with(' ')
-        || s.ends_with(' ')
-        || s.ends_with(':')
-        || s.contains(": ")
-        || s.contains(" #");
-    if needs_quotes {
-        format!("'{}'", s.replace('\'', "''"))
-    } else {
-        s.to_string()
-    }
-}
-
-/// Text of a scalar; `yaml` selects `ros2 topic echo` form (quoted strings, `.nan`).
-fn scalar_text(v: &Value, yaml: bool) -> String {
-    match v {
-        Value::Bool(b) => b.to_string(),
-        Value::Int(i) => i.to_string(),
-        Value::UInt(u) => u.to_string(),
-        Value::Float(f) if yaml => yaml_float(*f),
-        Value::Float(f) => python_float_repr(*f),
-        Value::Byte(b) if yaml => yaml_string(&char::from(*b).to_string()),
-        Value::Byte(b) => b.to_string(),
-        Value::String(s) if yaml => yaml_string(s),
-        Value::String(s) => s.clone(),
-        Value::Array(_) | Value::Message(_) => String::new(),
+/// Text of a scalar; `yaml = Some(indent)` selects the `ros2 topic echo` form (quoted strings,
+/// `.nan`; `indent` for continuation lines), `None` the CSV form.
+fn scalar_text(v: &Value, yaml: Option<usize>) -> String {
+    match (v, yaml) {
+        (Value::Bool(b), _) => b.to_string(),
+        (Value::Int(i), _) => i.to_string(),
+        (Value::UInt(u), _) => u.to_string(),
+        (Value::Float(f), Some(_)) => yaml_float(*f),
+        (Value::Float(f), None) => python_float_repr(*f),
+        (Value::Byte(b), Some(ind)) => pyyaml::string_scalar(&char::from(*b).to_string(), ind),
+        (Value::Byte(b), None) => b.to_string(),
+        (Value::String(s), Some(ind)) => pyyaml::string_scalar(s, ind),
+        (Value::String(s), None) => s.clone(),
+        (Value::Array(_) | Value::Message(_), _) => String::new(),
     }
 }
 
@@ -1141,13 +1070,13 @@ fn truncated<'a>(items: &'a [Value], opts: &EchoOptions) -> (&'a [Value], bool) 
     }
 }
 
-fn scalar_echo(v: &Value, opts: &EchoOptions) -> String {
+fn scalar_echo(v: &Value, opts: &EchoOptions, indent: usize) -> String {
     match (v, opts.truncate_length) {
         (Value::String(s), Some(n)) if s.chars().count() > n => {
             let cut: String = s.chars().take(n).collect();
-            yaml_string(&format!("{cut}..."))
+            pyyaml::string_scalar(&format!("{cut}..."), indent)
         }
-        _ => scalar_text(v, true),
+        _ => scalar_text(v, Some(indent)),
     }
 }
 
@@ -1171,7 +1100,7 @@ fn yaml_mapping(fields: &[(String, Value)], indent: usize, opts: &EchoOptions, o
                 yaml_sequence(items, indent, opts, out);
             }
             scalar => {
-                let _ = writeln!(out, "{pad}{k}: {}", scalar_echo(scalar, opts));
+                let _ = writeln!(out, "{pad}{k}: {}", scalar_echo(scalar, opts, indent + 2));
             }
         }
     }
@@ -1201,7 +1130,7 @@ fn yaml_sequence(items: &[Value], indent: usize, opts: &EchoOptions, out: &mut S
                 out.push_str(inner.get(indent + 2..).unwrap_or("[]\n"));
             }
             scalar => {
-                let _ = writeln!(out, "{pad}- {}", scalar_echo(scalar, opts));
+                let _ = writeln!(out, "{pad}- {}", scalar_echo(scalar, opts, indent + 2));
             }
         }
     }

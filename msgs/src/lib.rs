@@ -16,6 +16,7 @@
 pub mod cdr;
 pub mod dynamic;
 pub mod hash;
+mod pyyaml;
 pub mod spec;
 pub mod topics;
 pub mod validate;
