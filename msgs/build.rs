@@ -53,6 +53,8 @@ fn base_rust(base: &BaseType) -> String {
 
 fn doc_attr(out: &mut String, indent: &str, doc: &str) {
     for line in doc.lines() {
+        // `[m]`, `[Hz]` are units, not intra-doc links.
+        let line = line.replace('[', "\\[").replace(']', "\\]");
         let _ = writeln!(out, "{indent}#[doc = {:?}]", format!(" {line}"));
     }
 }
@@ -150,6 +152,8 @@ fn main() {
             "#[doc = {:?}]",
             format!(" Types of the ROS 2 package `{package}`.")
         );
+        // The .msg comments carry plain URLs.
+        out.push_str("#[allow(rustdoc::bare_urls)]\n");
         let _ = writeln!(out, "pub mod {module} {{");
         for spec in list {
             gen_struct(&mut out, spec, &texts, &sources);

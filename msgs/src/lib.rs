@@ -58,6 +58,12 @@ impl TypeInfo {
     pub fn type_hash(&self) -> &'static str {
         &hashes()[self.index]
     }
+
+    /// The endpoint USER_DATA text Jazzy's RMWs advertise, `typehash=RIHS01_<64 hex>;`
+    /// (rustdds 0.15 cannot put USER_DATA on endpoints; tools can compare a peer's with it).
+    pub fn user_data(&self) -> String {
+        format!("typehash={};", self.type_hash())
+    }
 }
 
 fn specs() -> &'static [spec::MsgSpec] {

@@ -147,6 +147,7 @@ fn names_follow_ros2_conventions() {
     );
     let h = JointState::type_hash();
     assert!(h.starts_with("RIHS01_") && h.len() == 71, "{h}");
+    assert_eq!(JointState::info().user_data(), format!("typehash={h};"));
 }
 
 #[test]
