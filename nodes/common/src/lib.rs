@@ -12,6 +12,7 @@ pub mod qos;
 pub mod raw;
 pub mod shutdown;
 pub mod testing;
+pub mod tool;
 pub mod topic;
 
 pub use node::{Discovery, DiscoveryRange, FlyNode, NodeBuilder, NodeConfig, NodeError};

@@ -138,6 +138,11 @@ impl RawWriter {
             )
             .map_err(|e| NodeError::Dds(e.to_string()))
     }
+
+    /// Wait up to `max` for every matched reliable reader to acknowledge all samples.
+    pub fn wait_acknowledged(&self, max: std::time::Duration) -> bool {
+        self.inner.wait_for_acknowledgments(max).unwrap_or(false)
+    }
 }
 
 /// Readers discovered on DDS topic `rt<ros_name>` (any participant, including this one).
