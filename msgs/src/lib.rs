@@ -98,6 +98,9 @@ pub fn registry() -> &'static [TypeInfo] {
 
 /// Looks a type up by `pkg/msg/Type` or `pkg/Type`.
 pub fn lookup(type_name: &str) -> Option<&'static TypeInfo> {
+    if let Ok(i) = TYPES.binary_search_by(|t| t.type_name.cmp(type_name)) {
+        return Some(&TYPES[i]);
+    }
     let full = spec::normalize_type_name(type_name)?;
     TYPES
         .binary_search_by(|t| t.type_name.cmp(full.as_str()))
