@@ -313,16 +313,26 @@ pub fn render(v: &Value, args: &EchoArgs, first: bool) -> Result<String, ToolErr
     Ok(dynamic::echo_text(v, &opts))
 }
 
+/// Resolve `topic` and open a raw reader on it.
+async fn open_reader(
+    p: &rustdds::DomainParticipant,
+    topic: &str,
+    wait: Duration,
+) -> Result<(Resolved, RawReader), ToolError> {
+    let r = resolve_topic(p, topic, None, wait).await?;
+    let q = policies(&r.qos);
+    let t = raw::topic(p, &r.name, r.info.dds_type_name, &q)?;
+    let reader = RawReader::new(p, &t, &q)?;
+    Ok((r, reader))
+}
+
 /// Subscribe and print messages to `out`; returns how many were printed.
 pub fn echo(args: &EchoArgs, out: &mut dyn Write) -> Result<u64, ToolError> {
     let p = participant()?;
     let rt = runtime()?;
     rt.block_on(async {
         let shutdown = Shutdown::on_signals()?;
-        let r = resolve_topic(&p, &args.topic, None, args.wait).await?;
-        let q = policies(&r.qos);
-        let t = raw::topic(&p, &r.name, r.info.dds_type_name, &q)?;
-        let reader = RawReader::new(&p, &t, &q)?;
+        let (r, reader) = open_reader(&p, &args.topic, args.wait).await?;
         let stream = reader.stream();
         futures::pin_mut!(stream);
         let deadline = args.timeout.map(|d| tokio::time::Instant::now() + d);
@@ -453,10 +463,7 @@ pub fn hz(args: &HzArgs, out: &mut dyn Write) -> Result<Option<HzReport>, ToolEr
     let rt = runtime()?;
     rt.block_on(async {
         let shutdown = Shutdown::on_signals()?;
-        let r = resolve_topic(&p, &args.topic, None, args.wait).await?;
-        let q = policies(&r.qos);
-        let t = raw::topic(&p, &r.name, r.info.dds_type_name, &q)?;
-        let reader = RawReader::new(&p, &t, &q)?;
+        let (_, reader) = open_reader(&p, &args.topic, args.wait).await?;
         let stream = reader.stream();
         futures::pin_mut!(stream);
         let t0 = Instant::now();

@@ -182,6 +182,13 @@ async fn set_param(
 async fn demo_node_live_parameters_diagnostics_and_sigterm() {
     assert_private_netns();
     let mut child = demo(&["--ros-args", "-r", "__ns:=/t_demo", "-p", "rate_hz:=50.0"]);
+    // Read its output all along: a full pipe would block the node's logger.
+    let mut pipe = child.stdout.take().unwrap();
+    let drain = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut pipe, &mut s);
+        s
+    });
     let mut probe = node("probe", "/t_demo", &[]);
     let angles = probe
         .subscription::<JointState>(&topics::WING_ANGLE)
@@ -288,8 +295,7 @@ async fn demo_node_live_parameters_diagnostics_and_sigterm() {
         assert!(t0.elapsed() < TIMEOUT, "no exit after SIGTERM");
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
-    let out = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = drain.join().unwrap();
     assert_eq!(status.code(), Some(0), "{stdout}");
     assert!(
         stdout.contains("[INFO]") && stdout.contains("[fly_demo_node]: SIGTERM received"),

@@ -106,27 +106,24 @@ fn unknown_topic_and_type_errors_list_valid_ones() {
         e.contains("/nowhere/nothing") && e.contains("/fly/wing_angle"),
         "{e}"
     );
-    let e = tool::publish(
-        &tool::PubArgs {
-            topic: "/fly/torque_setpoint".into(),
-            type_name: "geometry_msgs/msg/Vector4".into(),
-            values: String::new(),
-            count: Some(1),
-            rate_hz: 1.0,
-            wait_matching: Duration::ZERO,
-        },
-        &mut Vec::new(),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = pub_error("geometry_msgs/msg/Vector4");
     assert!(
         e.contains("Vector4") && e.contains("geometry_msgs/msg/Vector3Stamped"),
         "{e}"
     );
-    let e = tool::publish(
+    let e = pub_error("sensor_msgs/msg/JointState");
+    assert!(
+        e.contains("carries geometry_msgs/msg/Vector3Stamped"),
+        "{e}"
+    );
+}
+
+/// The error of publishing `type_name` on /fly/torque_setpoint.
+fn pub_error(type_name: &str) -> String {
+    tool::publish(
         &tool::PubArgs {
             topic: "/fly/torque_setpoint".into(),
-            type_name: "sensor_msgs/msg/JointState".into(),
+            type_name: type_name.into(),
             values: String::new(),
             count: Some(1),
             rate_hz: 1.0,
@@ -135,9 +132,5 @@ fn unknown_topic_and_type_errors_list_valid_ones() {
         &mut Vec::new(),
     )
     .unwrap_err()
-    .to_string();
-    assert!(
-        e.contains("carries geometry_msgs/msg/Vector3Stamped"),
-        "{e}"
-    );
+    .to_string()
 }
