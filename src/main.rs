@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 
 mod cli;
+mod experiment;
 
 #[derive(Parser)]
 #[command(
