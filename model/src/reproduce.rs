@@ -281,6 +281,31 @@ pub fn control_sweep(
         .collect()
 }
 
+/// First frequency where the delta2 = -100 um sweep's total stroke falls below the +100 um
+/// one's (linear interpolation) [Hz].
+pub fn crossover_hz(fig9: &[FrequencySweep]) -> Option<f64> {
+    let lo = fig9
+        .iter()
+        .find(|s| (s.delta2_m + CONTROL_EXTREME_M).abs() < 1e-9)?;
+    let hi = fig9
+        .iter()
+        .find(|s| (s.delta2_m - CONTROL_EXTREME_M).abs() < 1e-9)?;
+    let diff: Vec<Option<f64>> = lo
+        .total_rad
+        .iter()
+        .zip(&hi.total_rad)
+        .map(|(a, b)| Some((*a)? - (*b)?))
+        .collect();
+    for i in 1..diff.len() {
+        let (a, b) = (diff[i - 1]?, diff[i]?);
+        if a > 0.0 && b <= 0.0 {
+            let (f0, f1) = (lo.frequency_hz[i - 1], lo.frequency_hz[i]);
+            return Some(f0 + (f1 - f0) * a / (a - b));
+        }
+    }
+    None
+}
+
 /// Everything the targets table needs, computed once.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Predictions {
@@ -469,6 +494,14 @@ pub fn targets(p: &FlyParams, pred: &Predictions) -> Vec<Target> {
         "Hz",
         100.0,
         res(CONTROL_EXTREME_M),
+        10.0,
+    ));
+    t.push(Target::new(
+        "fig9_crossover_hz",
+        "Fig. 9: above ~105 Hz delta2 < 0 decreases the total stroke",
+        "Hz",
+        105.0,
+        crossover_hz(&pred.fig9),
         10.0,
     ));
     t.push(Target::new(

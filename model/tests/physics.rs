@@ -364,15 +364,16 @@ fn instantaneous_output_is_consistent() {
 
 #[test]
 fn targets_within_tolerances_except_the_documented_misses() {
-    // docs/model.md, "Targets": the defended set misses exactly these three.
+    // docs/model.md, "Targets": the defended set misses exactly these four.
     let known_misses = [
         "fig8_mean_change_deg",
         "fig9_resonance_plus100_hz",
+        "fig9_crossover_hz",
         "fig10b_max_yaw_torque_mn_mm",
     ];
     let p = FlyParams::paper();
     let t = targets(&p, &predictions(&p, &SteadyOptions::default(), &mut || {}));
-    assert!(t.len() >= 18);
+    assert_eq!(t.len(), 19);
     for row in &t {
         let expected = !known_misses.contains(&row.name.as_str());
         assert_eq!(row.pass, expected, "{row:?}");
