@@ -159,9 +159,16 @@ fn main() {
         .ok()?;
         Some(String::from_utf8_lossy(&out.stdout).trim().to_string())
     });
+    let params_file = std::env::temp_dir().join(format!("fly_params_{}.json", std::process::id()));
+    let _ = std::fs::write(
+        &params_file,
+        serde_json::to_string(&p.to_flat()).unwrap_or_default(),
+    );
     match python.and_then(|py| {
         Command::new(py)
             .arg(script)
+            .arg("--params")
+            .arg(&params_file)
             .arg("--bench")
             .arg(format!("{reference}"))
             .output()

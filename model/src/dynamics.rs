@@ -205,16 +205,6 @@ impl Consts {
     }
 }
 
-/// sin(x)/x, exact at 0.
-#[inline(always)]
-fn sinc(x: f64) -> f64 {
-    if x.abs() < 1e-4 {
-        1.0 - x * x / 6.0
-    } else {
-        x.sin() / x
-    }
-}
-
 /// Eq. (11) rotation: (psi, sin psi, cos psi, sin(psi) * dpsi/dtheta).
 #[inline(always)]
 pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) {
@@ -226,7 +216,12 @@ pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) 
     let psi = FRAC_PI_4 * w;
     let (sp, cp) = psi.sin_cos();
     // psi = pi/4 sqrt(1 - u^2): dpsi/dtheta = -(pi/4) u / (w half); times sin(psi) stays finite.
-    let sp_dpsi = -FRAC_PI_4 * FRAC_PI_4 * u_raw * sinc(psi) / half;
+    let sinc = if psi > 1e-4 {
+        sp / psi
+    } else {
+        1.0 - psi * psi / 6.0
+    };
+    let sp_dpsi = -FRAC_PI_4 * FRAC_PI_4 * u_raw * sinc / half;
     (psi, sp, cp, sp_dpsi)
 }
 

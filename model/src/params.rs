@@ -286,7 +286,7 @@ impl FlyParams {
                 wing_base_y_m: 0.7e-3,
                 wing_base_z_m: 0.0,
             },
-            step_s: 5.0e-5,
+            step_s: 1.0e-4,
         }
     }
 

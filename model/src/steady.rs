@@ -51,22 +51,22 @@ impl DriveSetpoint {
                 "(0, 1000] Hz".into(),
             ));
         }
-        let pm = p.operating.power_max_m;
+        // Table I ranges: commands beyond the validated operating range are allowed as long as
+        // the linkage copes (a singularity on the way is a `Linkage` error).
+        let pm = p.power.range_m;
         if !(self.amplitude_m.is_finite() && self.amplitude_m >= 0.0) {
             return Err(bad("amplitude_m", self.amplitude_m, format!("[0, {pm}] m")));
         }
-        if !(self.offset_m.is_finite()
-            && self.offset_m.abs() + self.amplitude_m <= pm * (1.0 + 1e-12))
-        {
+        if !(self.offset_m.is_finite() && self.offset_m.abs() + self.amplitude_m <= pm) {
             return Err(bad(
                 "offset_m",
                 self.offset_m,
                 format!("|offset| + amplitude <= {pm} m"),
             ));
         }
-        let cm = p.operating.control_max_m;
+        let cm = p.control.range_m;
         for (name, v) in [("delta2_m", self.delta2_m), ("delta3_m", self.delta3_m)] {
-            if !(v.is_finite() && v.abs() <= cm * (1.0 + 1e-12)) {
+            if !(v.is_finite() && v.abs() <= cm) {
                 return Err(bad(name, v, format!("[-{cm}, {cm}] m")));
             }
         }

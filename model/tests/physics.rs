@@ -407,3 +407,73 @@ fn stored_calibration_is_the_optimum_the_calibration_finds() {
         "{q:?}"
     );
 }
+
+#[test]
+fn bad_setpoints_name_the_value_and_range() {
+    let p = FlyParams::paper();
+    let o = SteadyOptions::default();
+    let base = DriveSetpoint::paper(80.0, 0.0, 0.0);
+    let e = steady_state(
+        &p,
+        &DriveSetpoint {
+            frequency_hz: f64::NAN,
+            ..base
+        },
+        &o,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ModelError::InvalidSetpoint {
+                name: "frequency_hz",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let e = steady_state(
+        &p,
+        &DriveSetpoint {
+            delta3_m: 200.0 * UM,
+            ..base
+        },
+        &o,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("delta3_m") && e.to_string().contains("0.00011"),
+        "{e}"
+    );
+    let e = steady_state(
+        &p,
+        &DriveSetpoint {
+            offset_m: 200.0 * UM,
+            ..base
+        },
+        &o,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ModelError::InvalidSetpoint {
+                name: "offset_m",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // Within Table I but through the linkage singularity: a typed linkage error.
+    let e = steady_state(
+        &p,
+        &DriveSetpoint {
+            amplitude_m: 415.0 * UM,
+            delta2_m: 110.0 * UM,
+            ..base
+        },
+        &o,
+    )
+    .unwrap_err();
+    assert!(matches!(e, ModelError::Linkage { .. }), "{e}");
+}
