@@ -7,7 +7,7 @@
 
 use std::hint::black_box;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::Criterion;
 use fly_model::reproduce::{fig9_grid, frequency_response};
@@ -42,12 +42,24 @@ fn simulate(p: &FlyParams, dt: f64) -> f64 {
     (hi - lo).to_degrees()
 }
 
+/// This thread's CPU time: unaffected by other processes competing for the two cores.
+fn cpu_now() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
+/// Median CPU time of `reps` runs of `f`.
 fn median_time(mut f: impl FnMut(), reps: usize) -> Duration {
     let mut v: Vec<Duration> = (0..reps)
         .map(|_| {
-            let t0 = Instant::now();
+            let t0 = cpu_now();
             f();
-            t0.elapsed()
+            cpu_now() - t0
         })
         .collect();
     v.sort();
@@ -135,7 +147,7 @@ fn main() {
         },
         5,
     );
-    println!("model summary:");
+    println!("model summary (thread CPU time, median of 5):");
     println!(
         "  two-wing step at dt = {} s: {:?} -> {:.0}x real time",
         p.step_s,
@@ -178,7 +190,7 @@ fn main() {
             let text = String::from_utf8_lossy(&out.stdout);
             println!("  python reference: {}", text.trim());
             let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap_or_default();
-            if let Some(py_s) = v.get("wall_s").and_then(|x| x.as_f64()) {
+            if let Some(py_s) = v.get("cpu_s").and_then(|x| x.as_f64()) {
                 println!(
                     "  ratio python / rust at equal accuracy (0.1 deg): {:.0}x at the default step, {:.0}x at the coarsest step",
                     py_s / rust_default.as_secs_f64(),

@@ -9,7 +9,7 @@ solve_ivp events), integrated with scipy's adaptive RK45.
       prints the left wing's total stroke over the last 50 ms [deg]
   fly_reference.py --params FILE.json --bench REF_DEG
       loosens rtol until the total stroke stays within 0.1 deg of REF_DEG, times that run and
-      prints JSON {wall_s, rtol, total_deg, deviation_deg}
+      prints JSON {cpu_s, wall_s, rtol, total_deg, deviation_deg} (cpu_s: thread CPU time)
 
 FILE.json holds fly_model's flat parameters (FlyParams::to_flat()).
 """
@@ -142,12 +142,13 @@ def main():
     for rtol in [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 1e-7]:
         total = simulate(p, d2, a.sim_s, rtol)
         if abs(total - a.bench) < 0.1:
-            t0 = time.perf_counter()
             reps = 3
+            t0, c0 = time.perf_counter(), time.thread_time()
             for _ in range(reps):
                 total = simulate(p, d2, a.sim_s, rtol)
             wall = (time.perf_counter() - t0) / reps
-            print(json.dumps({"wall_s": wall, "rtol": rtol, "total_deg": total, "deviation_deg": total - a.bench}))
+            cpu = (time.thread_time() - c0) / reps
+            print(json.dumps({"cpu_s": cpu, "wall_s": wall, "rtol": rtol, "total_deg": total, "deviation_deg": total - a.bench}))
             return
     print(json.dumps({"error": "no rtol reached 0.1 deg"}))
     sys.exit(1)

@@ -205,6 +205,28 @@ impl Consts {
     }
 }
 
+/// sin and cos on [0, pi/4] by Taylor series to x^13 / x^14 (error < 1e-11; psi never leaves
+/// this range, and this is the hot path).
+#[inline(always)]
+fn sin_cos_quarter(x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    let s = x
+        * (1.0
+            + x2 * (-1.0 / 6.0
+                + x2 * (1.0 / 120.0
+                    + x2 * (-1.0 / 5040.0
+                        + x2 * (1.0 / 362_880.0
+                            + x2 * (-1.0 / 39_916_800.0 + x2 / 6_227_020_800.0))))));
+    let c = 1.0
+        + x2 * (-0.5
+            + x2 * (1.0 / 24.0
+                + x2 * (-1.0 / 720.0
+                    + x2 * (1.0 / 40_320.0
+                        + x2 * (-1.0 / 3_628_800.0
+                            + x2 * (1.0 / 479_001_600.0 - x2 / 87_178_291_200.0))))));
+    (s, c)
+}
+
 /// Eq. (11) rotation: (psi, sin psi, cos psi, sin(psi) * dpsi/dtheta).
 #[inline(always)]
 pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) {
@@ -214,7 +236,7 @@ pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) 
     }
     let w = (1.0 - u_raw * u_raw).sqrt();
     let psi = FRAC_PI_4 * w;
-    let (sp, cp) = psi.sin_cos();
+    let (sp, cp) = sin_cos_quarter(psi);
     // psi = pi/4 sqrt(1 - u^2): dpsi/dtheta = -(pi/4) u / (w half); times sin(psi) stays finite.
     let sinc = if psi > 1e-4 {
         sp / psi
@@ -457,5 +479,20 @@ pub fn output(p: &FlyParams, s: &FlyState, _input: &ActuatorInput) -> FlyOutput 
         left,
         right,
         body_wrench: wrench,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quarter_sin_cos_matches_libm() {
+        for i in 0..=1000 {
+            let x = std::f64::consts::FRAC_PI_4 * i as f64 / 1000.0;
+            let (s, c) = super::sin_cos_quarter(x);
+            assert!(
+                (s - x.sin()).abs() < 1e-11 && (c - x.cos()).abs() < 1e-11,
+                "{x}"
+            );
+        }
     }
 }

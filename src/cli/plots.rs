@@ -49,7 +49,13 @@ fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
 }
 
 /// A line chart of `series` written to `path`.
-pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()> {
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<()> {
     font();
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
@@ -84,9 +90,9 @@ pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series
                 .draw_series(LineSeries::new(run, color.stroke_width(2)))
                 .map_err(err)?;
             if first {
-                drawn
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                drawn.label(s.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
                 first = false;
             }
         }
@@ -103,7 +109,15 @@ pub fn line_chart(path: &Path, title: &str, x_label: &str, y_label: &str, series
 }
 
 /// A heat map of `values[row][col]` over `ys` (rows) and `xs` (columns); `None` cells grey.
-pub fn heat_map(path: &Path, title: &str, x_label: &str, y_label: &str, xs: &[f64], ys: &[f64], values: &[Vec<Option<f64>>]) -> Result<()> {
+pub fn heat_map(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    xs: &[f64],
+    ys: &[f64],
+    values: &[Vec<Option<f64>>],
+) -> Result<()> {
     font();
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
@@ -134,7 +148,10 @@ pub fn heat_map(path: &Path, title: &str, x_label: &str, y_label: &str, xs: &[f6
                 Some(v) => HSLColor(0.7 * (1.0 - v.abs() / vmax), 0.9, 0.5).filled(),
                 None => RGBColor(200, 200, 200).filled(),
             };
-            Rectangle::new([(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)], color)
+            Rectangle::new(
+                [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+                color,
+            )
         })
     });
     chart.draw_series(cells).map_err(err)?;

@@ -14,7 +14,9 @@ use anyhow::{Context, Result};
 use fly_model::calibrate::{self, Preset};
 use fly_model::kinematics;
 use fly_model::params::{CALIBRATED_FIG9, CALIBRATED_PAPER};
-use fly_model::reproduce::{self as rep, linspace, Predictions, Target, CONTROL_EXTREME_M, DRIVE_AMPLITUDE_M};
+use fly_model::reproduce::{
+    self as rep, linspace, Predictions, Target, CONTROL_EXTREME_M, DRIVE_AMPLITUDE_M,
+};
 use fly_model::{FlyParams, SteadyOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use plots::Series;
@@ -40,7 +42,10 @@ const UM: f64 = 1e-6;
 
 fn bar(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
-    pb.set_style(ProgressStyle::with_template("{msg:>24} [{bar:40}] {pos}/{len} {elapsed}").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    pb.set_style(
+        ProgressStyle::with_template("{msg:>24} [{bar:40}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     pb.set_message(what.to_string());
     pb
 }
@@ -89,13 +94,22 @@ pub fn run(args: Args) -> Result<()> {
         .collect();
     let text = serde_json::to_string_pretty(&json)?;
     write(&args.out.join("targets.json"), &text)?;
-    write(&args.out.join("targets.md"), &targets_markdown(&all_targets))?;
+    write(
+        &args.out.join("targets.md"),
+        &targets_markdown(&all_targets),
+    )?;
     if args.json {
         println!("{text}");
     } else {
-        let pass = all_targets.iter().filter(|(n, t)| n == "paper" && t.pass).count();
+        let pass = all_targets
+            .iter()
+            .filter(|(n, t)| n == "paper" && t.pass)
+            .count();
         let total = all_targets.iter().filter(|(n, _)| n == "paper").count();
-        eprintln!("flystand reproduce: {pass}/{total} targets pass with the defended set; wrote {}", args.out.display());
+        eprintln!(
+            "flystand reproduce: {pass}/{total} targets pass with the defended set; wrote {}",
+            args.out.display()
+        );
     }
     Ok(())
 }
@@ -106,7 +120,10 @@ fn targets_markdown(all: &[(String, Target)]) -> String {
     let fmt = |v: Option<f64>| v.map_or("fails".to_string(), |v| format!("{v:.3}"));
     for (preset, t) in all.iter().filter(|(p, _)| p == "paper") {
         let _ = preset;
-        let alt = all.iter().find(|(p, a)| p == "fig9" && a.name == t.name).map(|(_, a)| a);
+        let alt = all
+            .iter()
+            .find(|(p, a)| p == "fig9" && a.name == t.name)
+            .map(|(_, a)| a);
         let _ = writeln!(
             s,
             "| {} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
@@ -120,7 +137,11 @@ fn targets_markdown(all: &[(String, Target)]) -> String {
             if t.pass { "yes" } else { "**no**" },
             fmt(alt.and_then(|a| a.model)),
             fmt(alt.and_then(|a| a.deviation)),
-            if alt.is_some_and(|a| a.pass) { "yes" } else { "**no**" },
+            if alt.is_some_and(|a| a.pass) {
+                "yes"
+            } else {
+                "**no**"
+            },
         );
     }
     s
@@ -128,20 +149,43 @@ fn targets_markdown(all: &[(String, Target)]) -> String {
 
 fn run_calibration(out: &Path, opts: &SteadyOptions) -> Result<()> {
     let mut results = vec![];
-    for (preset, stored, name) in [(Preset::Paper, CALIBRATED_PAPER, "paper"), (Preset::Fig9, CALIBRATED_FIG9, "fig9")] {
+    for (preset, stored, name) in [
+        (Preset::Paper, CALIBRATED_PAPER, "paper"),
+        (Preset::Fig9, CALIBRATED_FIG9, "fig9"),
+    ] {
         let pb = bar(300, &format!("calibrating {name}"));
-        let c = calibrate::calibrate(preset, calibrate::physical_estimate(), 300, opts, &mut |e, f| {
-            pb.set_position(e as u64);
-            pb.set_message(format!("calibrating {name} ({f:.3})"));
-        });
+        let c = calibrate::calibrate(
+            preset,
+            calibrate::physical_estimate(),
+            300,
+            opts,
+            &mut |e, f| {
+                pb.set_position(e as u64);
+                pb.set_message(format!("calibrating {name} ({f:.3})"));
+            },
+        );
         pb.finish_and_clear();
-        eprintln!("calibration {name}: {:?} (objective {:.4}); stored: {:?}", c.set, c.objective, stored);
-        results.push(serde_json::json!({ "preset": name, "from_physical_estimate": c, "stored": stored }));
+        eprintln!(
+            "calibration {name}: {:?} (objective {:.4}); stored: {:?}",
+            c.set, c.objective, stored
+        );
+        results.push(
+            serde_json::json!({ "preset": name, "from_physical_estimate": c, "stored": stored }),
+        );
     }
-    write(&out.join("calibration.json"), &serde_json::to_string_pretty(&results)?)
+    write(
+        &out.join("calibration.json"),
+        &serde_json::to_string_pretty(&results)?,
+    )
 }
 
-fn write_figures(out: &Path, p: &FlyParams, pred: &Predictions, opts: &SteadyOptions, plots: bool) -> Result<()> {
+fn write_figures(
+    out: &Path,
+    p: &FlyParams,
+    pred: &Predictions,
+    opts: &SteadyOptions,
+    plots: bool,
+) -> Result<()> {
     let l = &p.linkage;
     let deg = f64::to_degrees;
     // Fig. 4: control power map.
@@ -161,11 +205,17 @@ fn write_figures(out: &Path, p: &FlyParams, pred: &Predictions, opts: &SteadyOpt
     let mut csv = String::from("delta1_um,delta2_um,stroke_deg\n");
     let mut fig5a = vec![];
     for &d2 in &d2s_a {
-        let pts: Vec<(f64, Option<f64>)> = d1s.iter().map(|&d1| (d1 / UM, kinematics::stroke_angle(l, d1, d2).ok().map(deg))).collect();
+        let pts: Vec<(f64, Option<f64>)> = d1s
+            .iter()
+            .map(|&d1| (d1 / UM, kinematics::stroke_angle(l, d1, d2).ok().map(deg)))
+            .collect();
         for (x, y) in &pts {
             let _ = writeln!(csv, "{x},{},{}", d2 / UM, opt(*y));
         }
-        fig5a.push(Series { label: format!("delta2 = {:.0} um", d2 / UM), points: pts });
+        fig5a.push(Series {
+            label: format!("delta2 = {:.0} um", d2 / UM),
+            points: pts,
+        });
     }
     write(&out.join("fig5a_stroke_vs_delta1.csv"), &csv)?;
     // Figs. 5b, 8, 10 from the control sweep.
@@ -210,37 +260,96 @@ fn write_figures(out: &Path, p: &FlyParams, pred: &Predictions, opts: &SteadyOpt
     }
     write(&out.join("fig9_frequency_response.csv"), &csv)?;
     // Tables III and IV (model rows).
-    let find = |d2: f64| pred.control_80hz.iter().find(|c| (c.delta2_m - d2).abs() < 1e-9);
+    let find = |d2: f64| {
+        pred.control_80hz
+            .iter()
+            .find(|c| (c.delta2_m - d2).abs() < 1e-9)
+    };
     let kin_row = |d2: f64| find(d2).and_then(|c| c.kinematic).map(|s| deg(s.total_rad));
-    let dyn_row = |d2: f64| find(d2).and_then(|c| c.dynamic).map(|s| deg(s.left.total_rad));
-    let row = |name: &str, a: Option<f64>, b: Option<f64>| format!("{name},{},{},{}\n", opt(a), opt(b), opt(a.zip(b).map(|(a, b)| b - a)));
+    let dyn_row = |d2: f64| {
+        find(d2)
+            .and_then(|c| c.dynamic)
+            .map(|s| deg(s.left.total_rad))
+    };
+    let row = |name: &str, a: Option<f64>, b: Option<f64>| {
+        format!(
+            "{name},{},{},{}\n",
+            opt(a),
+            opt(b),
+            opt(a.zip(b).map(|(a, b)| b - a))
+        )
+    };
     let mut t3 = String::from("method,total_plus100_deg,total_minus100_deg,change_deg\n");
-    t3 += &row("kinematics", kin_row(CONTROL_EXTREME_M), kin_row(-CONTROL_EXTREME_M));
-    t3 += &row("dynamics_80hz", dyn_row(CONTROL_EXTREME_M), dyn_row(-CONTROL_EXTREME_M));
+    t3 += &row(
+        "kinematics",
+        kin_row(CONTROL_EXTREME_M),
+        kin_row(-CONTROL_EXTREME_M),
+    );
+    t3 += &row(
+        "dynamics_80hz",
+        dyn_row(CONTROL_EXTREME_M),
+        dyn_row(-CONTROL_EXTREME_M),
+    );
     write(&out.join("table3_80hz.csv"), &t3)?;
     let d1 = |i: usize| pred.dyn_1hz[i].map(|c| deg(c.left.total_rad));
     let mut t4 = String::from("method,total_plus100_deg,total_minus100_deg,change_deg\n");
-    t4 += &row("kinematics", kin_row(CONTROL_EXTREME_M), kin_row(-CONTROL_EXTREME_M));
+    t4 += &row(
+        "kinematics",
+        kin_row(CONTROL_EXTREME_M),
+        kin_row(-CONTROL_EXTREME_M),
+    );
     t4 += &row("dynamics_1hz", d1(0), d1(1));
     write(&out.join("table4_1hz.csv"), &t4)?;
     if !plots {
         return Ok(());
     }
     let pb = bar(7, "plots");
-    plots::heat_map(&out.join("fig4_control_power.png"), "Fig. 4: |control power C| (grey: singular)", "(L2 - L4) / L3", "L1 / L3", &xs, &ys, &map)?;
+    plots::heat_map(
+        &out.join("fig4_control_power.png"),
+        "Fig. 4: |control power C| (grey: singular)",
+        "(L2 - L4) / L3",
+        "L1 / L3",
+        &xs,
+        &ys,
+        &map,
+    )?;
     pb.inc(1);
-    plots::line_chart(&out.join("fig5a_stroke_vs_delta1.png"), "Fig. 5a: kinematic stroke angle", "delta1 [um]", "stroke angle [deg]", &fig5a)?;
+    plots::line_chart(
+        &out.join("fig5a_stroke_vs_delta1.png"),
+        "Fig. 5a: kinematic stroke angle",
+        "delta1 [um]",
+        "stroke angle [deg]",
+        &fig5a,
+    )?;
     pb.inc(1);
     let sweep = |f: &dyn Fn(&fly_model::reproduce::ControlPoint) -> Option<f64>| -> Vec<(f64, Option<f64>)> {
         pred.control_80hz.iter().map(|c| (c.delta2_m / UM, f(c))).collect()
     };
     let kin_series = vec![
-        Series { label: "max".into(), points: sweep(&|c| c.kinematic.map(|s| deg(s.max_rad))) },
-        Series { label: "min".into(), points: sweep(&|c| c.kinematic.map(|s| deg(s.min_rad))) },
-        Series { label: "mean".into(), points: sweep(&|c| c.kinematic.map(|s| deg(s.mean_rad))) },
-        Series { label: "total".into(), points: sweep(&|c| c.kinematic.map(|s| deg(s.total_rad))) },
+        Series {
+            label: "max".into(),
+            points: sweep(&|c| c.kinematic.map(|s| deg(s.max_rad))),
+        },
+        Series {
+            label: "min".into(),
+            points: sweep(&|c| c.kinematic.map(|s| deg(s.min_rad))),
+        },
+        Series {
+            label: "mean".into(),
+            points: sweep(&|c| c.kinematic.map(|s| deg(s.mean_rad))),
+        },
+        Series {
+            label: "total".into(),
+            points: sweep(&|c| c.kinematic.map(|s| deg(s.total_rad))),
+        },
     ];
-    plots::line_chart(&out.join("fig5b_kinematic_stats.png"), "Fig. 5b: kinematic stroke, delta1 = +-300 um", "delta2 [um]", "[deg]", &kin_series)?;
+    plots::line_chart(
+        &out.join("fig5b_kinematic_stats.png"),
+        "Fig. 5b: kinematic stroke, delta1 = +-300 um",
+        "delta2 [um]",
+        "[deg]",
+        &kin_series,
+    )?;
     pb.inc(1);
     let t_ms: Vec<f64> = th.time_s.iter().map(|t| t * 1e3).collect();
     plots::line_chart(
@@ -249,28 +358,71 @@ fn write_figures(out: &Path, p: &FlyParams, pred: &Predictions, opts: &SteadyOpt
         "time [ms]",
         "stroke angle [deg]",
         &[
-            Series { label: "dynamics".into(), points: t_ms.iter().zip(&th.theta_rad).map(|(t, a)| (*t, Some(deg(*a)))).collect() },
-            Series { label: "kinematics".into(), points: t_ms.iter().zip(&th.kinematic_rad).map(|(t, a)| (*t, Some(deg(*a)))).collect() },
+            Series {
+                label: "dynamics".into(),
+                points: t_ms
+                    .iter()
+                    .zip(&th.theta_rad)
+                    .map(|(t, a)| (*t, Some(deg(*a))))
+                    .collect(),
+            },
+            Series {
+                label: "kinematics".into(),
+                points: t_ms
+                    .iter()
+                    .zip(&th.kinematic_rad)
+                    .map(|(t, a)| (*t, Some(deg(*a))))
+                    .collect(),
+            },
         ],
     )?;
     pb.inc(1);
     let dyn_series = vec![
-        Series { label: "max".into(), points: sweep(&|c| c.dynamic.map(|s| deg(s.left.max_rad))) },
-        Series { label: "min".into(), points: sweep(&|c| c.dynamic.map(|s| deg(s.left.min_rad))) },
-        Series { label: "mean".into(), points: sweep(&|c| c.dynamic.map(|s| deg(s.left.mean_rad))) },
-        Series { label: "total".into(), points: sweep(&|c| c.dynamic.map(|s| deg(s.left.total_rad))) },
+        Series {
+            label: "max".into(),
+            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.max_rad))),
+        },
+        Series {
+            label: "min".into(),
+            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.min_rad))),
+        },
+        Series {
+            label: "mean".into(),
+            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.mean_rad))),
+        },
+        Series {
+            label: "total".into(),
+            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.total_rad))),
+        },
     ];
-    plots::line_chart(&out.join("fig8_dynamic_stats_80hz.png"), "Fig. 8: dynamic stroke at 80 Hz", "delta2 [um]", "[deg]", &dyn_series)?;
+    plots::line_chart(
+        &out.join("fig8_dynamic_stats_80hz.png"),
+        "Fig. 8: dynamic stroke at 80 Hz",
+        "delta2 [um]",
+        "[deg]",
+        &dyn_series,
+    )?;
     pb.inc(1);
     let fig9: Vec<Series> = pred
         .fig9
         .iter()
         .map(|s| Series {
             label: format!("delta2 = {:.0} um", s.delta2_m / UM),
-            points: s.frequency_hz.iter().zip(&s.total_rad).map(|(f, v)| (*f, v.map(deg))).collect(),
+            points: s
+                .frequency_hz
+                .iter()
+                .zip(&s.total_rad)
+                .map(|(f, v)| (*f, v.map(deg)))
+                .collect(),
         })
         .collect();
-    plots::line_chart(&out.join("fig9_frequency_response.png"), "Fig. 9: total stroke vs drive frequency", "frequency [Hz]", "total stroke [deg]", &fig9)?;
+    plots::line_chart(
+        &out.join("fig9_frequency_response.png"),
+        "Fig. 9: total stroke vs drive frequency",
+        "frequency [Hz]",
+        "total stroke [deg]",
+        &fig9,
+    )?;
     pb.inc(1);
     plots::line_chart(
         &out.join("fig10_lift_yaw_80hz.png"),
@@ -278,10 +430,61 @@ fn write_figures(out: &Path, p: &FlyParams, pred: &Predictions, opts: &SteadyOpt
         "delta2 [um]",
         "mN | mN mm",
         &[
-            Series { label: "left lift [mN]".into(), points: sweep(&|c| c.dynamic.map(|s| s.left_lift_n * 1e3)) },
-            Series { label: "yaw torque [mN mm]".into(), points: sweep(&|c| c.dynamic.map(|s| s.torque_yaw_nm * 1e6)) },
+            Series {
+                label: "left lift [mN]".into(),
+                points: sweep(&|c| c.dynamic.map(|s| s.left_lift_n * 1e3)),
+            },
+            Series {
+                label: "yaw torque [mN mm]".into(),
+                points: sweep(&|c| c.dynamic.map(|s| s.torque_yaw_nm * 1e6)),
+            },
         ],
     )?;
     pb.finish_and_clear();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reproduce_writes_targets_and_every_figure_csv() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        run(Args {
+            out: dir.path().to_path_buf(),
+            json: false,
+            calibrate: false,
+            no_plots: true,
+        })
+        .expect("reproduce");
+        let text = fs::read_to_string(dir.path().join("targets.json")).expect("targets.json");
+        let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        let rows = v.as_array().expect("array");
+        assert_eq!(rows.len(), 2 * 19);
+        for key in [
+            "preset",
+            "name",
+            "paper",
+            "model",
+            "deviation",
+            "tolerance",
+            "pass",
+        ] {
+            assert!(rows.iter().all(|r| r.get(key).is_some()), "{key}");
+        }
+        for f in [
+            "fig4_control_power.csv",
+            "fig5a_stroke_vs_delta1.csv",
+            "fig5b_fig8_fig10_control_sweep_80hz.csv",
+            "fig7_time_history_80hz.csv",
+            "fig9_frequency_response.csv",
+            "table3_80hz.csv",
+            "table4_1hz.csv",
+            "targets.md",
+        ] {
+            let body = fs::read_to_string(dir.path().join(f)).expect(f);
+            assert!(body.lines().count() > 2, "{f}");
+        }
+    }
 }
