@@ -1,7 +1,8 @@
 //! The `log` backend of a flystand process: ROS 2 console format on stdout
 //! (`[INFO] [1712345678.123456789] [fly_drive]: msg`) and forwarding to `/rosout`.
 //!
-//! Records from rustdds and ros2-client are shown at warn and above only, and are never
+//! Records from rustdds and ros2-client are shown at warn and above only (error and above with
+//! `--log-level error`), and are never
 //! forwarded to `/rosout` (rustdds logs while it writes: forwarding could recurse).
 
 use std::{
@@ -84,7 +85,8 @@ impl Log for Logger {
     fn enabled(&self, m: &Metadata) -> bool {
         let level = self.level.lock().map(|l| *l).unwrap_or(LevelFilter::Info);
         if is_middleware(m.target()) {
-            m.level() <= log::Level::Warn
+            // Middleware: warn and above, or less if the node asked for less.
+            m.level() <= level.min(LevelFilter::Warn)
         } else {
             m.level() <= level
         }
