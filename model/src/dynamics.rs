@@ -227,6 +227,18 @@ fn sin_cos_quarter(x: f64) -> (f64, f64) {
     (s, c)
 }
 
+/// sin and cos of a stroke angle: half-angle series and double-angle formulas for |x| < 2 rad
+/// (error < 1e-12), libm beyond.
+#[inline(always)]
+fn sin_cos_stroke(x: f64) -> (f64, f64) {
+    if x.abs() < 2.0 {
+        let (s, c) = sin_cos_quarter(0.5 * x);
+        (2.0 * s * c, (c - s) * (c + s))
+    } else {
+        x.sin_cos()
+    }
+}
+
 /// Eq. (11) rotation: (psi, sin psi, cos psi, sin(psi) * dpsi/dtheta).
 #[inline(always)]
 pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) {
@@ -258,7 +270,7 @@ pub(crate) fn accel(
     mid: f64,
     half: f64,
 ) -> Option<f64> {
-    let (st, ct) = theta.sin_cos();
+    let (st, ct) = sin_cos_stroke(theta);
     let (d1, g) = kinematics::inverse_raw(&k.linkage, st, ct, d2)?;
     if g.is_nan() || g <= 0.0 {
         return None;
@@ -484,6 +496,18 @@ pub fn output(p: &FlyParams, s: &FlyState, _input: &ActuatorInput) -> FlyOutput 
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn stroke_sin_cos_matches_libm() {
+        for i in -2000..=2000 {
+            let x = 3.0 * i as f64 / 2000.0;
+            let (s, c) = super::sin_cos_stroke(x);
+            assert!(
+                (s - x.sin()).abs() < 1e-11 && (c - x.cos()).abs() < 1e-11,
+                "{x}"
+            );
+        }
+    }
+
     #[test]
     fn quarter_sin_cos_matches_libm() {
         for i in 0..=1000 {
