@@ -50,12 +50,6 @@ impl Default for DriveLimits {
 /// Why a plan or the drive limits could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
-    /// The plan file could not be read.
-    #[error("plan {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
     /// The plan is not valid (unknown key, out-of-range value, impossible schedule); the
     /// message carries the line and column.
     #[error("plan {path}: {message}")]
@@ -451,6 +445,16 @@ pub enum FeedforwardSource {
     Measured,
 }
 
+impl FeedforwardSource {
+    /// The plan's (and the marks') name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FeedforwardSource::Model => "model",
+            FeedforwardSource::Measured => "measured",
+        }
+    }
+}
+
 /// Controller mode of a closed-loop section.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -741,15 +745,6 @@ impl Plan {
                 message,
             }
         })
-    }
-
-    /// Reads and validates a plan file.
-    pub fn load(path: &Path, lim: &DriveLimits) -> Result<Plan, PlanError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::from_yaml(&text, &path.display().to_string(), lim)
     }
 
     /// The settling rule of a section.

@@ -1,0 +1,566 @@
+//! The results folder of a run, rebuilt from the bag alone: `torque_map.csv`,
+//! `torque_map.json` (the controller's file format), `analysis.json`, PNG plots and
+//! `report.md` with the measured numbers beside the paper's and the model's.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use super::analysis::{self, PointResult, Run, SectionRole};
+use super::plots::{chart, Series};
+
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+/// What was written.
+#[derive(Debug, Clone, Default)]
+pub struct Written {
+    pub report: PathBuf,
+    pub torque_map_csv: PathBuf,
+    /// None when the run has no yaw and pitch characterization (or the map is not invertible).
+    pub torque_map_json: Option<PathBuf>,
+    pub plots: Vec<PathBuf>,
+    /// Why the map file was not written.
+    pub map_problem: Option<String>,
+}
+
+/// One comparison row: measured (with spread), model, paper.
+struct Cmp {
+    what: String,
+    unit: &'static str,
+    paper: Option<f64>,
+    measured: Option<(f64, f64)>,
+    model: Option<f64>,
+}
+
+fn fmt_opt(x: Option<f64>, prec: usize) -> String {
+    x.filter(|v| v.is_finite())
+        .map_or("-".into(), |v| format!("{v:.prec$}"))
+}
+
+fn at<'a>(pts: &[&'a PointResult], f: fn(&PointResult) -> f64, v: f64) -> Option<&'a PointResult> {
+    pts.iter().copied().find(|p| (f(p) - v).abs() < 1e-9)
+}
+
+/// Peak of y(x) with a parabola through the largest sample and its neighbours.
+pub fn peak(xy: &[(f64, f64)]) -> Option<f64> {
+    let k = (0..xy.len()).max_by(|&a, &b| xy[a].1.total_cmp(&xy[b].1))?;
+    if k == 0 || k + 1 == xy.len() {
+        return Some(xy[k].0);
+    }
+    let ((x0, y0), (x1, y1), (x2, y2)) = (xy[k - 1], xy[k], xy[k + 1]);
+    let d = (x0 - x1) * (x0 - x2) * (x1 - x2);
+    let a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / d;
+    let b = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / d;
+    if a >= 0.0 || !a.is_finite() {
+        return Some(x1);
+    }
+    Some((-b / (2.0 * a)).clamp(x0, x2))
+}
+
+fn comparisons(run: &Run) -> Vec<Cmp> {
+    let mut out = Vec::new();
+    let d2 = |p: &PointResult| p.inputs.delta2_m;
+    let total = |p: &PointResult| (p.left.total_rad.mean * DEG, p.left.total_rad.std * DEG);
+    let mtotal = |p: &PointResult| p.model.map(|m| m.left_total_rad * DEG);
+    if let Some((name, pts)) = analysis::section_with(run, SectionRole::Delta2) {
+        for (v, paper, label) in [(100e-6, 119.0, "+100"), (-100e-6, 144.0, "-100")] {
+            if let Some(p) = at(&pts, d2, v) {
+                out.push(Cmp {
+                    what: format!(
+                        "Table III: left total stroke, delta2 = {label} um, {:.0} Hz (`{name}`)",
+                        p.inputs.frequency_hz
+                    ),
+                    unit: "deg",
+                    paper: Some(paper),
+                    measured: Some(total(p)),
+                    model: mtotal(p),
+                });
+            }
+        }
+        if let (Some(a), Some(b)) = (at(&pts, d2, 100e-6), at(&pts, d2, -100e-6)) {
+            let s = (a.left.total_rad.sem().hypot(b.left.total_rad.sem())) * DEG;
+            out.push(Cmp {
+                what: "Table III / Fig. 8: change of total stroke over +-100 um".into(),
+                unit: "deg",
+                paper: Some(25.0),
+                measured: Some((total(b).0 - total(a).0, s)),
+                model: mtotal(b).zip(mtotal(a)).map(|(x, y)| x - y),
+            });
+            out.push(Cmp {
+                what: "Fig. 8: change of mean stroke over +-100 um ('very small')".into(),
+                unit: "deg",
+                paper: Some(0.0),
+                measured: Some((
+                    (a.left.mean_rad.mean - b.left.mean_rad.mean) * DEG,
+                    a.left.mean_rad.sem().hypot(b.left.mean_rad.sem()) * DEG,
+                )),
+                model: a
+                    .model
+                    .zip(b.model)
+                    .map(|(x, y)| (x.left_mean_rad - y.left_mean_rad) * DEG),
+            });
+        }
+        if let Some(p) = at(&pts, d2, 0.0) {
+            out.push(Cmp {
+                what: "Section III / Fig. 10: total lift at delta2 = delta3 = 0".into(),
+                unit: "mN",
+                paper: Some(1.2),
+                measured: Some((p.lift_n.mean * 1e3, p.lift_n.std * 1e3)),
+                model: p.model.map(|m| m.lift_n * 1e3),
+            });
+        }
+        let maxyaw = pts.iter().max_by(|a, b| {
+            a.torque_yaw_nm
+                .mean
+                .abs()
+                .total_cmp(&b.torque_yaw_nm.mean.abs())
+        });
+        if let Some(p) = maxyaw {
+            out.push(Cmp {
+                what: format!(
+                    "Fig. 10b: largest |yaw torque| over the sweep (at delta2 = {:.0} um)",
+                    p.inputs.delta2_m * 1e6
+                ),
+                unit: "mN mm",
+                paper: Some(1.7),
+                measured: Some((p.torque_yaw_nm.mean.abs() * 1e6, p.torque_yaw_nm.std * 1e6)),
+                model: p.model.map(|m| m.torque_yaw_nm.abs() * 1e6),
+            });
+        }
+    }
+    if let Some((name, pts)) = analysis::section_with(run, SectionRole::QuasiStatic) {
+        for (v, paper, label) in [(100e-6, 101.0, "+100"), (-100e-6, 134.0, "-100")] {
+            if let Some(p) = at(&pts, d2, v) {
+                out.push(Cmp {
+                    what: format!(
+                        "Table IV: left total stroke, delta2 = {label} um, {} Hz (`{name}`)",
+                        p.inputs.frequency_hz
+                    ),
+                    unit: "deg",
+                    paper: Some(paper),
+                    measured: Some(total(p)),
+                    model: mtotal(p),
+                });
+            }
+        }
+    }
+    if let Some((name, pts)) = analysis::section_with(run, SectionRole::Frequency) {
+        for (v, paper) in [(-100e-6, 55.0), (0.0, 80.0), (100e-6, 100.0)] {
+            let mut sel: Vec<&PointResult> = pts
+                .iter()
+                .copied()
+                .filter(|p| (p.inputs.delta2_m - v).abs() < 1e-9)
+                .collect();
+            if sel.len() < 3 {
+                continue;
+            }
+            sel.sort_by(|a, b| a.inputs.frequency_hz.total_cmp(&b.inputs.frequency_hz));
+            let meas: Vec<(f64, f64)> = sel
+                .iter()
+                .map(|p| (p.inputs.frequency_hz, p.left.total_rad.mean))
+                .collect();
+            let model: Option<Vec<(f64, f64)>> = sel
+                .iter()
+                .map(|p| p.model.map(|m| (p.inputs.frequency_hz, m.left_total_rad)))
+                .collect();
+            let step = sel[1].inputs.frequency_hz - sel[0].inputs.frequency_hz;
+            out.push(Cmp {
+                what: format!(
+                    "Fig. 9: resonance (largest total stroke), delta2 = {:.0} um (`{name}`; grid {step:.0} Hz)",
+                    v * 1e6
+                ),
+                unit: "Hz",
+                paper: Some(paper),
+                measured: peak(&meas).map(|f| (f, f64::NAN)),
+                model: model.as_deref().and_then(peak),
+            });
+        }
+    }
+    out
+}
+
+/// Writes every output of `run` into `out`.
+pub fn write_all(run: &Run, out: &Path) -> Result<Written> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut w = Written {
+        report: out.join("report.md"),
+        torque_map_csv: out.join("torque_map.csv"),
+        ..Default::default()
+    };
+    std::fs::write(&w.torque_map_csv, analysis::torque_map_csv(run))
+        .with_context(|| format!("writing {}", w.torque_map_csv.display()))?;
+    let map = analysis::torque_map(run);
+    match &map {
+        Ok(m) => {
+            let p = out.join("torque_map.json");
+            m.save(&p)?;
+            w.torque_map_json = Some(p);
+        }
+        Err(e) => w.map_problem = Some(format!("{e:#}")),
+    }
+    let json = serde_json::to_string_pretty(run)?;
+    std::fs::write(out.join("analysis.json"), json)?;
+    w.plots = plots(run, out)?;
+    let md = markdown(run, &w, map.as_ref().ok());
+    std::fs::write(&w.report, md).with_context(|| format!("writing {}", w.report.display()))?;
+    Ok(w)
+}
+
+fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let um = |p: &PointResult| p.inputs.delta2_m * 1e6;
+    if let Some((name, mut pts)) = analysis::section_with(run, SectionRole::Delta2) {
+        pts.sort_by(|a, b| a.inputs.delta2_m.total_cmp(&b.inputs.delta2_m));
+        let stat = |f: fn(&PointResult) -> (f64, f64)| -> Vec<(f64, f64, f64)> {
+            pts.iter()
+                .map(|p| {
+                    let (m, s) = f(p);
+                    (um(p), m * DEG, s * DEG)
+                })
+                .collect()
+        };
+        let model = |f: fn(&analysis::Prediction) -> f64| -> Vec<(f64, f64)> {
+            pts.iter()
+                .filter_map(|p| p.model.map(|m| (um(p), f(&m) * DEG)))
+                .collect()
+        };
+        let p = out.join("stroke_vs_delta2.png");
+        chart(
+            &p,
+            &format!("Left wing stroke vs delta2 (Figs. 8/14), section {name}"),
+            "delta2 [um]",
+            "stroke angle [deg]",
+            &[
+                Series::points(
+                    "total (measured)",
+                    stat(|p| (p.left.total_rad.mean, p.left.total_rad.std)),
+                ),
+                Series::points("max", stat(|p| (p.left.max_rad.mean, p.left.max_rad.std))),
+                Series::points(
+                    "mean",
+                    stat(|p| (p.left.mean_rad.mean, p.left.mean_rad.std)),
+                ),
+                Series::points("min", stat(|p| (p.left.min_rad.mean, p.left.min_rad.std))),
+                Series::line("total (model)", model(|m| m.left_total_rad)),
+                Series::line("max (model)", model(|m| m.left_max_rad)),
+                Series::line("mean (model)", model(|m| m.left_mean_rad)),
+                Series::line("min (model)", model(|m| m.left_min_rad)),
+            ],
+        )?;
+        files.push(p);
+        let p = out.join("lift_yaw_vs_delta2.png");
+        let lift: Vec<_> = pts
+            .iter()
+            .map(|p| (um(p), p.lift_n.mean * 1e3, p.lift_n.std * 1e3))
+            .collect();
+        let yaw: Vec<_> = pts
+            .iter()
+            .map(|p| (um(p), p.torque_yaw_nm.mean * 1e6, p.torque_yaw_nm.std * 1e6))
+            .collect();
+        chart(
+            &p,
+            &format!("Lift [mN] and yaw torque [mN mm] vs delta2 (Fig. 10), section {name}"),
+            "delta2 [um]",
+            "lift [mN] / yaw torque [mN mm]",
+            &[
+                Series::points("lift (measured)", lift),
+                Series::points("yaw torque (measured)", yaw),
+                Series::line(
+                    "lift (model)",
+                    pts.iter()
+                        .filter_map(|p| p.model.map(|m| (um(p), m.lift_n * 1e3)))
+                        .collect(),
+                ),
+                Series::line(
+                    "yaw torque (model)",
+                    pts.iter()
+                        .filter_map(|p| p.model.map(|m| (um(p), m.torque_yaw_nm * 1e6)))
+                        .collect(),
+                ),
+            ],
+        )?;
+        files.push(p);
+    }
+    if let Some((name, mut pts)) = analysis::section_with(run, SectionRole::Offset) {
+        pts.sort_by(|a, b| a.inputs.offset_m.total_cmp(&b.inputs.offset_m));
+        let x = |p: &PointResult| p.inputs.offset_m * 1e6;
+        let p = out.join("pitch_vs_offset.png");
+        chart(
+            &p,
+            &format!("Pitch torque vs power DC offset, section {name}"),
+            "power offset [um]",
+            "pitch torque [mN mm]",
+            &[
+                Series::points(
+                    "measured",
+                    pts.iter()
+                        .map(|p| {
+                            (
+                                x(p),
+                                p.torque_pitch_nm.mean * 1e6,
+                                p.torque_pitch_nm.std * 1e6,
+                            )
+                        })
+                        .collect(),
+                ),
+                Series::line(
+                    "model",
+                    pts.iter()
+                        .filter_map(|p| p.model.map(|m| (x(p), m.torque_pitch_nm * 1e6)))
+                        .collect(),
+                ),
+            ],
+        )?;
+        files.push(p);
+    }
+    if let Some((name, pts)) = analysis::section_with(run, SectionRole::Frequency) {
+        let mut d2s: Vec<f64> = pts.iter().map(|p| p.inputs.delta2_m).collect();
+        d2s.sort_by(f64::total_cmp);
+        d2s.dedup();
+        let mut series = Vec::new();
+        for v in &d2s {
+            let mut sel: Vec<&PointResult> = pts
+                .iter()
+                .copied()
+                .filter(|p| p.inputs.delta2_m == *v)
+                .collect();
+            sel.sort_by(|a, b| a.inputs.frequency_hz.total_cmp(&b.inputs.frequency_hz));
+            series.push(Series::points(
+                format!("delta2 = {:.0} um", v * 1e6),
+                sel.iter()
+                    .map(|p| {
+                        (
+                            p.inputs.frequency_hz,
+                            p.left.total_rad.mean * DEG,
+                            p.left.total_rad.std * DEG,
+                        )
+                    })
+                    .collect(),
+            ));
+            series.push(Series::line(
+                format!("model, {:.0} um", v * 1e6),
+                sel.iter()
+                    .filter_map(|p| {
+                        p.model
+                            .map(|m| (p.inputs.frequency_hz, m.left_total_rad * DEG))
+                    })
+                    .collect(),
+            ));
+        }
+        let p = out.join("frequency_response.png");
+        chart(
+            &p,
+            &format!("Left total stroke vs drive frequency (Fig. 9), section {name}"),
+            "frequency [Hz]",
+            "total stroke [deg]",
+            &series,
+        )?;
+        files.push(p);
+    }
+    for l in &run.loops {
+        let p = out.join(format!("steps_{}.png", l.section));
+        let s = |k: usize| {
+            l.samples
+                .iter()
+                .map(|r| (r[0], r[k] * 1e6))
+                .collect::<Vec<_>>()
+        };
+        chart(
+            &p,
+            &format!(
+                "Torque steps, section {} (feedforward {}, {})",
+                l.section, l.feedforward, l.mode
+            ),
+            "time [s]",
+            "torque [mN mm]",
+            &[
+                Series::line("yaw setpoint", s(1)),
+                Series::line("yaw measured", s(3)),
+                Series::line("pitch setpoint", s(2)),
+                Series::line("pitch measured", s(4)),
+            ],
+        )?;
+        files.push(p);
+    }
+    Ok(files)
+}
+
+fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::TorqueMap>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Experiment report: `{}`\n", run.plan);
+    let status = if run.complete {
+        "complete".to_string()
+    } else if let Some(r) = &run.aborted {
+        format!("**stopped early**: {r}")
+    } else {
+        "**incomplete** (no plan-end mark: the run was killed)".to_string()
+    };
+    let _ = writeln!(
+        s,
+        "Status: {status}. Completed points: {} (started but not completed: {}). Strokes recorded: {} ({} flagged invalid by the estimator). Namespace `{}`.\n",
+        run.points.len(),
+        run.incomplete_points,
+        run.strokes_total,
+        run.strokes_invalid,
+        run.namespace
+    );
+    for d in &run.damage {
+        let _ = writeln!(s, "- bag damage: {d}");
+    }
+    let _ = writeln!(
+        s,
+        "Everything here is rebuilt from the bag alone (`flystand report BAG`). Measured values are means over the measured strokes of each point, +- the standard deviation over those strokes (spread, not the error of the mean). Model values are `fly_model::steady_state` with `FlyParams::paper()` at the same inputs.\n"
+    );
+    let _ = writeln!(s, "## Paper, model and measurement\n");
+    let _ = writeln!(s, "| quantity | unit | paper | model | measured (+- spread) | measured - paper | measured - model |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for c in comparisons(run) {
+        let m = c.measured.map(|(v, e)| {
+            if e.is_finite() {
+                format!("{v:.3} +- {e:.3}")
+            } else {
+                format!("{v:.3}")
+            }
+        });
+        let dp = c.measured.zip(c.paper).map(|(m, p)| m.0 - p);
+        let dm = c.measured.zip(c.model).map(|(m, p)| m.0 - p);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            c.what,
+            c.unit,
+            fmt_opt(c.paper, 2),
+            fmt_opt(c.model, 3),
+            m.unwrap_or("-".into()),
+            fmt_opt(dp, 3),
+            fmt_opt(dm, 3)
+        );
+    }
+    let _ = writeln!(s, "\nRows appear for the sections the plan ran (a delta2 sweep at the drive frequency, a quasi-static section, a frequency sweep).\n");
+    let _ = writeln!(s, "## Torque map\n");
+    let _ = writeln!(
+        s,
+        "All open-loop points: `{}`.",
+        w.torque_map_csv
+            .file_name()
+            .map(|f| f.to_string_lossy().to_string())
+            .unwrap_or_default()
+    );
+    match (map, &w.map_problem) {
+        (Some(m), _) => {
+            let (ylo, yhi) = m.yaw.torque_range_nm();
+            let (plo, phi) = m.pitch.torque_range_nm();
+            let _ = writeln!(
+                s,
+                "The controller's map file `torque_map.json` ({:?} yaw, {} Hz, {:.0} um): yaw {:.3} .. {:.3} mN mm over {} points, pitch {:.3} .. {:.3} mN mm over {} points (the longest monotone run through 0 of each sweep). Load it with `-p torque_map_file:=<path>` on fly_controller.\n",
+                m.differential,
+                m.frequency_hz,
+                m.amplitude_m * 1e6,
+                ylo * 1e6,
+                yhi * 1e6,
+                m.yaw.inputs_m().len(),
+                plo * 1e6,
+                phi * 1e6,
+                m.pitch.inputs_m().len()
+            );
+        }
+        (None, Some(p)) => {
+            let _ = writeln!(s, "No controller map file: {p}.\n");
+        }
+        _ => {}
+    }
+    if !run.loops.is_empty() {
+        let _ = writeln!(s, "## Closed-loop torque steps\n");
+        let _ = writeln!(s, "| section | feedforward | mode | RMS error yaw, all strokes [mN mm] | pitch, all | yaw, settled window | pitch, settled window | strokes to within 10 % (mean) |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        for l in &run.loops {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} |",
+                l.section,
+                l.feedforward,
+                l.mode,
+                l.rms_all_yaw_nm * 1e6,
+                l.rms_all_pitch_nm * 1e6,
+                l.rms_settled_yaw_nm * 1e6,
+                l.rms_settled_pitch_nm * 1e6,
+                l.mean_settle_strokes
+            );
+        }
+        let model = run.loops.iter().find(|l| l.feedforward == "model");
+        let meas = run
+            .loops
+            .iter()
+            .find(|l| l.feedforward == "measured" && model.is_some_and(|m| m.mode == l.mode));
+        if let (Some(a), Some(b)) = (model, meas) {
+            let ea = a.rms_all_yaw_nm.hypot(a.rms_all_pitch_nm);
+            let eb = b.rms_all_yaw_nm.hypot(b.rms_all_pitch_nm);
+            let _ = writeln!(
+                s,
+                "\nTracking error (RMS over all strokes, yaw and pitch combined): model-only feedforward `{}` {:.4} mN mm, measured torque map `{}` {:.4} mN mm: {}.\n",
+                a.section,
+                ea * 1e6,
+                b.section,
+                eb * 1e6,
+                if eb < ea {
+                    format!("the measured map improves tracking by {:.0} %", 100.0 * (1.0 - eb / ea))
+                } else {
+                    "the measured map does NOT improve tracking here".to_string()
+                }
+            );
+        }
+    }
+    let _ = writeln!(s, "## Points\n");
+    let _ = writeln!(s, "| section | # | f [Hz] | offset [um] | delta2 [um] | delta3 [um] | settled (strokes) | n | left total [deg] | model | right total [deg] | lift [mN] | model | yaw [mN mm] | model | pitch [mN mm] | model |");
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for p in run.points.iter().filter(|p| p.inputs.is_open_loop()) {
+        let i = &p.inputs;
+        let m = p.model;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {} ({}) | {} | {:.2} +- {:.2} | {} | {:.2} +- {:.2} | {:.4} +- {:.4} | {} | {:.4} +- {:.4} | {} | {:.4} +- {:.4} | {} |",
+            p.section,
+            p.index,
+            i.frequency_hz,
+            i.offset_m * 1e6,
+            i.delta2_m * 1e6,
+            i.delta3_m * 1e6,
+            if p.settled { "yes" } else { "**no**" },
+            p.settle_strokes,
+            p.lift_n.n,
+            p.left.total_rad.mean * DEG,
+            p.left.total_rad.std * DEG,
+            fmt_opt(m.map(|m| m.left_total_rad * DEG), 2),
+            p.right.total_rad.mean * DEG,
+            p.right.total_rad.std * DEG,
+            p.lift_n.mean * 1e3,
+            p.lift_n.std * 1e3,
+            fmt_opt(m.map(|m| m.lift_n * 1e3), 4),
+            p.torque_yaw_nm.mean * 1e6,
+            p.torque_yaw_nm.std * 1e6,
+            fmt_opt(m.map(|m| m.torque_yaw_nm * 1e6), 4),
+            p.torque_pitch_nm.mean * 1e6,
+            p.torque_pitch_nm.std * 1e6,
+            fmt_opt(m.map(|m| m.torque_pitch_nm * 1e6), 4),
+        );
+    }
+    let _ = writeln!(s, "\n## Plots\n");
+    for p in &w.plots {
+        if let Some(f) = p.file_name() {
+            let f = f.to_string_lossy();
+            let _ = writeln!(s, "![{f}]({f})");
+        }
+    }
+    if !run.plan_yaml.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n## Plan (from the bag)\n\n```yaml\n{}\n```",
+            run.plan_yaml.trim_end()
+        );
+    }
+    s
+}

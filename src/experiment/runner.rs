@@ -1,0 +1,769 @@
+//! The runner: drives the stand through topics and parameters only, as an operator's script
+//! would. Per point: the setpoint goes out (`actuator_setpoint` in open loop, `torque_setpoint`
+//! in closed loop), settling is detected on `stroke` (two consecutive windows agree within the
+//! plan's tolerances, counted only once `drive/state` shows the drive at its targets), then the
+//! plan's strokes are measured; `experiment/event` marks carry the schedule into the bag.
+//! The controller runs as its own process so a closed-loop section can restart it with
+//! `mode` and `torque_map_file` (the map measured by the earlier sections of the same run).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use fly_msgs::fly::{
+    DriveCommand, DriveState, ExperimentEvent, StrokeEstimate, TorqueSensorStatus,
+};
+use fly_msgs::geometry_msgs::{Vector3, Vector3Stamped};
+use fly_msgs::std_msgs::{Empty, Header};
+use fly_msgs::topics;
+use fly_node::{FlyNode, NodeBuilder, Pub, Sub};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::analysis::{self, Inputs, Marks, PointResult, Run};
+use super::plan::{FeedforwardSource, Plan, Point, Section, SectionBody, Settle};
+use crate::cli::launch::{self, describe, NodeSet};
+
+/// How to run a plan.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Results folder (the bag goes to `<out>/bag`).
+    pub out: PathBuf,
+    /// The stand's parameter file.
+    pub params_file: PathBuf,
+    /// Namespace of the stand.
+    pub namespace: String,
+    /// Drive, plant, torque sensor and estimator are already running: start only the
+    /// recorder and the controller.
+    pub use_running: bool,
+    /// Folder of the node executables (default: beside this executable).
+    pub exe_dir: Option<PathBuf>,
+    /// fly_drive's `real_time_factor` (None: the parameter file's).
+    pub real_time_factor: Option<f64>,
+    /// Wait this long for the stand's first stroke [s].
+    pub startup_timeout_s: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ending {
+    /// Every point done.
+    Complete,
+    /// Ctrl-C / SIGTERM.
+    Interrupted,
+    /// A node exited mid-run (its name and how).
+    NodeDied(String),
+    /// The stand stopped answering or a publish failed.
+    Failed(String),
+}
+
+/// What the run produced.
+#[derive(Debug)]
+pub struct Outcome {
+    pub ending: Ending,
+    pub bag: PathBuf,
+    pub points_done: usize,
+}
+
+enum Stop {
+    Interrupted,
+    Died(String),
+    Failed(String),
+}
+
+impl From<Stop> for Ending {
+    fn from(s: Stop) -> Ending {
+        match s {
+            Stop::Interrupted => Ending::Interrupted,
+            Stop::Died(m) => Ending::NodeDied(m),
+            Stop::Failed(m) => Ending::Failed(m),
+        }
+    }
+}
+
+/// The controller configuration a section needs.
+#[derive(Debug, Clone, PartialEq)]
+struct CtlConfig {
+    mode: &'static str,
+    map_file: Option<PathBuf>,
+}
+
+struct Stand {
+    sets: Vec<NodeSet>,
+    controller: Option<NodeSet>,
+    ctl_config: Option<CtlConfig>,
+    launch_args: launch::Args,
+}
+
+impl Stand {
+    fn poll(&mut self) -> Option<String> {
+        for s in self.sets.iter_mut().chain(self.controller.iter_mut()) {
+            if let Some((name, st)) = s.poll() {
+                return Some(format!("{name} {}", describe(st)));
+            }
+        }
+        None
+    }
+
+    fn start_controller(&mut self, cfg: CtlConfig) -> Result<()> {
+        if self.ctl_config.as_ref() == Some(&cfg) {
+            return Ok(());
+        }
+        if let Some(mut c) = self.controller.take() {
+            c.stop_all();
+        }
+        let mut args = self.launch_args.clone();
+        args.nodes = vec!["fly_controller".into()];
+        args.record = None;
+        args.ros_args
+            .extend(["-p".into(), format!("fly_controller:mode:={}", cfg.mode)]);
+        if let Some(f) = &cfg.map_file {
+            args.ros_args.extend([
+                "-p".into(),
+                format!("fly_controller:torque_map_file:={}", f.display()),
+            ]);
+        }
+        self.controller = Some(NodeSet::start(&args)?);
+        self.ctl_config = Some(cfg);
+        Ok(())
+    }
+
+    fn stop(&mut self) {
+        if let Some(mut c) = self.controller.take() {
+            c.stop_all();
+        }
+        // Recorder last (it was started first in its set; sets stop in reverse).
+        while let Some(mut s) = self.sets.pop() {
+            s.stop_all();
+        }
+    }
+}
+
+struct Io {
+    node: FlyNode,
+    events: Pub<ExperimentEvent>,
+    actuator: Pub<DriveCommand>,
+    torque: Pub<Vector3Stamped>,
+    tare: Pub<Empty>,
+    strokes: Sub<StrokeEstimate>,
+    drive: Sub<DriveState>,
+    sensor: Sub<TorqueSensorStatus>,
+    last_drive: Option<DriveState>,
+    plan_name: String,
+}
+
+fn header(node: &FlyNode) -> Header {
+    Header {
+        stamp: fly_msgs::builtin_interfaces::Time::from_nanos(node.clock().now_ns()),
+        frame_id: String::new(),
+    }
+}
+
+impl Io {
+    fn event(
+        &self,
+        kind: u8,
+        section: &str,
+        index: u32,
+        p: Option<&Point>,
+        detail: String,
+    ) -> Result<(), Stop> {
+        let nan = f64::NAN;
+        let p = p.copied().unwrap_or(Point {
+            frequency_hz: nan,
+            amplitude_m: nan,
+            offset_m: nan,
+            delta2_m: nan,
+            delta3_m: nan,
+            setpoint_yaw_nm: nan,
+            setpoint_pitch_nm: nan,
+        });
+        let e = ExperimentEvent {
+            header: header(&self.node),
+            kind,
+            plan: self.plan_name.clone(),
+            section: section.to_string(),
+            point_index: index,
+            power_frequency_hz: p.frequency_hz,
+            power_amplitude_m: p.amplitude_m,
+            power_offset_m: p.offset_m,
+            delta2_m: p.delta2_m,
+            delta3_m: p.delta3_m,
+            setpoint_yaw_nm: p.setpoint_yaw_nm,
+            setpoint_pitch_nm: p.setpoint_pitch_nm,
+            detail,
+        };
+        self.events
+            .publish(e)
+            .map_err(|e| Stop::Failed(e.to_string()))
+    }
+
+    fn drain_drive(&mut self) {
+        while let Ok(Some((s, _))) = self.drive.try_recv() {
+            self.last_drive = Some(s);
+        }
+    }
+
+    /// The drive reports the point's values as its targets and has ramped to them.
+    fn drive_at(&self, p: &Point) -> bool {
+        let Some(d) = &self.last_drive else {
+            return false;
+        };
+        let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol;
+        let m = 1e-9;
+        d.state == DriveState::STATE_RUNNING
+            && close(d.target_power_frequency_hz, p.frequency_hz, 1e-6)
+            && close(d.target_power_amplitude_m, p.amplitude_m, m)
+            && close(d.target_power_offset_m, p.offset_m, m)
+            && close(d.target_delta2_m, p.delta2_m, m)
+            && close(d.target_delta3_m, p.delta3_m, m)
+            && close(d.power_frequency_hz, d.target_power_frequency_hz, 1e-6)
+            && close(d.power_amplitude_m, d.target_power_amplitude_m, m)
+            && close(d.power_offset_m, d.target_power_offset_m, m)
+            && close(d.delta2_m, d.target_delta2_m, m)
+            && close(d.delta3_m, d.target_delta3_m, m)
+    }
+
+    fn send_actuators(&self, p: &Point) -> Result<(), Stop> {
+        let c = DriveCommand {
+            header: header(&self.node),
+            fields: DriveCommand::SET_ALL,
+            power_frequency_hz: p.frequency_hz,
+            power_amplitude_m: p.amplitude_m,
+            power_offset_m: p.offset_m,
+            delta2_m: p.delta2_m,
+            delta3_m: p.delta3_m,
+        };
+        self.actuator
+            .publish(c)
+            .map_err(|e| Stop::Failed(e.to_string()))
+    }
+
+    fn send_torque(&self, p: &Point) -> Result<(), Stop> {
+        let mut h = header(&self.node);
+        h.frame_id = "body".into();
+        let v = Vector3Stamped {
+            header: h,
+            vector: Vector3 {
+                x: 0.0,
+                y: p.setpoint_pitch_nm,
+                z: p.setpoint_yaw_nm,
+            },
+        };
+        self.torque
+            .publish(v)
+            .map_err(|e| Stop::Failed(e.to_string()))
+    }
+}
+
+/// Settling detector: means of the last two windows of `w` strokes agree within tolerance.
+pub struct Settler {
+    settle: Settle,
+    values: Vec<[f64; 6]>,
+}
+
+impl Settler {
+    pub fn new(settle: Settle) -> Self {
+        Settler {
+            settle,
+            values: Vec::new(),
+        }
+    }
+
+    /// Adds a stroke (invalid ones are skipped); true once settled.
+    pub fn push(&mut self, s: &StrokeEstimate) -> bool {
+        if s.valid {
+            self.values.push([
+                s.left.total_rad,
+                s.left.mean_rad,
+                s.right.total_rad,
+                s.right.mean_rad,
+                s.torque_yaw_nm,
+                s.torque_pitch_nm,
+            ]);
+        }
+        self.settled()
+    }
+
+    /// Both windows full and their means within the tolerances.
+    pub fn settled(&self) -> bool {
+        let w = self.settle.window_strokes.0 as usize;
+        let n = self.values.len();
+        if n < 2 * w {
+            return false;
+        }
+        let mean = |from: usize, k: usize| {
+            self.values[from..from + w]
+                .iter()
+                .map(|v| v[k])
+                .sum::<f64>()
+                / w as f64
+        };
+        (0..6).all(|k| {
+            let tol = if k < 4 {
+                self.settle.stroke_tol_rad.0
+            } else {
+                self.settle.torque_tol_nm.0
+            };
+            (mean(n - w, k) - mean(n - 2 * w, k)).abs() < tol
+        })
+    }
+
+    pub fn clear(&mut self) {
+        self.values.clear();
+    }
+}
+
+struct Runner<'a> {
+    plan: &'a Plan,
+    io: Io,
+    stand: Stand,
+    opts: &'a Options,
+    bar: ProgressBar,
+    live: Vec<PointResult>,
+    stroke_timeout: Duration,
+}
+
+impl Runner<'_> {
+    /// The next stroke, watching for Ctrl-C, node deaths and a silent stand.
+    async fn stroke(
+        &mut self,
+        period_s: f64,
+        resend: Option<&Point>,
+    ) -> Result<StrokeEstimate, Stop> {
+        let limit = self.stroke_timeout + Duration::from_secs_f64(3.0 * period_s);
+        let deadline = Instant::now() + limit;
+        let shutdown = self.io.node.shutdown();
+        let mut last_send = Instant::now();
+        loop {
+            if let Some(p) = resend {
+                // No stroke for a while (e.g. a command lost while the controller came up).
+                if last_send.elapsed() > Duration::from_secs(1) {
+                    self.io.send_actuators(p)?;
+                    last_send = Instant::now();
+                }
+            }
+            if shutdown.is_triggered() {
+                return Err(Stop::Interrupted);
+            }
+            if let Some(d) = self.stand.poll() {
+                return Err(Stop::Died(d));
+            }
+            if Instant::now() > deadline {
+                return Err(Stop::Failed(format!(
+                    "no {} from fly_estimator for {:.1} s",
+                    self.io.strokes.topic(),
+                    limit.as_secs_f64()
+                )));
+            }
+            tokio::select! {
+                _ = shutdown.wait() => return Err(Stop::Interrupted),
+                r = self.io.strokes.recv() => match r {
+                    Ok((s, _)) => {
+                        self.io.drain_drive();
+                        self.stroke_timeout = Duration::from_secs(5);
+                        return Ok(s);
+                    }
+                    Err(e) => return Err(Stop::Failed(e.to_string())),
+                },
+                _ = tokio::time::sleep(Duration::from_millis(100)) => {}
+            }
+        }
+    }
+
+    fn live_run(&self) -> Run {
+        Run {
+            plan: self.plan.name.clone(),
+            plan_yaml: String::new(),
+            namespace: self.opts.namespace.clone(),
+            sections: self.plan.sections.iter().map(|s| s.name.clone()).collect(),
+            points: self.live.clone(),
+            loops: Vec::new(),
+            complete: false,
+            aborted: None,
+            incomplete_points: 0,
+            strokes_total: 0,
+            strokes_invalid: 0,
+            damage: Vec::new(),
+        }
+    }
+
+    async fn section(&mut self, s: &Section) -> Result<(), Stop> {
+        let points = self.plan.points(s);
+        let settle = self.plan.settle_of(s);
+        let measure = self.plan.measure_of(s).0 as usize;
+        let (hold, closed) = match &s.body {
+            SectionBody::Sweep(_) => {
+                self.controller(CtlConfig {
+                    mode: "open_loop",
+                    map_file: None,
+                })?;
+                (None, None)
+            }
+            SectionBody::ClosedLoop(c) => {
+                // The controller commands the control actuators and the offset; bring the
+                // power drive to the plan's frequency and amplitude first, in open loop.
+                self.controller(CtlConfig {
+                    mode: "open_loop",
+                    map_file: None,
+                })?;
+                let d = &self.plan.drive;
+                let base = Point {
+                    frequency_hz: d.frequency_hz.0,
+                    amplitude_m: d.amplitude_m.0,
+                    offset_m: 0.0,
+                    delta2_m: 0.0,
+                    delta3_m: 0.0,
+                    setpoint_yaw_nm: f64::NAN,
+                    setpoint_pitch_nm: f64::NAN,
+                };
+                self.io.send_actuators(&base)?;
+                let mut n = 0;
+                while !self.io.drive_at(&base) && n < settle.max_strokes.0 {
+                    self.stroke(1.0 / base.frequency_hz, Some(&base)).await?;
+                    n += 1;
+                }
+                let map_file = match c.feedforward {
+                    FeedforwardSource::Model => None,
+                    FeedforwardSource::Measured => {
+                        let map = analysis::torque_map(&self.live_run())
+                            .map_err(|e| Stop::Failed(format!("section `{}`: {e:#}", s.name)))?;
+                        let f = self.opts.out.join("torque_map.json");
+                        map.save(&f).map_err(|e| Stop::Failed(e.to_string()))?;
+                        Some(f)
+                    }
+                };
+                self.controller(CtlConfig {
+                    mode: c.mode.parameter(),
+                    map_file,
+                })?;
+                (
+                    Some(c.hold_strokes.0 as usize),
+                    Some((c.feedforward, c.mode)),
+                )
+            }
+        };
+        for (k, p) in points.iter().enumerate() {
+            let idx = k as u32;
+            let start_detail = match closed {
+                Some((ff, mode)) => format!("feedforward={} mode={}", ff.name(), mode.parameter()),
+                None => String::new(),
+            };
+            self.io.event(
+                ExperimentEvent::KIND_POINT_START,
+                &s.name,
+                idx,
+                Some(p),
+                start_detail,
+            )?;
+            let open = closed.is_none();
+            if open {
+                self.io.send_actuators(p)?;
+            } else {
+                self.io.send_torque(p)?;
+            }
+            let period = 1.0 / p.frequency_hz;
+            let mut settler = Settler::new(settle);
+            let mut n = 0usize;
+            let mut hold_first = None;
+            let mut settled = false;
+            let max = settle.max_strokes.0 as usize;
+            let label = format!("{} #{}", s.name, k);
+            // Settling (open loop) or the first part of the hold (closed loop).
+            loop {
+                let st = self.stroke(period, open.then_some(p)).await?;
+                n += 1;
+                hold_first.get_or_insert(st.cycle);
+                if open && !self.io.drive_at(p) {
+                    settler.clear();
+                    if n % 20 == 0 {
+                        self.io.send_actuators(p)?; // the controller may have missed it
+                    }
+                } else if settler.push(&st) && !settled {
+                    settled = true;
+                }
+                self.bar
+                    .set_message(format!("{label}: settling, stroke {n}"));
+                let done = match hold {
+                    None => settled || n >= max,
+                    Some(h) => n + measure >= h,
+                };
+                if done {
+                    break;
+                }
+            }
+            let settle_strokes = n as u64;
+            self.io.event(
+                ExperimentEvent::KIND_POINT_SETTLED,
+                &s.name,
+                idx,
+                Some(p),
+                format!("settled={settled} settle_strokes={settle_strokes}"),
+            )?;
+            let mut measured = Vec::with_capacity(measure);
+            while measured.len() < measure {
+                let st = self.stroke(period, None).await?;
+                self.bar.set_message(format!(
+                    "{label}: measuring {}/{measure}",
+                    measured.len() + 1
+                ));
+                measured.push(st);
+            }
+            let marks = Marks {
+                settled,
+                settle_strokes,
+                hold_first_cycle: hold_first.unwrap_or(0),
+                first_cycle: measured.first().map_or(0, |s| s.cycle),
+                last_cycle: measured.last().map_or(0, |s| s.cycle),
+            };
+            self.io.event(
+                ExperimentEvent::KIND_POINT_END,
+                &s.name,
+                idx,
+                Some(p),
+                marks.detail(),
+            )?;
+            let refs: Vec<&StrokeEstimate> = measured.iter().collect();
+            self.live.push(analysis::point_result(
+                &s.name,
+                idx,
+                inputs_of(p),
+                marks,
+                &refs,
+                false,
+            ));
+            self.bar.inc(1);
+            if !settled && open {
+                self.bar.println(format!(
+                    "warning: {label} did not settle within {max} strokes; measured anyway"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn controller(&mut self, cfg: CtlConfig) -> Result<(), Stop> {
+        let restart = self.stand.ctl_config.as_ref() != Some(&cfg);
+        self.stand
+            .start_controller(cfg)
+            .map_err(|e| Stop::Failed(format!("starting fly_controller: {e:#}")))?;
+        if restart {
+            self.io.last_drive = None;
+            let deadline = Instant::now() + Duration::from_secs_f64(self.opts.startup_timeout_s);
+            loop {
+                let ros = self.io.node.ros_node();
+                let a = self.io.actuator.inner().get_subscription_count(ros);
+                let t = self.io.torque.inner().get_subscription_count(ros);
+                if a > 0 && t > 0 {
+                    break;
+                }
+                if let Some(d) = self.stand.poll() {
+                    return Err(Stop::Died(d));
+                }
+                if Instant::now() > deadline {
+                    return Err(Stop::Failed(
+                        "fly_controller did not subscribe to actuator_setpoint and torque_setpoint in time".into(),
+                    ));
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn inputs_of(p: &Point) -> Inputs {
+    Inputs {
+        frequency_hz: p.frequency_hz,
+        amplitude_m: p.amplitude_m,
+        offset_m: p.offset_m,
+        delta2_m: p.delta2_m,
+        delta3_m: p.delta3_m,
+        setpoint_yaw_nm: p.setpoint_yaw_nm,
+        setpoint_pitch_nm: p.setpoint_pitch_nm,
+    }
+}
+
+/// Runs `plan` (its text goes into the plan-start mark) and records it into `<out>/bag`.
+pub fn run(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outcome> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    rt.block_on(run_async(plan, plan_text, opts))
+}
+
+async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outcome> {
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("creating {}", opts.out.display()))?;
+    let bag = opts.out.join("bag");
+    if bag.exists() {
+        bail!(
+            "{} exists already: give a fresh --out folder",
+            bag.display()
+        );
+    }
+    let mut ros_args = vec!["--log-level".to_string(), "warn".to_string()];
+    if let Some(rtf) = opts.real_time_factor {
+        ros_args.extend(["-p".into(), format!("fly_drive:real_time_factor:={rtf}")]);
+    }
+    let launch_args = launch::Args {
+        params_file: opts.params_file.clone(),
+        nodes: if opts.use_running {
+            vec![]
+        } else {
+            launch::STAND_NODES
+                .iter()
+                .filter(|n| **n != "fly_controller")
+                .map(|n| n.to_string())
+                .collect()
+        },
+        namespace: opts.namespace.clone(),
+        record: Some(bag.clone()),
+        exe_dir: opts.exe_dir.clone(),
+        log_dir: Some(opts.out.join("logs")),
+        ros_args,
+    };
+    let stand = Stand {
+        sets: vec![NodeSet::start(&launch_args)?],
+        controller: None,
+        ctl_config: None,
+        launch_args,
+    };
+    let node = NodeBuilder::new("flystand_experiment")
+        .namespace(&opts.namespace)
+        .args(["--ros-args", "--log-level", "warn"])
+        .build()
+        .context("starting the experiment's ROS 2 node")?;
+    let mut node = node;
+    let io = Io {
+        events: node.publisher(&topics::EXPERIMENT_EVENT)?,
+        actuator: node.publisher(&topics::ACTUATOR_SETPOINT)?,
+        torque: node.publisher(&topics::TORQUE_SETPOINT)?,
+        tare: node.publisher(&topics::TORQUE_SENSOR_TARE)?,
+        strokes: node.subscription(&topics::STROKE)?,
+        drive: node.subscription(&topics::DRIVE_STATE)?,
+        sensor: node.subscription(&topics::TORQUE_SENSOR_STATUS)?,
+        node,
+        last_drive: None,
+        plan_name: plan.name.clone(),
+    };
+    let bar = ProgressBar::new(plan.point_count() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} points  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let mut r = Runner {
+        plan,
+        io,
+        stand,
+        opts,
+        bar,
+        live: Vec::new(),
+        stroke_timeout: Duration::from_secs_f64(opts.startup_timeout_s),
+    };
+    let result = body(&mut r, plan_text).await;
+    let ending = match result {
+        Ok(()) => {
+            let _ =
+                r.io.event(ExperimentEvent::KIND_PLAN_END, "", 0, None, String::new());
+            Ending::Complete
+        }
+        Err(stop) => {
+            let ending: Ending = stop.into();
+            let why = match &ending {
+                Ending::Interrupted => "interrupted (Ctrl-C)".to_string(),
+                Ending::NodeDied(m) => format!("node died: {m}"),
+                Ending::Failed(m) => m.clone(),
+                Ending::Complete => String::new(),
+            };
+            let _ = r.io.event(ExperimentEvent::KIND_ABORTED, "", 0, None, why);
+            ending
+        }
+    };
+    r.bar.finish_and_clear();
+    // Give the recorder the last marks (reliable, transient-local) before it is stopped.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    r.stand.stop();
+    Ok(Outcome {
+        ending,
+        bag,
+        points_done: r.live.len(),
+    })
+}
+
+async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
+    // The stand is up when strokes arrive (the drive starts at zero amplitude: wait for the
+    // controller's first forwarded command to move it, so start the controller first).
+    r.controller(CtlConfig {
+        mode: "open_loop",
+        map_file: None,
+    })?;
+    let up = Duration::from_secs_f64(r.opts.startup_timeout_s);
+    let ns_events = r.io.events.topic().to_string();
+    let matched = {
+        let io = &mut r.io;
+        let deadline = Instant::now() + up;
+        loop {
+            let n = io.events.inner().get_subscription_count(io.node.ros_node());
+            if n > 0 || Instant::now() > deadline {
+                break n > 0;
+            }
+            if let Some(d) = r.stand.poll() {
+                return Err(Stop::Died(d));
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    };
+    if !matched {
+        return Err(Stop::Failed(format!(
+            "fly_recorder did not subscribe to {ns_events} within {:.0} s",
+            up.as_secs_f64()
+        )));
+    }
+    r.io.event(
+        ExperimentEvent::KIND_PLAN_START,
+        "",
+        0,
+        None,
+        plan_text.to_string(),
+    )?;
+    // Tare the torque sensor with the wings at rest (the drive starts at zero amplitude).
+    let mut before = None;
+    let deadline = Instant::now() + up;
+    while before.is_none() && Instant::now() < deadline {
+        while let Ok(Some((s, _))) = r.io.sensor.try_recv() {
+            before = Some(s.tare_count);
+        }
+        if let Some(d) = r.stand.poll() {
+            return Err(Stop::Died(d));
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let Some(before) = before else {
+        return Err(Stop::Failed(format!(
+            "no {} within {:.0} s: is fly_torque_sensor running?",
+            topics::TORQUE_SENSOR_STATUS.resolve(&r.opts.namespace),
+            up.as_secs_f64()
+        )));
+    };
+    r.io.tare
+        .publish(Empty::default())
+        .map_err(|e| Stop::Failed(e.to_string()))?;
+    let mut tared = false;
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !tared && Instant::now() < deadline {
+        while let Ok(Some((s, _))) = r.io.sensor.try_recv() {
+            tared |= s.tare_count > before;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    if !tared {
+        r.bar
+            .println("warning: the torque sensor did not confirm the tare within 5 s");
+    }
+    for s in &r.plan.sections {
+        r.section(s).await?;
+    }
+    Ok(())
+}
