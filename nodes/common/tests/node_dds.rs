@@ -303,3 +303,57 @@ async fn demo_node_live_parameters_diagnostics_and_sigterm() {
     );
     assert!(stdout.contains("stopped cleanly"), "{stdout}");
 }
+
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` still finds peers on this host (loopback).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn localhost_discovery_range_finds_local_peers() {
+    assert_private_netns();
+    let build = |name: &str| {
+        NodeBuilder::new(name)
+            .args(["--ros-args", "-r", "__ns:=/t_localhost"])
+            .env([("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")])
+            .build()
+            .expect("node starts")
+    };
+    let mut a = build("lh_pub");
+    let mut b = build("lh_sub");
+    assert_eq!(
+        a.config().discovery.range,
+        fly_node::DiscoveryRange::Localhost
+    );
+    let p = a.publisher::<JointState>(&topics::WING_ANGLE).unwrap();
+    let s = b.subscription::<JointState>(&topics::WING_ANGLE).unwrap();
+    tokio::time::timeout(TIMEOUT, p.inner().wait_for_subscription(a.ros_node()))
+        .await
+        .expect("matched over loopback");
+    p.publish(joint_state(0.125)).unwrap();
+    let (got, _) = tokio::time::timeout(TIMEOUT, s.recv())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(got.position[0], 0.125);
+}
+
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE=OFF`: the participant starts but advertises nothing, so a
+/// normal participant does not discover it within a generous window (a bounded absence check).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn off_discovery_range_is_not_discovered() {
+    assert_private_netns();
+    let mut hidden = NodeBuilder::new("off_pub")
+        .args(["--ros-args", "-r", "__ns:=/t_off"])
+        .env([("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")])
+        .build()
+        .expect("node starts with discovery off");
+    let _p = hidden.publisher::<JointState>(&topics::WING_ANGLE).unwrap();
+    let seeker = node("off_seeker", "/t_off", &[]);
+    let dp = seeker.context().domain_participant();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(4) {
+        assert_eq!(
+            raw::discovered_writers(&dp, "/t_off/wing_angle"),
+            0,
+            "a participant with discovery OFF was discovered"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
