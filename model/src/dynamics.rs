@@ -325,6 +325,71 @@ pub(crate) fn reversal(t0: f64, o0: f64, o1: f64, h: f64) -> Option<(bool, f64)>
     }
 }
 
+/// RK4 of both wings with their stages interleaved (two independent dependency chains keep the
+/// core busy), input held over the step. Same arithmetic as `rk4_wing` per wing.
+#[inline(always)]
+fn rk4_pair(
+    k: &Consts,
+    l: &WingState,
+    r: &WingState,
+    d1: f64,
+    d2: f64,
+    d3: f64,
+    h: f64,
+) -> Option<[(f64, f64); 2]> {
+    let (ml, hl, mr, hr) = (l.mid_rad(), l.half_rad(), r.mid_rad(), r.half_rad());
+    let (tl0, ol0, tr0, or0) = (l.theta_rad, l.omega_rad_s, r.theta_rad, r.omega_rad_s);
+    let al1 = accel(k, tl0, ol0, d1, d2, ml, hl);
+    let ar1 = accel(k, tr0, or0, d1, d3, mr, hr);
+    let (al1, ar1) = (al1?, ar1?);
+    let (tl1, ol1, tr1, or1) = (
+        tl0 + 0.5 * h * ol0,
+        ol0 + 0.5 * h * al1,
+        tr0 + 0.5 * h * or0,
+        or0 + 0.5 * h * ar1,
+    );
+    let al2 = accel(k, tl1, ol1, d1, d2, ml, hl);
+    let ar2 = accel(k, tr1, or1, d1, d3, mr, hr);
+    let (al2, ar2) = (al2?, ar2?);
+    let (tl2, ol2, tr2, or2) = (
+        tl0 + 0.5 * h * ol1,
+        ol0 + 0.5 * h * al2,
+        tr0 + 0.5 * h * or1,
+        or0 + 0.5 * h * ar2,
+    );
+    let al3 = accel(k, tl2, ol2, d1, d2, ml, hl);
+    let ar3 = accel(k, tr2, or2, d1, d3, mr, hr);
+    let (al3, ar3) = (al3?, ar3?);
+    let (tl3, ol3, tr3, or3) = (tl0 + h * ol2, ol0 + h * al3, tr0 + h * or2, or0 + h * ar3);
+    let al4 = accel(k, tl3, ol3, d1, d2, ml, hl);
+    let ar4 = accel(k, tr3, or3, d1, d3, mr, hr);
+    let (al4, ar4) = (al4?, ar4?);
+    let left = (
+        tl0 + h / 6.0 * (ol0 + 2.0 * ol1 + 2.0 * ol2 + ol3),
+        ol0 + h / 6.0 * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
+    );
+    let right = (
+        tr0 + h / 6.0 * (or0 + 2.0 * or1 + 2.0 * or2 + or3),
+        or0 + h / 6.0 * (ar1 + 2.0 * ar2 + 2.0 * ar3 + ar4),
+    );
+    let ok = |(t, o): (f64, f64)| t.is_finite() && o.is_finite();
+    (ok(left) && ok(right)).then_some([left, right])
+}
+
+/// Stores a step's result and the stroke extreme it passed, if any.
+#[inline(always)]
+fn commit(w: &mut WingState, (theta, omega): (f64, f64), h: f64) {
+    if let Some((is_max, ext)) = reversal(w.theta_rad, w.omega_rad_s, omega, h) {
+        if is_max {
+            w.last_max_rad = ext;
+        } else {
+            w.last_min_rad = ext;
+        }
+    }
+    w.theta_rad = theta;
+    w.omega_rad_s = omega;
+}
+
 /// Advances one wing; on failure the wing is left unchanged.
 #[inline(always)]
 pub(crate) fn advance_wing(
@@ -339,15 +404,7 @@ pub(crate) fn advance_wing(
         return Err(linkage_error(k, w.theta_rad, d2, side));
     };
     let rev = reversal(w.theta_rad, w.omega_rad_s, omega, h);
-    if let Some((is_max, ext)) = rev {
-        if is_max {
-            w.last_max_rad = ext;
-        } else {
-            w.last_min_rad = ext;
-        }
-    }
-    w.theta_rad = theta;
-    w.omega_rad_s = omega;
+    commit(w, (theta, omega), h);
     Ok(rev)
 }
 
@@ -379,8 +436,25 @@ pub fn step(
     let k = Consts::new(p);
     let d1 = [input.delta1_m; 3];
     let mut next = *s;
-    advance_wing(&k, &mut next.left, d1, input.delta2_m, dt_s, Side::Left)?;
-    advance_wing(&k, &mut next.right, d1, input.delta3_m, dt_s, Side::Right)?;
+    match rk4_pair(
+        &k,
+        &s.left,
+        &s.right,
+        input.delta1_m,
+        input.delta2_m,
+        input.delta3_m,
+        dt_s,
+    ) {
+        Some([l, r]) => {
+            commit(&mut next.left, l, dt_s);
+            commit(&mut next.right, r, dt_s);
+        }
+        None => {
+            // Find which wing failed, for the error.
+            advance_wing(&k, &mut next.left, d1, input.delta2_m, dt_s, Side::Left)?;
+            advance_wing(&k, &mut next.right, d1, input.delta3_m, dt_s, Side::Right)?;
+        }
+    }
     *s = next;
     Ok(())
 }
@@ -496,6 +570,44 @@ pub fn output(p: &FlyParams, s: &FlyState, _input: &ActuatorInput) -> FlyOutput 
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn interleaved_pair_step_equals_the_single_wing_step() {
+        use super::*;
+        let p = FlyParams::paper();
+        let k = Consts::new(&p);
+        let mut pair = FlyState::rest(&p);
+        let mut single = pair;
+        for i in 0..3000 {
+            let t = i as f64 * p.step_s;
+            let input = ActuatorInput {
+                delta1_m: 3e-4 * (500.0 * t).sin(),
+                delta2_m: -8e-5,
+                delta3_m: 6e-5,
+            };
+            step(&p, &mut pair, &input, p.step_s).expect("pair");
+            let d1 = [input.delta1_m; 3];
+            advance_wing(
+                &k,
+                &mut single.left,
+                d1,
+                input.delta2_m,
+                p.step_s,
+                Side::Left,
+            )
+            .expect("left");
+            advance_wing(
+                &k,
+                &mut single.right,
+                d1,
+                input.delta3_m,
+                p.step_s,
+                Side::Right,
+            )
+            .expect("right");
+        }
+        assert_eq!(pair, single);
+    }
+
     #[test]
     fn stroke_sin_cos_matches_libm() {
         for i in -2000..=2000 {
