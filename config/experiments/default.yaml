@@ -19,7 +19,7 @@ sections:
       differential_m: {from: -100.0e-6, to: 100.0e-6, steps: 11}
   - name: pitch_offset
     sweep:
-      offset_m: {from: -100.0e-6, to: 100.0e-6, steps: 11}
+      offset_m: {from: -50.0e-6, to: 50.0e-6, steps: 11}
   - name: frequency
     measure_strokes: 20
     sweep:

@@ -11,7 +11,7 @@ sections:
       delta2_m: [-100.0e-6, 0.0, 100.0e-6]
   - name: pitch_offset
     sweep:
-      offset_m: [-100.0e-6, 0.0, 100.0e-6]
+      offset_m: [-50.0e-6, 0.0, 50.0e-6]
   - name: steps_measured
     closed_loop:
       feedforward: measured

@@ -262,7 +262,7 @@ fn ns_of(topic: &str) -> Option<String> {
         .map(|ns| if ns.is_empty() { "/".into() } else { ns.into() })
 }
 
-/// The model's prediction at an open-loop point (paper parameters).
+/// The model's prediction at an open-loop point (paper parameters, Table I actuator ranges).
 pub fn predict(i: &Inputs) -> Option<Prediction> {
     if !i.is_open_loop() {
         return None;
@@ -274,12 +274,12 @@ pub fn predict(i: &Inputs) -> Option<Prediction> {
         delta2_m: i.delta2_m,
         delta3_m: i.delta3_m,
     };
-    let c = fly_model::steady_state(
-        &fly_model::FlyParams::paper(),
-        &sp,
-        &fly_model::SteadyOptions::default(),
-    )
-    .ok()?;
+    // The paper's operating range is +-300 um power, +-100 um control; the drive allows the
+    // Table I ranges (a DC offset on top of the 300 um amplitude), so the model is asked there too.
+    let mut params = fly_model::FlyParams::paper();
+    params.operating.power_max_m = super::plan::TABLE_I_POWER_M;
+    params.operating.control_max_m = super::plan::TABLE_I_CONTROL_M;
+    let c = fly_model::steady_state(&params, &sp, &fly_model::SteadyOptions::default()).ok()?;
     Some(Prediction {
         left_total_rad: c.left.total_rad,
         left_mean_rad: c.left.mean_rad,
@@ -583,7 +583,7 @@ pub fn role(run: &Run, name: &str) -> SectionRole {
 }
 
 /// The points of the first section with `role` (sorted by the swept input), if any.
-pub fn section_with<'a>(run: &'a Run, r: SectionRole) -> Option<(&'a str, Vec<&'a PointResult>)> {
+pub fn section_with(run: &Run, r: SectionRole) -> Option<(&str, Vec<&PointResult>)> {
     let name = run.sections.iter().find(|s| role(run, s) == r)?;
     let pts = run.points.iter().filter(|p| p.section == *name).collect();
     Some((name.as_str(), pts))

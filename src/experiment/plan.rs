@@ -303,7 +303,7 @@ where
                 let from = from.ok_or_else(|| de::Error::missing_field("from"))?;
                 let to = to.ok_or_else(|| de::Error::missing_field("to"))?;
                 let steps = steps.ok_or_else(|| de::Error::missing_field("steps"))?;
-                if steps < 1 || steps > 1000 {
+                if !(1..=1000).contains(&steps) {
                     return Err(de::Error::custom(format!(
                         "empty or oversized sweep: steps = {steps} (allowed 1 ..= 1000)"
                     )));

@@ -564,3 +564,287 @@ fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::Tor
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fly_msgs::fly::{ExperimentEvent, StrokeEstimate, WingStroke};
+    use fly_recorder::{BagWriter, WriterOptions};
+
+    /// Small seeded generator (xorshift64*), normal deviates by Box-Muller.
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            ((self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+        fn normal(&mut self) -> f64 {
+            let (a, b) = (self.uniform(), self.uniform());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        }
+    }
+
+    const YAW_NOISE: f64 = 0.05e-6;
+
+    /// A bag as the runner and the stand would leave it: marks plus strokes whose values are
+    /// the model's steady state plus noise (yaw and pitch torque noise 0.05 uN m).
+    fn synthetic_bag(dir: &Path, complete: bool) -> Vec<(String, analysis::Inputs)> {
+        let mut w = BagWriter::create(dir, WriterOptions::default()).unwrap();
+        let ev = w
+            .add_topic(fly_recorder::topics::spec_for(
+                &fly_msgs::topics::EXPERIMENT_EVENT,
+                "/fly",
+            ))
+            .unwrap();
+        let st = w
+            .add_topic(fly_recorder::topics::spec_for(
+                &fly_msgs::topics::STROKE,
+                "/fly",
+            ))
+            .unwrap();
+        let mut rng = Rng(0x1234_5678_9abc_def1);
+        let mut t_ns: u64 = 1_000_000_000;
+        let mut cycle = 0u64;
+        let nan = f64::NAN;
+        let put_event = |w: &mut BagWriter,
+                         t: u64,
+                         kind: u8,
+                         section: &str,
+                         i: u32,
+                         inp: &analysis::Inputs,
+                         detail: String| {
+            let e = ExperimentEvent {
+                kind,
+                plan: "synthetic".into(),
+                section: section.into(),
+                point_index: i,
+                power_frequency_hz: inp.frequency_hz,
+                power_amplitude_m: inp.amplitude_m,
+                power_offset_m: inp.offset_m,
+                delta2_m: inp.delta2_m,
+                delta3_m: inp.delta3_m,
+                setpoint_yaw_nm: inp.setpoint_yaw_nm,
+                setpoint_pitch_nm: inp.setpoint_pitch_nm,
+                detail,
+                ..Default::default()
+            };
+            w.write(ev, t, t, &fly_msgs::encode(&e).unwrap()).unwrap();
+        };
+        let none = analysis::Inputs {
+            frequency_hz: nan,
+            amplitude_m: nan,
+            offset_m: nan,
+            delta2_m: nan,
+            delta3_m: nan,
+            setpoint_yaw_nm: nan,
+            setpoint_pitch_nm: nan,
+        };
+        put_event(
+            &mut w,
+            t_ns,
+            ExperimentEvent::KIND_PLAN_START,
+            "",
+            0,
+            &none,
+            "name: synthetic\n".into(),
+        );
+        let mut points = Vec::new();
+        let open = |d2: f64, off: f64| analysis::Inputs {
+            frequency_hz: 80.0,
+            amplitude_m: 300e-6,
+            offset_m: off,
+            delta2_m: d2,
+            delta3_m: 0.0,
+            setpoint_yaw_nm: nan,
+            setpoint_pitch_nm: nan,
+        };
+        for d2 in [-100e-6, 0.0, 100e-6] {
+            points.push(("yaw_delta2".to_string(), open(d2, 0.0)));
+        }
+        for off in [-50e-6, 0.0, 50e-6] {
+            points.push(("pitch_offset".to_string(), open(0.0, off)));
+        }
+        let sections: Vec<String> = vec!["yaw_delta2".into(), "pitch_offset".into()];
+        for sec in &sections {
+            let pts: Vec<_> = points.iter().filter(|p| &p.0 == sec).cloned().collect();
+            for (i, (_, inp)) in pts.iter().enumerate() {
+                let m = analysis::predict(inp).unwrap();
+                put_event(
+                    &mut w,
+                    t_ns,
+                    ExperimentEvent::KIND_POINT_START,
+                    sec,
+                    i as u32,
+                    inp,
+                    String::new(),
+                );
+                let first = cycle + 5;
+                for k in 0..25u64 {
+                    t_ns += 12_500_000;
+                    let stroke = StrokeEstimate {
+                        cycle,
+                        frequency_hz: 80.0,
+                        left: WingStroke {
+                            total_rad: m.left_total_rad + 0.002 * rng.normal(),
+                            mean_rad: m.left_mean_rad + 0.002 * rng.normal(),
+                            max_rad: m.left_max_rad,
+                            min_rad: m.left_min_rad,
+                            phase_rad: 0.0,
+                        },
+                        right: WingStroke {
+                            total_rad: m.right_total_rad,
+                            mean_rad: m.right_mean_rad,
+                            ..Default::default()
+                        },
+                        lift_n: m.lift_n + 1e-6 * rng.normal(),
+                        torque_yaw_nm: m.torque_yaw_nm + YAW_NOISE * rng.normal(),
+                        torque_pitch_nm: m.torque_pitch_nm + YAW_NOISE * rng.normal(),
+                        valid: k != 10, // one invalid stroke in the window, left out
+                        ..Default::default()
+                    };
+                    w.write(st, t_ns, t_ns, &fly_msgs::encode(&stroke).unwrap())
+                        .unwrap();
+                    cycle += 1;
+                }
+                let marks = analysis::Marks {
+                    settled: true,
+                    settle_strokes: 5,
+                    hold_first_cycle: first - 5,
+                    first_cycle: first,
+                    last_cycle: cycle - 1,
+                };
+                put_event(
+                    &mut w,
+                    t_ns,
+                    ExperimentEvent::KIND_POINT_END,
+                    sec,
+                    i as u32,
+                    inp,
+                    marks.detail(),
+                );
+            }
+        }
+        // A started point that never ended (interrupted run).
+        put_event(
+            &mut w,
+            t_ns,
+            ExperimentEvent::KIND_POINT_START,
+            "extra",
+            0,
+            &open(50e-6, 0.0),
+            String::new(),
+        );
+        if complete {
+            put_event(
+                &mut w,
+                t_ns,
+                ExperimentEvent::KIND_PLAN_END,
+                "",
+                0,
+                &none,
+                String::new(),
+            );
+        }
+        w.finish().unwrap();
+        points
+    }
+
+    #[test]
+    fn report_from_a_bag_matches_the_inputs_and_rebuilds_the_same_map() {
+        let tmp = tempfile::tempdir().unwrap();
+        let bag = tmp.path().join("bag");
+        let points = synthetic_bag(&bag, false);
+        let run = analysis::analyse(&bag, true).unwrap();
+        assert_eq!(run.points.len(), points.len());
+        assert_eq!(run.incomplete_points, 1);
+        assert!(!run.complete);
+        for (p, (sec, inp)) in run.points.iter().zip(&points) {
+            assert_eq!(&p.section, sec);
+            assert_eq!(p.inputs.delta2_m, inp.delta2_m);
+            assert_eq!(p.invalid_strokes, 1);
+            assert_eq!(p.torque_yaw_nm.n, 19);
+            let m = p.model.expect("model prediction");
+            // Measured means equal the model within 4 standard errors of the added noise.
+            let tol = 4.0 * YAW_NOISE / (19f64).sqrt();
+            assert!(
+                (p.torque_yaw_nm.mean - m.torque_yaw_nm).abs() < tol,
+                "{p:?}"
+            );
+            assert!(
+                (p.torque_pitch_nm.mean - m.torque_pitch_nm).abs() < tol,
+                "{p:?}"
+            );
+            assert!((p.left.total_rad.mean - m.left_total_rad).abs() < 4.0 * 0.002 / 19f64.sqrt());
+            assert!(p.torque_yaw_nm.std > 0.5 * YAW_NOISE && p.torque_yaw_nm.std < 1.5 * YAW_NOISE);
+        }
+        assert_eq!(
+            analysis::role(&run, "yaw_delta2"),
+            analysis::SectionRole::Delta2
+        );
+        assert_eq!(
+            analysis::role(&run, "pitch_offset"),
+            analysis::SectionRole::Offset
+        );
+        let out = tmp.path().join("out");
+        let w = write_all(&run, &out).unwrap();
+        let map_path = w.torque_map_json.clone().expect("map written");
+        let map = fly_controller::torque_map::TorqueMap::load(&map_path).unwrap();
+        assert_eq!(map.yaw.inputs_m().len(), 3);
+        assert_eq!(
+            map.differential,
+            fly_controller::torque_map::Differential::OneSided
+        );
+        // The map's yaw torques are the measured means.
+        for (x, y) in map.yaw.inputs_m().iter().zip(map.yaw.torques_nm()) {
+            let p = run
+                .points
+                .iter()
+                .find(|p| p.section == "yaw_delta2" && p.inputs.delta2_m == *x)
+                .unwrap();
+            assert!(
+                (*y - p.torque_yaw_nm.mean).abs() <= 1e-12 * y.abs(),
+                "{y} vs {p:?}"
+            );
+        }
+        let md = std::fs::read_to_string(&w.report).unwrap();
+        assert!(
+            md.contains("Table III: left total stroke, delta2 = +100 um"),
+            "{md}"
+        );
+        assert!(md.contains("**incomplete**"), "{md}");
+        assert!(md.contains("started but not completed: 1"), "{md}");
+        let csv = std::fs::read_to_string(&w.torque_map_csv).unwrap();
+        assert_eq!(csv.lines().count(), 1 + points.len());
+        assert!(csv
+            .lines()
+            .next()
+            .unwrap()
+            .starts_with("section,point,role"));
+        assert!(w.plots.len() >= 3);
+        for p in &w.plots {
+            let bytes = std::fs::read(p).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG", "{}", p.display());
+        }
+        // Rebuilding from the same bag writes the same map.
+        let again = write_all(
+            &analysis::analyse(&bag, false).unwrap(),
+            &tmp.path().join("again"),
+        )
+        .unwrap();
+        assert_eq!(
+            std::fs::read_to_string(again.torque_map_json.unwrap()).unwrap(),
+            std::fs::read_to_string(map_path).unwrap()
+        );
+    }
+
+    #[test]
+    fn peak_interpolates_a_parabola() {
+        let xy: Vec<(f64, f64)> = [60.0, 70.0, 80.0, 90.0]
+            .iter()
+            .map(|&x: &f64| (x, -(x - 77.0).powi(2)))
+            .collect();
+        assert!((peak(&xy).unwrap() - 77.0).abs() < 1e-9);
+    }
+}

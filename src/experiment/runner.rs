@@ -475,7 +475,7 @@ impl Runner<'_> {
                 hold_first.get_or_insert(st.cycle);
                 if open && !self.io.drive_at(p) {
                     settler.clear();
-                    if n % 20 == 0 {
+                    if n.is_multiple_of(20) {
                         self.io.send_actuators(p)?; // the controller may have missed it
                     }
                 } else if settler.push(&st) && !settled {
