@@ -209,14 +209,19 @@ impl Consts {
 /// this range, and this is the hot path).
 #[inline(always)]
 fn sin_cos_quarter(x: f64) -> (f64, f64) {
+    let (sinc, c) = sinc_cos_quarter(x);
+    (x * sinc, c)
+}
+
+/// (sin(x)/x, cos x) on [0, pi/4], same series (no division, exact at 0).
+#[inline(always)]
+fn sinc_cos_quarter(x: f64) -> (f64, f64) {
     let x2 = x * x;
-    let s = x
-        * (1.0
-            + x2 * (-1.0 / 6.0
-                + x2 * (1.0 / 120.0
-                    + x2 * (-1.0 / 5040.0
-                        + x2 * (1.0 / 362_880.0
-                            + x2 * (-1.0 / 39_916_800.0 + x2 / 6_227_020_800.0))))));
+    let sinc = 1.0
+        + x2 * (-1.0 / 6.0
+            + x2 * (1.0 / 120.0
+                + x2 * (-1.0 / 5040.0
+                    + x2 * (1.0 / 362_880.0 + x2 * (-1.0 / 39_916_800.0 + x2 / 6_227_020_800.0)))));
     let c = 1.0
         + x2 * (-0.5
             + x2 * (1.0 / 24.0
@@ -224,7 +229,7 @@ fn sin_cos_quarter(x: f64) -> (f64, f64) {
                     + x2 * (1.0 / 40_320.0
                         + x2 * (-1.0 / 3_628_800.0
                             + x2 * (1.0 / 479_001_600.0 - x2 / 87_178_291_200.0))))));
-    (s, c)
+    (sinc, c)
 }
 
 /// sin and cos of a stroke angle: half-angle series and double-angle formulas for |x| < 2 rad
@@ -239,24 +244,19 @@ fn sin_cos_stroke(x: f64) -> (f64, f64) {
     }
 }
 
-/// Eq. (11) rotation: (psi, sin psi, cos psi, sin(psi) * dpsi/dtheta).
+/// Eq. (11) rotation: (psi, sin psi, cos psi, sin(psi) * dpsi/dtheta), given 1 / theta_w,max.
 #[inline(always)]
-pub(crate) fn rotation(theta: f64, mid: f64, half: f64) -> (f64, f64, f64, f64) {
-    let u_raw = (theta - mid) / half;
+pub(crate) fn rotation(theta: f64, mid: f64, inv_half: f64) -> (f64, f64, f64, f64) {
+    let u_raw = (theta - mid) * inv_half;
     if u_raw.abs() >= 1.0 {
         return (0.0, 0.0, 1.0, 0.0);
     }
     let w = (1.0 - u_raw * u_raw).sqrt();
     let psi = FRAC_PI_4 * w;
-    let (sp, cp) = sin_cos_quarter(psi);
+    let (sinc, cp) = sinc_cos_quarter(psi);
     // psi = pi/4 sqrt(1 - u^2): dpsi/dtheta = -(pi/4) u / (w half); times sin(psi) stays finite.
-    let sinc = if psi > 1e-4 {
-        sp / psi
-    } else {
-        1.0 - psi * psi / 6.0
-    };
-    let sp_dpsi = -FRAC_PI_4 * FRAC_PI_4 * u_raw * sinc / half;
-    (psi, sp, cp, sp_dpsi)
+    let sp_dpsi = -FRAC_PI_4 * FRAC_PI_4 * u_raw * sinc * inv_half;
+    (psi, psi * sinc, cp, sp_dpsi)
 }
 
 /// Angular acceleration of one wing [rad/s^2], or `None` past the linkage singularity.
@@ -268,7 +268,7 @@ pub(crate) fn accel(
     d1cmd: f64,
     d2: f64,
     mid: f64,
-    half: f64,
+    inv_half: f64,
 ) -> Option<f64> {
     let (st, ct) = sin_cos_stroke(theta);
     let (d1, g) = kinematics::inverse_raw(&k.linkage, st, ct, d2)?;
@@ -276,7 +276,7 @@ pub(crate) fn accel(
         return None;
     }
     let generalized_act = (k.k * (d1cmd - d1) - k.b * g * omega) * g; // eqs. (5)-(8)
-    let (_, sp, cp, sp_dpsi) = rotation(theta, mid, half);
+    let (_, sp, cp, sp_dpsi) = rotation(theta, mid, inv_half);
     // alpha = pi/2 - psi: sin(alpha) = cos(psi), cos(alpha) = sin(psi), cos(2 alpha) = -cos(2 psi).
     let c2a = cp * cp - sp * sp;
     let drag_coef = k.a * cp * cp + k.bt * c2a * c2a * sp; // C_N sin(alpha) + C_T cos(alpha), eq. (16)
@@ -295,7 +295,7 @@ pub(crate) fn rk4_wing(
     d2: f64,
     h: f64,
 ) -> Option<(f64, f64)> {
-    let (mid, half) = (w.mid_rad(), w.half_rad());
+    let (mid, half) = (w.mid_rad(), 1.0 / w.half_rad());
     let (t0, o0) = (w.theta_rad, w.omega_rad_s);
     let a1 = accel(k, t0, o0, d1[0], d2, mid, half)?;
     let (t1, o1) = (t0 + 0.5 * h * o0, o0 + 0.5 * h * a1);
@@ -337,7 +337,12 @@ fn rk4_pair(
     d3: f64,
     h: f64,
 ) -> Option<[(f64, f64); 2]> {
-    let (ml, hl, mr, hr) = (l.mid_rad(), l.half_rad(), r.mid_rad(), r.half_rad());
+    let (ml, hl, mr, hr) = (
+        l.mid_rad(),
+        1.0 / l.half_rad(),
+        r.mid_rad(),
+        1.0 / r.half_rad(),
+    );
     let (tl0, ol0, tr0, or0) = (l.theta_rad, l.omega_rad_s, r.theta_rad, r.omega_rad_s);
     let al1 = accel(k, tl0, ol0, d1, d2, ml, hl);
     let ar1 = accel(k, tr0, or0, d1, d3, mr, hr);
@@ -513,7 +518,7 @@ pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// One wing's output from its state.
 pub(crate) fn wing_output(p: &FlyParams, w: &WingState, side: Side) -> WingOutput {
     let (theta, omega) = (w.theta_rad, w.omega_rad_s);
-    let (psi, sp, cp, _) = rotation(theta, w.mid_rad(), w.half_rad());
+    let (psi, sp, cp, _) = rotation(theta, w.mid_rad(), 1.0 / w.half_rad());
     let q = p.aero.c_kg_m * omega * omega;
     let c2a = cp * cp - sp * sp;
     let f_n = q * p.aero.a * cp; // eqs. (12), (14)
