@@ -6,6 +6,9 @@
 //! carrying `offered_qos_profiles` and `topic_type_hash`, zstd chunks, message indexes and a
 //! `rosbag2` metadata record.
 
+pub mod bless;
+pub mod cli;
+pub mod dds;
 pub mod error;
 pub mod info;
 pub mod metadata;

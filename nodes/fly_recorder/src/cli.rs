@@ -1,0 +1,157 @@
+//! Command lines of `flystand bag record|play` and of the `fly_recorder` binary (shared, so
+//! both take the same flags, like `ros2 bag record`). ROS arguments start at `--ros-args`.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+
+use crate::dds::{self, PlayConfig, RecordConfig};
+
+/// `record` flags.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordArgs {
+    /// Topics to record (table names or resolved, e.g. wing_angle or /fly/wing_angle).
+    pub topics: Vec<String>,
+    /// Record every topic of the topic table (the default when no topic is given).
+    #[arg(short = 'a', long)]
+    pub all: bool,
+    /// Bag directory (default rosbag2_<UTC date-time>); must not exist unless --force.
+    #[arg(short = 'o', long)]
+    pub output: Option<PathBuf>,
+    /// Split into a new file after this many seconds per file.
+    #[arg(short = 'd', long = "max-bag-duration", value_name = "SECS")]
+    pub max_duration: Option<f64>,
+    /// Split into a new file after this many bytes per file (at least 1024).
+    #[arg(short = 'b', long = "max-bag-size", value_name = "BYTES")]
+    pub max_bytes: Option<u64>,
+    /// Replace an existing output directory.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `play` flags.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlayArgs {
+    /// Bag directory.
+    pub bag: PathBuf,
+    /// Playback rate (bag seconds per wall second).
+    #[arg(short = 'r', long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Start over at the end.
+    #[arg(short = 'l', long = "loop")]
+    pub looped: bool,
+    /// Only these topics.
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Seconds into the bag to start at.
+    #[arg(long, default_value_t = 0.0)]
+    pub start_offset: f64,
+    /// Publish /clock (bag time) at this rate, Hz.
+    #[arg(long, value_name = "HZ")]
+    pub clock: Option<f64>,
+    /// Seconds to wait after creating the publishers (discovery) before playing.
+    #[arg(long, default_value_t = 0.5)]
+    pub delay: f64,
+    /// Do not read the space key even when stdin is a terminal.
+    #[arg(long)]
+    pub disable_keyboard_controls: bool,
+}
+
+/// Splits `argv` at `--ros-args`: (our flags, ROS arguments including `--ros-args`).
+pub fn split_ros_args(argv: Vec<String>) -> (Vec<String>, Vec<String>) {
+    match argv.iter().position(|a| a == "--ros-args") {
+        Some(i) => {
+            let mut ours = argv;
+            let ros = ours.split_off(i);
+            (ours, ros)
+        }
+        None => (argv, Vec::new()),
+    }
+}
+
+fn check_split(a: &RecordArgs) -> anyhow::Result<()> {
+    if let Some(d) = a.max_duration {
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "-d/--max-bag-duration {d} is out of range (seconds > 0)"
+        );
+    }
+    if !a.all && a.topics.is_empty() {
+        log::info!("no topics given: recording all topics of the table (-a)");
+    }
+    Ok(())
+}
+
+/// Runs the recorder node until SIGINT/SIGTERM; prints the per-topic counts.
+pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
+    check_split(&a)?;
+    let mut params = BTreeMap::new();
+    params.insert(
+        "command_line".to_string(),
+        std::env::args().collect::<Vec<_>>().join(" "),
+    );
+    let topics = if a.all { Vec::new() } else { a.topics.clone() };
+    let cfg = RecordConfig {
+        output: a.output.clone(),
+        topics,
+        max_file_duration_s: a.max_duration,
+        max_file_bytes: a.max_bytes,
+        force: a.force,
+        run_parameters: params,
+    };
+    if let Some(o) = &cfg.output {
+        if o.exists() && !cfg.force {
+            anyhow::bail!(
+                "output {} already exists; choose another -o DIR or pass --force to replace it",
+                o.display()
+            );
+        }
+    }
+    let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
+    let outcome = rt.block_on(async {
+        let node = fly_node::NodeBuilder::new("fly_recorder")
+            .args(ros_args)
+            .build()?;
+        let shutdown = node.shutdown();
+        dds::record(&node, cfg, shutdown).await
+    })?;
+    println!("bag {}", outcome.dir.display());
+    println!(
+        "{:40} {:>10} {:>10} {:>8}",
+        "topic", "received", "written", "dropped"
+    );
+    for t in &outcome.topics {
+        println!(
+            "{:40} {:>10} {:>10} {:>8}",
+            t.topic, t.received, t.written, t.dropped
+        );
+    }
+    Ok(())
+}
+
+/// Plays a bag; prints the per-topic counts.
+pub fn run_play(a: PlayArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
+    let cfg = PlayConfig {
+        bag: a.bag,
+        rate: a.rate,
+        looped: a.looped,
+        topics: a.topics,
+        start_offset_s: a.start_offset,
+        clock_hz: a.clock,
+        delay_s: a.delay.max(0.0),
+        keyboard: !a.disable_keyboard_controls,
+    };
+    let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
+    let published = rt.block_on(async {
+        let node = fly_node::NodeBuilder::new("fly_player")
+            .args(ros_args)
+            .build()?;
+        let shutdown = node.shutdown();
+        dds::play(&node, cfg, shutdown).await
+    })?;
+    for (topic, n) in &published {
+        println!("{topic}: {n} message(s) published");
+    }
+    Ok(())
+}

@@ -1,0 +1,520 @@
+//! The thin DDS shells: the recorder node (raw CDR subscriptions feeding a [`Recorder`]) and
+//! the player (raw CDR publishers paced by [`PlayerClock`]). Everything they decide is in the
+//! pure modules; this file only moves bytes and reads the clock.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use anyhow::{bail, Context as _};
+use fly_msgs::topics::{self as table, Durability, History, Qos, Reliability};
+use fly_node::raw::{RawAdapter, RawSample, RawWriter};
+use fly_node::{FlyNode, Shutdown};
+use futures::StreamExt;
+use rustdds::QosPolicies;
+
+use crate::pacing::{self, PlayerClock};
+use crate::qos;
+use crate::reader::{BagReader, MessageFilter};
+use crate::session::{system_clock, Recorder, TopicReport, TopicSink};
+use crate::writer::{TopicSpec, WriterOptions};
+
+/// RTPS time (32.32 fixed point seconds, as `Timestamp::to_ticks`) to ns since the epoch.
+pub fn rtps_ticks_to_ns(ticks: u64) -> u64 {
+    let secs = ticks >> 32;
+    let frac = ticks & 0xffff_ffff;
+    secs * 1_000_000_000 + ((frac * 1_000_000_000) >> 32)
+}
+
+/// DDS type name of a ROS 2 type name (`pkg/msg/T` -> `pkg::msg::dds_::T_`).
+pub fn dds_type_name(type_name: &str) -> Option<String> {
+    let mut parts = type_name.split('/');
+    match (parts.next(), parts.next(), parts.next(), parts.next()) {
+        (Some(p), Some(kind), Some(t), None) if !p.is_empty() && !t.is_empty() => {
+            Some(format!("{p}::{kind}::dds_::{t}_"))
+        }
+        _ => None,
+    }
+}
+
+/// Sequence-number gap bookkeeping per writer: how many samples never arrived.
+#[derive(Debug)]
+pub struct GapCounter<K> {
+    last: HashMap<K, i64>,
+}
+
+impl<K> Default for GapCounter<K> {
+    fn default() -> Self {
+        GapCounter {
+            last: HashMap::new(),
+        }
+    }
+}
+
+impl<K: std::hash::Hash + Eq> GapCounter<K> {
+    /// Notes sample `seq` of `writer`; returns how many earlier ones were skipped.
+    pub fn observe(&mut self, writer: K, seq: i64) -> u64 {
+        match self.last.insert(writer, seq) {
+            Some(prev) if seq > prev + 1 => (seq - prev - 1) as u64,
+            _ => 0,
+        }
+    }
+}
+
+/// What `flystand bag record` / the `fly_recorder` node is asked to do.
+#[derive(Debug, Clone, Default)]
+pub struct RecordConfig {
+    /// Bag directory (default `rosbag2_<UTC date-time>`).
+    pub output: Option<PathBuf>,
+    /// Topics (table names or resolved); empty = all of the table.
+    pub topics: Vec<String>,
+    /// `-d`: split after this many seconds per file.
+    pub max_file_duration_s: Option<f64>,
+    /// `-b`: split after this many bytes per file.
+    pub max_file_bytes: Option<u64>,
+    /// Replace an existing output directory.
+    pub force: bool,
+    /// Run parameters stored in the bag (`custom_data`, `flystand` record).
+    pub run_parameters: BTreeMap<String, String>,
+}
+
+/// Default bag name, like `ros2 bag record`: `rosbag2_2026_12_13-09_49_43` (UTC).
+pub fn default_bag_name(now_ns: u64) -> String {
+    let t = crate::info::format_utc(now_ns);
+    // "Dec 13 2026 09:49:43.000000000 UTC"
+    let months = [
+        "Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec",
+    ];
+    let f: Vec<&str> = t.split([' ', ':', '.']).collect();
+    let month = months.iter().position(|m| *m == f[0]).unwrap_or(0) + 1;
+    format!(
+        "rosbag2_{}_{month:02}_{}-{}_{}_{}",
+        f[2], f[1], f[3], f[4], f[5]
+    )
+}
+
+fn policies(q: &Qos) -> QosPolicies {
+    (&fly_node::qos::to_profile(q)).into()
+}
+
+fn now_ns() -> u64 {
+    system_clock()()
+}
+
+fn table_qos(spec: &TopicSpec) -> Qos {
+    // Subscribe with the publishers' QoS as recorded (the table's, for table topics).
+    match qos::parse(&spec.offered_qos_profiles)
+        .ok()
+        .and_then(|v| v.first().copied())
+    {
+        Some(p) => from_recorded(&p),
+        None => Qos::reliable(10),
+    }
+}
+
+/// A recorded QoS profile as a topic-table QoS (deadline, lifespan, lease infinite).
+pub fn from_recorded(p: &qos::QosProfile) -> Qos {
+    let base = Qos::reliable(p.depth.max(1));
+    Qos {
+        history: match p.history {
+            qos::History::KeepAll => History::KeepAll,
+            qos::History::KeepLast => History::KeepLast(p.depth.max(1)),
+            _ => History::KeepLast(p.depth.max(10)),
+        },
+        reliability: match p.reliability {
+            qos::Reliability::BestEffort => Reliability::BestEffort,
+            _ => Reliability::Reliable,
+        },
+        durability: match p.durability {
+            qos::Durability::TransientLocal => Durability::TransientLocal,
+            _ => Durability::Volatile,
+        },
+        ..base
+    }
+}
+
+/// The result of a recording.
+#[derive(Debug)]
+pub struct RecordOutcome {
+    pub dir: PathBuf,
+    pub topics: Vec<TopicReport>,
+}
+
+/// Records until `shutdown` (SIGINT/SIGTERM) or a write error. Runs on the node's runtime.
+pub async fn record(
+    node: &FlyNode,
+    cfg: RecordConfig,
+    shutdown: Shutdown,
+) -> anyhow::Result<RecordOutcome> {
+    let ns = node.namespace().to_string();
+    let specs = crate::topics::select(&cfg.topics, &ns)?;
+    let dir = cfg
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(default_bag_name(now_ns())));
+    let mut custom = cfg.run_parameters.clone();
+    custom.insert("recorder_node".into(), node.fully_qualified_name());
+    let opts = WriterOptions {
+        max_file_bytes: cfg.max_file_bytes,
+        max_file_duration_ns: cfg.max_file_duration_s.map(|s| (s * 1e9).round() as u64),
+        overwrite: cfg.force,
+        custom_data: custom,
+        ..WriterOptions::default()
+    };
+    let (recorder, sinks) = Recorder::start(&dir, opts, specs.clone(), system_clock())?;
+    let participant = node.context().domain_participant();
+    let mut tasks = Vec::new();
+    for (spec, sink) in specs.iter().zip(sinks) {
+        let q = policies(&table_qos(spec));
+        let dds_type = fly_msgs::lookup(&spec.type_name)
+            .map(|t| t.dds_type_name.to_string())
+            .or_else(|| dds_type_name(&spec.type_name))
+            .with_context(|| format!("type {} has no DDS name", spec.type_name))?;
+        let topic = fly_node::raw::topic(&participant, &spec.name, &dds_type, &q)?;
+        let subscriber = participant
+            .create_subscriber(&q)
+            .map_err(|e| anyhow::anyhow!("subscriber for {}: {e}", spec.name))?;
+        let reader = subscriber
+            .create_simple_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(q.clone()))
+            .map_err(|e| anyhow::anyhow!("reader for {}: {e}", spec.name))?;
+        tasks.push(tokio::spawn(pump(reader, sink)));
+    }
+    log::info!("recording {} topic(s) to {}", specs.len(), dir.display());
+    let mut tick = tokio::time::interval(Duration::from_millis(100));
+    loop {
+        tokio::select! {
+            _ = shutdown.wait() => break,
+            _ = tick.tick() => {
+                if recorder.has_failed() {
+                    break;
+                }
+            }
+        }
+    }
+    for t in &tasks {
+        t.abort();
+    }
+    for t in tasks {
+        let _ = t.await;
+    }
+    let dropped: u64 = recorder.counts().iter().map(|c| c.dropped).sum();
+    let (summary, topics) = recorder
+        .stop()
+        .with_context(|| format!("recording to {} stopped", dir.display()))?;
+    for t in topics.iter().filter(|t| t.dropped > 0) {
+        log::warn!(
+            "{}: {} message(s) lost before the recorder",
+            t.topic,
+            t.dropped
+        );
+    }
+    if dropped > 0 {
+        log::warn!("{dropped} message(s) lost in total (sequence gaps)");
+    }
+    Ok(RecordOutcome {
+        dir: summary.dir,
+        topics,
+    })
+}
+
+async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, sink: TopicSink) {
+    let mut gaps = GapCounter::default();
+    let mut stream = std::pin::pin!(reader.as_async_stream());
+    while let Some(item) = stream.next().await {
+        match item {
+            Ok(dcc) => {
+                let log_ns = rtps_ticks_to_ns(dcc.receive_instant.to_ticks());
+                let publish_ns = dcc
+                    .write_options
+                    .source_timestamp()
+                    .map_or(log_ns, |t| rtps_ticks_to_ns(t.to_ticks()));
+                let lost = gaps.observe(dcc.writer_guid, i64::from(dcc.sequence_number));
+                if lost > 0 {
+                    sink.count_dropped(lost);
+                }
+                if sink.record(log_ns, publish_ns, dcc.sample.bytes).is_err() {
+                    return;
+                }
+            }
+            Err(e) => log::warn!("{}: read error: {e}", sink.name()),
+        }
+    }
+}
+
+/// What `flystand bag play` is asked to do.
+#[derive(Debug, Clone)]
+pub struct PlayConfig {
+    pub bag: PathBuf,
+    pub rate: f64,
+    pub looped: bool,
+    /// Only these topics (empty: all).
+    pub topics: Vec<String>,
+    pub start_offset_s: f64,
+    /// Publish `/clock` (bag time) at this rate.
+    pub clock_hz: Option<f64>,
+    /// Wait this long after creating the publishers (discovery) before the first message.
+    pub delay_s: f64,
+    /// Read the space key from the terminal to pause and resume.
+    pub keyboard: bool,
+}
+
+/// Messages published per topic.
+pub type PlayOutcome = BTreeMap<String, u64>;
+
+fn clock_cdr(ns: u64) -> Vec<u8> {
+    let mut v = vec![0, 1, 0, 0];
+    v.extend_from_slice(&((ns / 1_000_000_000) as i32).to_le_bytes());
+    v.extend_from_slice(&((ns % 1_000_000_000) as u32).to_le_bytes());
+    v
+}
+
+/// Plays a bag with the recorded QoS until its end (or forever with `looped`) or `shutdown`.
+pub async fn play(
+    node: &FlyNode,
+    cfg: PlayConfig,
+    shutdown: Shutdown,
+) -> anyhow::Result<PlayOutcome> {
+    pacing::check_rate(cfg.rate)?;
+    let reader = BagReader::open(&cfg.bag)?;
+    let (start, end) = reader.time_range().unwrap_or((0, 0));
+    let first = pacing::start_time_ns(start, end, cfg.start_offset_s)?;
+    let clock_period = cfg
+        .clock_hz
+        .map(|hz| pacing::clock_period_bag_ns(hz, 1.0))
+        .transpose()?;
+    let participant = node.context().domain_participant();
+    let mut writers: HashMap<String, RawWriter> = HashMap::new();
+    for t in reader.topics() {
+        if !cfg.topics.is_empty() && !cfg.topics.iter().any(|n| n == &t.name) {
+            continue;
+        }
+        let recorded = qos::parse(&t.offered_qos_profiles)
+            .map_err(|e| anyhow::anyhow!("topic {}: offered_qos_profiles: {e}", t.name))?;
+        let q = recorded
+            .first()
+            .map(from_recorded)
+            .unwrap_or(Qos::reliable(10));
+        let q = policies(&q);
+        let dds_type = dds_type_name(&t.type_name)
+            .with_context(|| format!("topic {}: bad type name {:?}", t.name, t.type_name))?;
+        let topic = fly_node::raw::topic(&participant, &t.name, &dds_type, &q)?;
+        writers.insert(t.name.clone(), RawWriter::new(&participant, &topic, &q)?);
+    }
+    for n in &cfg.topics {
+        if !writers.contains_key(n) {
+            bail!(
+                "topic {n} is not in the bag; it has: {}",
+                reader
+                    .topics()
+                    .iter()
+                    .map(|t| t.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    let clock_writer = match clock_period {
+        Some(_) => {
+            let q = policies(&table::CLOCK.qos);
+            let topic = fly_node::raw::topic(
+                &participant,
+                "/clock",
+                table::CLOCK.type_info().dds_type_name,
+                &q,
+            )?;
+            Some(RawWriter::new(&participant, &topic, &q)?)
+        }
+        None => None,
+    };
+    if cfg.delay_s > 0.0 {
+        tokio::time::sleep(Duration::from_secs_f64(cfg.delay_s)).await;
+    }
+    let keys = if cfg.keyboard {
+        keyboard::spawn()
+    } else {
+        None
+    };
+    let published: BTreeMap<String, AtomicU64> = writers
+        .keys()
+        .map(|k| (k.clone(), AtomicU64::new(0)))
+        .collect();
+    let filter = MessageFilter {
+        topics: writers.keys().cloned().collect(),
+        start_ns: Some(first),
+        end_ns: None,
+    };
+    'outer: loop {
+        let mut clock = PlayerClock::new(first, now_ns(), cfg.rate)?;
+        let mut next_tick = first;
+        for m in reader.messages(&filter)? {
+            let m = m?;
+            loop {
+                if shutdown.is_triggered() {
+                    break 'outer;
+                }
+                if let Some(rx) = &keys {
+                    while rx.try_recv().is_ok() {
+                        clock.toggle(now_ns());
+                        log::info!(
+                            "{}",
+                            if clock.is_paused() {
+                                "paused"
+                            } else {
+                                "resumed"
+                            }
+                        );
+                    }
+                }
+                let now = now_ns();
+                if let (Some(w), Some(p)) = (&clock_writer, clock_period) {
+                    let bag_now = clock.bag_now(now);
+                    if !clock.is_paused() && bag_now >= next_tick {
+                        let _ = w.write(clock_cdr(bag_now));
+                        next_tick = bag_now + p;
+                    }
+                }
+                match clock.wait_ns(m.log_time_ns, now) {
+                    Some(0) => break,
+                    Some(d) => {
+                        let d = d.min(20_000_000);
+                        tokio::time::sleep(Duration::from_nanos(d)).await;
+                    }
+                    None => tokio::time::sleep(Duration::from_millis(20)).await,
+                }
+            }
+            if let Some(w) = writers.get(&*m.topic) {
+                match w.write(m.data) {
+                    Ok(()) => {
+                        if let Some(c) = published.get(&*m.topic) {
+                            c.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    Err(e) => log::warn!("{}: publish failed: {e}", m.topic),
+                }
+            }
+        }
+        if !cfg.looped {
+            break;
+        }
+    }
+    Ok(published
+        .into_iter()
+        .map(|(k, v)| (k, v.into_inner()))
+        .collect())
+}
+
+/// Space-key reader for a terminal: canonical mode and echo off while playing.
+mod keyboard {
+    use std::io::{IsTerminal, Read};
+    use std::sync::mpsc;
+
+    pub fn spawn() -> Option<mpsc::Receiver<()>> {
+        if !std::io::stdin().is_terminal() {
+            return None;
+        }
+        let (tx, rx) = mpsc::channel();
+        let guard = RawMode::enter();
+        std::thread::spawn(move || {
+            let _guard = guard;
+            let mut byte = [0u8; 1];
+            let mut stdin = std::io::stdin();
+            while stdin.read_exact(&mut byte).is_ok() {
+                if byte[0] == b' ' && tx.send(()).is_err() {
+                    break;
+                }
+            }
+        });
+        eprintln!("press SPACE to pause/resume");
+        Some(rx)
+    }
+
+    /// Terminal in non-canonical, no-echo mode until dropped (or the process exits).
+    struct RawMode(Option<libc::termios>);
+
+    impl RawMode {
+        fn enter() -> RawMode {
+            // SAFETY: tcgetattr/tcsetattr on fd 0 with a zeroed, then filled, termios.
+            unsafe {
+                let mut t: libc::termios = std::mem::zeroed();
+                if libc::tcgetattr(0, &mut t) != 0 {
+                    return RawMode(None);
+                }
+                let saved = t;
+                t.c_lflag &= !(libc::ICANON | libc::ECHO);
+                libc::tcsetattr(0, libc::TCSANOW, &t);
+                extern "C" fn restore() {
+                    if let Some(t) = SAVED.get() {
+                        // SAFETY: restoring the attributes read at start.
+                        unsafe {
+                            libc::tcsetattr(0, libc::TCSANOW, t);
+                        }
+                    }
+                }
+                let _ = SAVED.set(saved);
+                libc::atexit(restore);
+                RawMode(Some(saved))
+            }
+        }
+    }
+
+    static SAVED: std::sync::OnceLock<libc::termios> = std::sync::OnceLock::new();
+
+    impl Drop for RawMode {
+        fn drop(&mut self) {
+            if let Some(t) = &self.0 {
+                // SAFETY: restoring the attributes read in `enter`.
+                unsafe {
+                    libc::tcsetattr(0, libc::TCSANOW, t);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rtps_ticks_convert_to_ns() {
+        assert_eq!(rtps_ticks_to_ns(5 << 32), 5_000_000_000);
+        assert_eq!(rtps_ticks_to_ns((5 << 32) | 0x8000_0000), 5_500_000_000);
+    }
+
+    #[test]
+    fn gaps_are_counted_per_writer() {
+        let mut g = GapCounter::default();
+        assert_eq!(g.observe([1; 16], 1), 0);
+        assert_eq!(g.observe([1; 16], 2), 0);
+        assert_eq!(g.observe([2; 16], 7), 0, "first sample of a writer");
+        assert_eq!(g.observe([1; 16], 6), 3);
+        assert_eq!(g.observe([2; 16], 8), 0);
+    }
+
+    #[test]
+    fn dds_names_and_bag_names() {
+        assert_eq!(
+            dds_type_name("sensor_msgs/msg/JointState").unwrap(),
+            "sensor_msgs::msg::dds_::JointState_"
+        );
+        assert!(dds_type_name("JointState").is_none());
+        assert_eq!(
+            default_bag_name(1_797_155_383_500_000_000),
+            "rosbag2_2026_12_13-09_49_43"
+        );
+    }
+
+    #[test]
+    fn recorded_qos_becomes_table_qos() {
+        let p =
+            qos::QosProfile::keep_last(1, qos::Reliability::BestEffort, qos::Durability::Volatile);
+        assert_eq!(from_recorded(&p), Qos::clock());
+        let p = qos::QosProfile::keep_last(
+            100,
+            qos::Reliability::Reliable,
+            qos::Durability::TransientLocal,
+        );
+        assert_eq!(from_recorded(&p), Qos::latched(100));
+    }
+}
