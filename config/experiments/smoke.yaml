@@ -18,4 +18,4 @@ sections:
       hold_strokes: 40
       steps:
         - {yaw_nm: 0.0, pitch_nm: 0.0}
-        - {yaw_nm: 0.5e-6, pitch_nm: 0.0}
+        - {yaw_nm: 0.3e-6, pitch_nm: 0.0}

@@ -532,6 +532,14 @@ impl Runner<'_> {
                 false,
             ));
             self.bar.inc(1);
+            if self.bar.is_hidden() {
+                // No terminal: one line per point, so logs (and tests) can follow the run.
+                println!(
+                    "point done: {label} ({} of {})",
+                    self.live.len(),
+                    self.plan.point_count()
+                );
+            }
             if !settled && open {
                 self.bar.println(format!(
                     "warning: {label} did not settle within {max} strokes; measured anyway"

@@ -1,0 +1,206 @@
+//! `flystand experiment config/experiments/smoke.yaml` on the real node set, inside the
+//! private network namespace: the run completes, its report's numbers agree with fly_model's
+//! direct computation within the sensor's noise, `flystand report BAG` rebuilds the same torque
+//! map, and an interrupted run or a node dying mid-run leaves a bag and a partial report.
+
+mod harness;
+
+use std::path::Path;
+use std::time::Duration;
+
+use harness::{bin_path, repo_root, Stand};
+
+const NODES: [&str; 6] = [
+    "fly_drive",
+    "fly_plant",
+    "fly_torque_sensor",
+    "fly_estimator",
+    "fly_controller",
+    "fly_recorder",
+];
+
+fn experiment_args(out: &Path) -> Vec<String> {
+    for n in NODES {
+        bin_path(n); // asserts the node executables are built
+    }
+    let root = repo_root();
+    vec![
+        "experiment".into(),
+        root.join("config/experiments/smoke.yaml")
+            .display()
+            .to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--params-file".into(),
+        root.join("config/stand.yaml").display().to_string(),
+    ]
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn f(v: &serde_json::Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for p in path {
+        x = &x[*p];
+    }
+    x.as_f64().unwrap_or(f64::NAN)
+}
+
+#[test]
+fn smoke_plan_runs_and_matches_the_model() {
+    let mut stand = Stand::new("experiment_smoke");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let args = experiment_args(&out);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let p = stand.spawn("flystand", bin_path("flystand"), &args);
+    let status = p.wait_exit(Duration::from_secs(110)).unwrap();
+    let log = p.log();
+    assert!(status.success(), "experiment failed:\n{log}");
+    assert!(log.contains("experiment complete"), "{log}");
+
+    let a = json(&out.join("analysis.json"));
+    assert_eq!(a["complete"], true, "{a}");
+    let points = a["points"].as_array().unwrap();
+    assert_eq!(points.len(), 8, "{a}");
+    let mut open_loop = 0;
+    for p in points {
+        if p["model"].is_null() {
+            continue;
+        }
+        open_loop += 1;
+        assert_eq!(p["settled"], true, "point did not settle: {p}");
+        let n = f(p, &["torque_yaw_nm", "n"]);
+        assert!(n >= 10.0, "{p}");
+        // Mean over the strokes vs the model: within 4 standard errors of the stroke-to-stroke
+        // spread (the sensor's noise as the estimator sees it) plus a small floor for the
+        // plant's discretization.
+        for (meas, model, floor) in [
+            (["torque_yaw_nm", "mean"], "torque_yaw_nm", 0.05e-6),
+            (["torque_pitch_nm", "mean"], "torque_pitch_nm", 0.05e-6),
+            (["lift_n", "mean"], "lift_n", 0.03e-3),
+        ] {
+            let m = f(p, &meas);
+            let s = f(p, &[meas[0], "std"]);
+            let want = f(p, &["model", model]);
+            let tol = 4.0 * s / n.sqrt() + floor;
+            assert!(
+                (m - want).abs() <= tol,
+                "{}: measured {m:e} vs model {want:e} (tolerance {tol:e}) at {p}",
+                meas[0]
+            );
+        }
+        let total = f(p, &["left", "total_rad", "mean"]);
+        let want = f(p, &["model", "left_total_rad"]);
+        assert!(
+            (total - want).abs() <= 1.5f64.to_radians(),
+            "left total {total} vs {want}: {p}"
+        );
+    }
+    assert_eq!(open_loop, 6);
+
+    // Closed loop with the measured map: the yaw step is tracked in the settled window.
+    let loops = a["loops"].as_array().unwrap();
+    assert_eq!(loops.len(), 1, "{a}");
+    assert_eq!(loops[0]["feedforward"], "measured");
+    assert!(
+        f(&loops[0], &["rms_settled_yaw_nm"]) < 0.15e-6,
+        "{}",
+        loops[0]
+    );
+
+    // The report rebuilt from the bag alone gives the same torque map.
+    let again = tmp.path().join("again");
+    let r = stand.spawn(
+        "report",
+        bin_path("flystand"),
+        &[
+            "report",
+            out.join("bag").to_str().unwrap(),
+            "--out",
+            again.to_str().unwrap(),
+        ],
+    );
+    let st = r.wait_exit(Duration::from_secs(60)).unwrap();
+    assert!(st.success(), "{}", r.log());
+    assert_eq!(
+        json(&again.join("torque_map.json")),
+        json(&out.join("torque_map.json"))
+    );
+    let md = std::fs::read_to_string(again.join("report.md")).unwrap();
+    assert!(
+        md.contains("Table III") && md.contains("Status: complete"),
+        "{md}"
+    );
+    for png in [
+        "stroke_vs_delta2.png",
+        "lift_yaw_vs_delta2.png",
+        "pitch_vs_offset.png",
+    ] {
+        assert!(again.join(png).is_file(), "{png} missing");
+    }
+}
+
+/// Pid of the child of `parent` running `comm`.
+fn child_named(parent: u32, comm: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()? {
+        let e = e.ok()?;
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...
+        let (Some(a), Some(b)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let name = &stat[a + 1..b];
+        let ppid: u32 = stat[b + 2..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
+        if name == comm && ppid == parent {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+#[test]
+fn interrupted_and_node_death_leave_a_bag_and_a_partial_report() {
+    let mut stand = Stand::new("experiment_stop");
+    let tmp = tempfile::tempdir().unwrap();
+    for (case, stop) in [("interrupt", "interrupted after"), ("death", "fly_plant")] {
+        let out = tmp.path().join(case);
+        let args = experiment_args(&out);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let p = stand.spawn(case, bin_path("flystand"), &args);
+        p.wait_log(Duration::from_secs(60), "point done: yaw_delta2 #0")
+            .unwrap_or_else(|e| panic!("{e}\n{}", p.log()));
+        let pid = p.pid();
+        if case == "interrupt" {
+            p.signal(libc::SIGINT);
+        } else {
+            let plant = child_named(pid, "fly_plant").expect("fly_plant child");
+            // SAFETY: kill(2) on a process this test's child started.
+            unsafe { libc::kill(plant, libc::SIGKILL) };
+        }
+        let status = p.wait_exit(Duration::from_secs(60)).unwrap();
+        let log = p.log();
+        assert!(!status.success(), "{case}: should fail:\n{log}");
+        assert!(log.contains(stop), "{case}: expected `{stop}` in:\n{log}");
+        let md = std::fs::read_to_string(out.join("report.md"))
+            .unwrap_or_else(|e| panic!("{case}: no report ({e}):\n{log}"));
+        assert!(md.contains("stopped early"), "{case}: {md}");
+        let a = json(&out.join("analysis.json"));
+        assert!(!a["points"].as_array().unwrap().is_empty(), "{case}: {a}");
+        if case == "death" {
+            assert!(md.contains("fly_plant"), "{md}");
+        }
+    }
+}
