@@ -1,0 +1,677 @@
+//! The `fly_drive` DDS shell: parameters, the stand clock (sample blocks paced against the wall
+//! clock times `real_time_factor`), `/clock`, `drive/state`, `drive/command` and diagnostics
+//! around the pure [`crate::core::Drive`].
+//!
+//! Stand time is `sample index / sample_rate_hz`: it is what every sample, `/clock` and
+//! `drive/state` carry, and what the watchdog measures command age in. The wall clock only paces
+//! the blocks ([`pacing`]).
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use fly_msgs::{
+    builtin_interfaces::Time,
+    fly::{ActuatorSamples, DriveCommand as DriveCommandMsg, DriveState as DriveStateMsg},
+    rosgraph_msgs::Clock,
+    std_msgs::Header,
+    topics,
+};
+use fly_node::{
+    diagnostics::{Diagnostics, Level},
+    FlyNode, NodeConfig, ParamSpec, ParamValues,
+};
+
+use crate::core::{
+    Config, ConfigError, Drive, DriveCommand, DriveState, RunState, SampleBlock,
+    TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M,
+};
+
+/// The node's name (and executable).
+pub const NODE_NAME: &str = "fly_drive";
+
+/// Wall-clock pacing of the sample blocks, as pure functions of wall time in seconds.
+pub mod pacing {
+    /// What to do for the next block at some wall instant.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub enum Decision {
+        /// Not due yet: wait this long [s].
+        Wait(f64),
+        /// Due: emit it. `late` when it is more than one block period overdue.
+        Emit { late: bool },
+        /// So far behind (more than `max_lag_s`) that the schedule restarts at this block now.
+        Resync,
+    }
+
+    /// Block `k` is due at `origin_s + (k - origin_block) * block_s / real_time_factor`.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct Pacer {
+        origin_s: f64,
+        origin_block: u64,
+        /// Stand time one block spans [s].
+        block_s: f64,
+        real_time_factor: f64,
+        max_lag_s: f64,
+    }
+
+    impl Pacer {
+        /// A schedule whose block `first_block` is due at wall time `now_s`.
+        pub fn new(
+            now_s: f64,
+            first_block: u64,
+            block_s: f64,
+            real_time_factor: f64,
+            max_lag_s: f64,
+        ) -> Pacer {
+            Pacer {
+                origin_s: now_s,
+                origin_block: first_block,
+                block_s,
+                real_time_factor,
+                max_lag_s,
+            }
+        }
+
+        /// Wall period of one block [s].
+        pub fn period_s(&self) -> f64 {
+            self.block_s / self.real_time_factor
+        }
+
+        /// Wall time block `k` is due [s].
+        pub fn due_s(&self, k: u64) -> f64 {
+            self.origin_s + (k as f64 - self.origin_block as f64) * self.period_s()
+        }
+
+        /// What to do about block `k` at wall time `now_s`.
+        pub fn decide(&self, now_s: f64, k: u64) -> Decision {
+            let lag = now_s - self.due_s(k);
+            if lag < 0.0 {
+                Decision::Wait(-lag)
+            } else if lag > self.max_lag_s {
+                Decision::Resync
+            } else {
+                Decision::Emit {
+                    late: lag > self.period_s(),
+                }
+            }
+        }
+
+        /// Restart the schedule: block `k` due at `now_s` (after a resync or a new factor).
+        pub fn rebase(&mut self, now_s: f64, k: u64) {
+            self.origin_s = now_s;
+            self.origin_block = k;
+        }
+
+        /// A new real-time factor from block `k` on, due at `now_s`.
+        pub fn set_real_time_factor(&mut self, now_s: f64, k: u64, real_time_factor: f64) {
+            self.real_time_factor = real_time_factor;
+            self.rebase(now_s, k);
+        }
+    }
+}
+
+/// Every parameter of the node: the drive core's [`Config`] plus the shell's pacing and rates.
+pub fn param_specs() -> Vec<ParamSpec> {
+    let d = Config::default();
+    vec![
+        ParamSpec::f64("sample_rate_hz", d.sample_rate_hz)
+            .unit("Hz")
+            .range(100.0, 1e6)
+            .describe("drive sample rate (stand clock resolution)"),
+        ParamSpec::i64("block_samples", d.block_size as i64)
+            .range(1.0, 100_000.0)
+            .describe("samples per drive/samples message"),
+        ParamSpec::f64("real_time_factor", 1.0)
+            .range(0.01, 100.0)
+            .live()
+            .describe("stand seconds per wall second"),
+        ParamSpec::f64("max_lag_s", 1.0)
+            .unit("s")
+            .range(0.01, 60.0)
+            .describe(
+                "wall lag behind schedule beyond which the pacing restarts instead of catching up",
+            ),
+        ParamSpec::f64("state_rate_hz", 20.0)
+            .unit("Hz")
+            .range(0.1, 1000.0)
+            .describe("drive/state rate in stand time (also sent on every run-state change)"),
+        ParamSpec::f64("power_limit_m", TABLE_I_POWER_LIMIT_M)
+            .unit("m")
+            .range(1e-9, TABLE_I_POWER_LIMIT_M)
+            .describe("largest |delta1| = amplitude + |offset| (Table I: 415 um)"),
+        ParamSpec::f64("control_limit_m", d.control_limit_m)
+            .unit("m")
+            .range(0.0, TABLE_I_CONTROL_LIMIT_M)
+            .describe("largest |delta2|, |delta3| (Table I: 110 um)"),
+        ParamSpec::f64("frequency_min_hz", d.frequency_min_hz)
+            .unit("Hz")
+            .range(0.1, 1000.0)
+            .describe("lowest power drive frequency"),
+        ParamSpec::f64("frequency_max_hz", d.frequency_max_hz)
+            .unit("Hz")
+            .range(0.1, 1000.0)
+            .describe("highest power drive frequency (at most sample_rate_hz / 10)"),
+        ParamSpec::f64("frequency_rate_hz_per_s", d.frequency_rate_hz_per_s)
+            .unit("Hz/s")
+            .range(1e-3, 1e5)
+            .describe("power frequency ramp rate"),
+        ParamSpec::f64("amplitude_rate_m_per_s", d.amplitude_rate_m_per_s)
+            .unit("m/s")
+            .range(1e-9, 1.0)
+            .describe("power amplitude ramp rate"),
+        ParamSpec::f64("offset_rate_m_per_s", d.offset_rate_m_per_s)
+            .unit("m/s")
+            .range(1e-9, 1.0)
+            .describe("power DC offset ramp rate"),
+        ParamSpec::f64("control_slew_m_per_s", d.control_slew_m_per_s)
+            .unit("m/s")
+            .range(1e-9, 1.0)
+            .describe("control actuator slew-rate limit"),
+        ParamSpec::f64("watchdog_timeout_s", 0.25)
+            .unit("s")
+            .range(1e-3, 3600.0)
+            .describe("no accepted command for this long (stand time) -> SAFE"),
+        ParamSpec::f64("power_frequency_hz", d.initial_frequency_hz)
+            .unit("Hz")
+            .range(0.1, 1000.0)
+            .live()
+            .describe("power frequency: start-up value; a live set is an operator command"),
+        ParamSpec::f64("power_amplitude_m", 0.0)
+            .unit("m")
+            .range(0.0, TABLE_I_POWER_LIMIT_M)
+            .live()
+            .describe("power amplitude: non-zero at start-up or a live set is an operator command"),
+        ParamSpec::f64("power_offset_m", 0.0)
+            .unit("m")
+            .range(-TABLE_I_POWER_LIMIT_M, TABLE_I_POWER_LIMIT_M)
+            .live()
+            .describe("power DC offset: non-zero at start-up or a live set is an operator command"),
+    ]
+}
+
+/// The shell's settings, checked before any DDS endpoint exists.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// The drive core's configuration (validated).
+    pub drive: Config,
+    /// Stand seconds per wall second.
+    pub real_time_factor: f64,
+    /// Lag beyond which pacing restarts [s].
+    pub max_lag_s: f64,
+    /// drive/state rate in stand time [Hz].
+    pub state_rate_hz: f64,
+    /// Start-up amplitude [m] (applied as a command if non-zero).
+    pub power_amplitude_m: f64,
+    /// Start-up offset [m] (applied as a command if non-zero).
+    pub power_offset_m: f64,
+}
+
+impl Settings {
+    /// From resolved parameters; the core's cross-checks (e.g. `frequency_max_hz <=
+    /// sample_rate_hz / 10`) name the parameter, its value and its range.
+    pub fn from_params(p: &ParamValues) -> anyhow::Result<Settings> {
+        let drive = Config {
+            sample_rate_hz: p.f64("sample_rate_hz")?,
+            block_size: p.i64("block_samples")? as usize,
+            power_limit_m: p.f64("power_limit_m")?,
+            control_limit_m: p.f64("control_limit_m")?,
+            frequency_min_hz: p.f64("frequency_min_hz")?,
+            frequency_max_hz: p.f64("frequency_max_hz")?,
+            initial_frequency_hz: p.f64("power_frequency_hz")?,
+            frequency_rate_hz_per_s: p.f64("frequency_rate_hz_per_s")?,
+            amplitude_rate_m_per_s: p.f64("amplitude_rate_m_per_s")?,
+            offset_rate_m_per_s: p.f64("offset_rate_m_per_s")?,
+            control_slew_m_per_s: p.f64("control_slew_m_per_s")?,
+            watchdog_timeout_s: p.f64("watchdog_timeout_s")?,
+        };
+        drive.validate().map_err(|e| match e {
+            // The core names its own field; the ROS parameter of the start frequency differs.
+            ConfigError::OutOfRange {
+                parameter: "initial_frequency_hz",
+                value,
+                min,
+                max,
+                unit,
+            } => anyhow::anyhow!(
+                "parameter `power_frequency_hz` = {value} {unit} is outside the allowed range \
+                 [{min}, {max}] {unit} (frequency_min_hz .. frequency_max_hz)"
+            ),
+            ConfigError::OutOfRange {
+                parameter: "block_size",
+                value,
+                min,
+                max,
+                ..
+            } => anyhow::anyhow!(
+                "parameter `block_samples` = {value} is outside the allowed range [{min}, {max}]"
+            ),
+            other => anyhow::Error::new(other),
+        })?;
+        Ok(Settings {
+            drive,
+            real_time_factor: p.f64("real_time_factor")?,
+            max_lag_s: p.f64("max_lag_s")?,
+            state_rate_hz: p.f64("state_rate_hz")?,
+            power_amplitude_m: p.f64("power_amplitude_m")?,
+            power_offset_m: p.f64("power_offset_m")?,
+        })
+    }
+
+    /// Stand time one block spans [s].
+    pub fn block_s(&self) -> f64 {
+        self.drive.block_size as f64 / self.drive.sample_rate_hz
+    }
+}
+
+/// Stand time of sample `index` at `rate_hz` as a message stamp.
+pub fn stand_time(index: u64, rate_hz: f64) -> Time {
+    Time::from_secs_f64(index as f64 / rate_hz)
+}
+
+/// The core command of a received message.
+pub fn command_from_msg(m: &DriveCommandMsg) -> DriveCommand {
+    DriveCommand {
+        fields: m.fields,
+        power_frequency_hz: m.power_frequency_hz,
+        power_amplitude_m: m.power_amplitude_m,
+        power_offset_m: m.power_offset_m,
+        delta2_m: m.delta2_m,
+        delta3_m: m.delta3_m,
+    }
+}
+
+/// `drive/samples` message of a block.
+pub fn samples_msg(b: &SampleBlock) -> ActuatorSamples {
+    ActuatorSamples {
+        header: Header {
+            stamp: stand_time(b.first_index, b.sample_rate_hz),
+            frame_id: String::new(),
+        },
+        sample_rate_hz: b.sample_rate_hz,
+        first_index: b.first_index,
+        delta1_m: b.delta1_m.clone(),
+        delta2_m: b.delta2_m.clone(),
+        delta3_m: b.delta3_m.clone(),
+    }
+}
+
+/// `drive/state` message of a snapshot at stand time `stamp`.
+pub fn state_msg(s: &DriveState, stamp: Time) -> DriveStateMsg {
+    DriveStateMsg {
+        header: Header {
+            stamp,
+            frame_id: String::new(),
+        },
+        state: s.state as u8,
+        // The message has no infinity convention for "never": -1 means no command yet.
+        command_age_s: if s.command_age_s.is_finite() {
+            s.command_age_s
+        } else {
+            -1.0
+        },
+        power_frequency_hz: s.present.power_frequency_hz,
+        power_amplitude_m: s.present.power_amplitude_m,
+        power_offset_m: s.present.power_offset_m,
+        delta2_m: s.present.delta2_m,
+        delta3_m: s.present.delta3_m,
+        target_power_frequency_hz: s.target.power_frequency_hz,
+        target_power_amplitude_m: s.target.power_amplitude_m,
+        target_power_offset_m: s.target.power_offset_m,
+        target_delta2_m: s.target.delta2_m,
+        target_delta3_m: s.target.delta3_m,
+        limited: s.limited,
+        commands_accepted: s.commands_accepted,
+        commands_rejected: s.commands_rejected,
+        samples_emitted: s.samples_emitted,
+    }
+}
+
+/// Upper-case name of a run state.
+pub fn state_name(s: RunState) -> &'static str {
+    match s {
+        RunState::Idle => "IDLE",
+        RunState::Running => "RUNNING",
+        RunState::Safe => "SAFE",
+    }
+}
+
+/// Parse, resolve and check everything; no DDS yet.
+pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
+    let mut b = fly_node::NodeBuilder::new(NODE_NAME).params(param_specs());
+    if let Some(a) = args {
+        b = b.args(a);
+    }
+    let config = b.configure()?;
+    let settings = Settings::from_params(&config.params)?;
+    Ok((config, settings))
+}
+
+/// Counters the shell keeps beside the core's.
+#[derive(Debug, Default, Clone, Copy)]
+struct ShellCounts {
+    late_blocks: u64,
+    resyncs: u64,
+    blocks: u64,
+    publish_errors: u64,
+}
+
+/// Runs the node until SIGINT/SIGTERM.
+pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
+    let mut drive = Drive::new(settings.drive.clone()).context("drive configuration")?;
+    let fs = settings.drive.sample_rate_hz;
+    let n = settings.drive.block_size;
+    let samples_pub = node.publisher::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?;
+    let state_pub = node.publisher::<DriveStateMsg>(&topics::DRIVE_STATE)?;
+    let clock_pub = node.publisher::<Clock>(&topics::CLOCK)?;
+    let commands = node.subscription::<DriveCommandMsg>(&topics::DRIVE_COMMAND)?;
+    let diagnostics = Diagnostics::start(&mut node)?;
+    let shutdown = node.shutdown();
+    let mut updates = node.param_updates();
+    let mut params = node.params();
+
+    // Start-up power values other than the idle ones are a first operator command at t = 0.
+    let mut startup = DriveCommand::default();
+    if settings.power_amplitude_m != 0.0 {
+        startup.fields |= DriveCommand::SET_AMPLITUDE;
+        startup.power_amplitude_m = settings.power_amplitude_m;
+    }
+    if settings.power_offset_m != 0.0 {
+        startup.fields |= DriveCommand::SET_OFFSET;
+        startup.power_offset_m = settings.power_offset_m;
+    }
+    if startup.fields != 0 {
+        let o = drive.apply_command(0.0, &startup)?;
+        log::info!("start-up power command applied (limited: {})", o.limited);
+    }
+
+    let wall0 = Instant::now();
+    let wall_s = || wall0.elapsed().as_secs_f64();
+    let mut pacer = pacing::Pacer::new(
+        wall_s(),
+        0,
+        settings.block_s(),
+        settings.real_time_factor,
+        settings.max_lag_s,
+    );
+    let state_every = ((fs / settings.state_rate_hz).round() as u64).max(1);
+    let mut next_state_index: u64 = 0;
+    let mut last_state = (drive.run_state(), false);
+    let mut counts = ShellCounts::default();
+    let mut block = SampleBlock::default();
+    let mut block_k: u64 = 0;
+    let mut wall_rate_mark = (Instant::now(), 0u64);
+    log::info!(
+        "drive at {fs} Hz, {n} samples per block, real-time factor {}, watchdog {} s",
+        settings.real_time_factor,
+        settings.drive.watchdog_timeout_s
+    );
+    publish_diag(&diagnostics, &drive, &counts, 0.0);
+
+    loop {
+        let wait = match pacer.decide(wall_s(), block_k) {
+            pacing::Decision::Wait(s) => Duration::from_secs_f64(s),
+            pacing::Decision::Emit { late } => {
+                if late {
+                    counts.late_blocks += 1;
+                }
+                Duration::ZERO
+            }
+            pacing::Decision::Resync => {
+                counts.resyncs += 1;
+                counts.late_blocks += 1;
+                log::warn!(
+                    "drive fell more than {} s behind its schedule; pacing restarts at block {block_k}",
+                    settings.max_lag_s
+                );
+                pacer.rebase(wall_s(), block_k);
+                Duration::ZERO
+            }
+        };
+        tokio::select! {
+            biased;
+            _ = shutdown.wait() => break,
+            r = commands.recv() => {
+                let (msg, _) = r.context("drive/command subscription closed")?;
+                let now_s = drive.next_index() as f64 / fs;
+                match drive.apply_command(now_s, &command_from_msg(&msg)) {
+                    Ok(o) if o.limited => log::debug!("command clamped to the limits"),
+                    Ok(_) => {}
+                    Err(e) => log::warn!("drive/command rejected: {e}"),
+                }
+            }
+            Ok(()) = updates.changed() => {
+                let new = updates.borrow_and_update().clone();
+                apply_param_changes(&params, &new, &mut drive, &mut pacer, wall_s(), block_k, fs);
+                params = new;
+            }
+            _ = tokio::time::sleep(wait) => {
+                let t0 = drive.next_index();
+                drive.step_block_into(t0 as f64 / fs, n, fs, &mut block)?;
+                block_k += 1;
+                counts.blocks += 1;
+                if let Err(e) = samples_pub.publish(samples_msg(&block)) {
+                    counts.publish_errors += 1;
+                    log::warn!("{e}");
+                }
+                if let Err(e) = clock_pub.publish(Clock { clock: stand_time(t0, fs) }) {
+                    counts.publish_errors += 1;
+                    log::debug!("{e}");
+                }
+                let t1 = drive.next_index();
+                let snap = drive.snapshot(t1 as f64 / fs);
+                let now_state = (snap.state, snap.limited);
+                if now_state != last_state || t1 >= next_state_index {
+                    if now_state.0 != last_state.0 {
+                        log::warn!(
+                            "drive state {} -> {} at stand time {:.3} s",
+                            state_name(last_state.0),
+                            state_name(now_state.0),
+                            t1 as f64 / fs
+                        );
+                    }
+                    last_state = now_state;
+                    next_state_index = t1 + state_every;
+                    if let Err(e) = state_pub.publish(state_msg(&snap, stand_time(t1, fs))) {
+                        counts.publish_errors += 1;
+                        log::warn!("{e}");
+                    }
+                }
+                let (mark_t, mark_blocks) = wall_rate_mark;
+                let el = mark_t.elapsed().as_secs_f64();
+                if el >= 1.0 {
+                    let rate = (counts.blocks - mark_blocks) as f64 * n as f64 / el;
+                    publish_diag(&diagnostics, &drive, &counts, rate);
+                    wall_rate_mark = (Instant::now(), counts.blocks);
+                }
+            }
+        }
+    }
+    log::info!(
+        "fly_drive stopped cleanly after {} samples ({} late blocks)",
+        drive.next_index(),
+        counts.late_blocks
+    );
+    Ok(())
+}
+
+/// Live parameter changes: power values become an operator command, the real-time factor re-paces.
+fn apply_param_changes(
+    old: &ParamValues,
+    new: &ParamValues,
+    drive: &mut Drive,
+    pacer: &mut pacing::Pacer,
+    wall_s: f64,
+    block_k: u64,
+    fs: f64,
+) {
+    let changed = |name: &str| match (old.get(name), new.get(name)) {
+        (Ok(a), Ok(b)) => a != b,
+        _ => false,
+    };
+    let value = |name: &str| new.f64(name).unwrap_or(f64::NAN);
+    let mut cmd = DriveCommand::default();
+    for (name, bit) in [
+        ("power_frequency_hz", DriveCommand::SET_FREQUENCY),
+        ("power_amplitude_m", DriveCommand::SET_AMPLITUDE),
+        ("power_offset_m", DriveCommand::SET_OFFSET),
+    ] {
+        if changed(name) {
+            cmd.fields |= bit;
+        }
+    }
+    cmd.power_frequency_hz = value("power_frequency_hz");
+    cmd.power_amplitude_m = value("power_amplitude_m");
+    cmd.power_offset_m = value("power_offset_m");
+    if cmd.fields != 0 {
+        let now_s = drive.next_index() as f64 / fs;
+        match drive.apply_command(now_s, &cmd) {
+            Ok(o) => log::info!(
+                "operator power command from parameters (limited: {})",
+                o.limited
+            ),
+            Err(e) => log::warn!("parameter command rejected: {e}"),
+        }
+    }
+    if changed("real_time_factor") {
+        let rtf = value("real_time_factor");
+        pacer.set_real_time_factor(wall_s, block_k, rtf);
+        log::info!("real-time factor now {rtf}");
+    }
+}
+
+fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz: f64) {
+    let s = drive.snapshot(drive.next_index() as f64 / drive.config().sample_rate_hz);
+    let (level, msg) = match s.state {
+        RunState::Safe => (Level::Warn, "SAFE: watchdog tripped (no command in time)"),
+        RunState::Idle => (Level::Ok, "IDLE: waiting for a first command"),
+        RunState::Running if s.limited => {
+            (Level::Warn, "RUNNING, last command clamped to the limits")
+        }
+        RunState::Running => (Level::Ok, "RUNNING"),
+    };
+    d.set_status(level, msg);
+    d.set_value("state", state_name(s.state));
+    d.set_value(
+        "watchdog",
+        if s.state == RunState::Safe {
+            "tripped"
+        } else if s.state == RunState::Running {
+            "armed"
+        } else {
+            "idle"
+        },
+    );
+    d.set_value("limited", s.limited.to_string());
+    d.set_value("command_age_s", format!("{:.3}", s.command_age_s));
+    d.set_value("commands_accepted", s.commands_accepted.to_string());
+    d.set_value("commands_rejected", s.commands_rejected.to_string());
+    d.set_value("samples_emitted", s.samples_emitted.to_string());
+    d.set_value("sample_rate_wall_hz", format!("{sample_rate_hz:.1}"));
+    d.set_value("late_blocks", c.late_blocks.to_string());
+    d.set_value("pacing_resyncs", c.resyncs.to_string());
+    d.set_value("publish_errors", c.publish_errors.to_string());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pacing::{Decision, Pacer};
+    use super::*;
+
+    #[test]
+    fn blocks_are_due_at_block_period_over_real_time_factor() {
+        let p = Pacer::new(10.0, 0, 0.01, 2.0, 1.0);
+        assert_eq!(p.period_s(), 0.005);
+        assert!((p.due_s(4) - 10.02).abs() < 1e-12);
+        match p.decide(10.0, 1) {
+            Decision::Wait(s) => assert!((s - 0.005).abs() < 1e-12, "{s}"),
+            d => panic!("{d:?}"),
+        }
+        assert_eq!(p.decide(10.0051, 1), Decision::Emit { late: false });
+    }
+
+    #[test]
+    fn a_block_more_than_one_period_overdue_is_late_and_caught_up_at_once() {
+        let p = Pacer::new(0.0, 0, 0.01, 1.0, 1.0);
+        // At 0.045 s blocks 0..=4 are due; blocks 0..=3 are more than a period overdue.
+        assert_eq!(p.decide(0.045, 3), Decision::Emit { late: true });
+        assert_eq!(p.decide(0.045, 4), Decision::Emit { late: false });
+        assert!(matches!(p.decide(0.045, 5), Decision::Wait(_)));
+    }
+
+    #[test]
+    fn beyond_max_lag_the_schedule_restarts() {
+        let mut p = Pacer::new(0.0, 0, 0.01, 1.0, 0.5);
+        assert_eq!(p.decide(2.0, 10), Decision::Resync);
+        p.rebase(2.0, 10);
+        assert_eq!(p.decide(2.0, 10), Decision::Emit { late: false });
+        assert!((p.due_s(11) - 2.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_new_real_time_factor_takes_effect_from_the_next_block() {
+        let mut p = Pacer::new(0.0, 0, 0.01, 1.0, 1.0);
+        p.set_real_time_factor(0.1, 10, 4.0);
+        assert!((p.due_s(14) - 0.11).abs() < 1e-12);
+    }
+
+    #[test]
+    fn defaults_give_a_valid_drive_with_the_brief_watchdog() {
+        let specs = param_specs();
+        let params =
+            fly_node::params::resolve(&specs, &[], &[], "/fly/fly_drive", NODE_NAME, NODE_NAME)
+                .expect("defaults resolve");
+        let s = Settings::from_params(&params).expect("defaults are valid");
+        assert_eq!(s.drive.watchdog_timeout_s, 0.25);
+        assert_eq!(s.drive.block_size, 100);
+        assert!((s.block_s() - 0.01).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_cross_checked_parameter_is_named_with_its_range() {
+        let specs = param_specs();
+        let args = fly_node::args::RosArgs::parse(
+            "--ros-args -p sample_rate_hz:=1000.0 -p frequency_max_hz:=200.0".split(' '),
+        )
+        .expect("args");
+        let params = fly_node::params::resolve(
+            &specs,
+            &[],
+            &args.params,
+            "/fly/fly_drive",
+            NODE_NAME,
+            NODE_NAME,
+        )
+        .expect("each value alone is in range");
+        let e = Settings::from_params(&params).unwrap_err().to_string();
+        assert!(
+            e.contains("frequency_max_hz") && e.contains("200") && e.contains("100]"),
+            "{e}"
+        );
+        let args =
+            fly_node::args::RosArgs::parse("--ros-args -p power_frequency_hz:=500.0".split(' '))
+                .expect("args");
+        let params = fly_node::params::resolve(
+            &specs,
+            &[],
+            &args.params,
+            "/fly/fly_drive",
+            NODE_NAME,
+            NODE_NAME,
+        )
+        .expect("in the declared range");
+        let e = Settings::from_params(&params).unwrap_err().to_string();
+        assert!(e.contains("power_frequency_hz") && e.contains("500"), "{e}");
+    }
+
+    #[test]
+    fn stand_time_is_index_over_rate() {
+        assert_eq!(stand_time(12_345, 10_000.0).to_nanos(), 1_234_500_000);
+    }
+
+    #[test]
+    fn state_message_marks_never_commanded_as_minus_one() {
+        let d = Drive::new(Config::default()).expect("drive");
+        let m = state_msg(&d.snapshot(0.0), stand_time(0, 10_000.0));
+        assert_eq!(m.command_age_s, -1.0);
+        assert_eq!(m.state, DriveStateMsg::STATE_IDLE);
+    }
+}

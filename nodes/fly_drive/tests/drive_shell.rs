@@ -1,0 +1,285 @@
+//! The `fly_drive` executable over real DDS (run inside `unshare -n`): outputs with
+//! config/stand.yaml, commands, watchdog to SAFE, NaN rejection counted in /diagnostics,
+//! bad and unknown parameters at start-up, clean exit on SIGINT.
+
+mod support;
+
+use std::time::Duration;
+
+use fly_msgs::{
+    diagnostic_msgs::DiagnosticArray,
+    fly::{ActuatorSamples, DriveCommand, DriveState},
+    rosgraph_msgs::Clock,
+    topics,
+};
+use support::{diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc, Peer};
+
+const EXE: &str = env!("CARGO_BIN_EXE_fly_drive");
+const T: Duration = Duration::from_secs(20);
+
+fn stand_args() -> Vec<String> {
+    vec![
+        "--ros-args".into(),
+        "--params-file".into(),
+        stand_yaml().display().to_string(),
+    ]
+}
+
+fn command(d2: f64) -> DriveCommand {
+    DriveCommand {
+        fields: DriveCommand::SET_ALL,
+        power_frequency_hz: 80.0,
+        power_amplitude_m: 300e-6,
+        power_offset_m: 0.0,
+        delta2_m: d2,
+        delta3_m: -d2,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn publishes_samples_clock_state_and_goes_safe_when_commands_stop() {
+    let domain = 11;
+    let dir = test_dir("drive_outputs");
+    let mut peer = Peer::new(domain);
+    let samples = peer.collect::<ActuatorSamples>(&topics::DRIVE_SAMPLES);
+    let clock = peer.collect::<Clock>(&topics::CLOCK);
+    let state = peer.collect::<DriveState>(&topics::DRIVE_STATE);
+    let cmd_pub = peer.publisher::<DriveCommand>(&topics::DRIVE_COMMAND);
+    let args = stand_args();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut drive = NodeProc::spawn(EXE, &args, domain, &dir);
+
+    samples.wait_for(T, "20 sample blocks", |m| m.len() >= 20);
+    // Gapless, 100 samples at 10 kHz, stamped index / rate.
+    let all = samples.all();
+    for w in all.windows(2) {
+        assert_eq!(w[1].first_index, w[0].first_index + 100, "gapless blocks");
+    }
+    for b in &all {
+        assert_eq!(b.delta1_m.len(), 100);
+        assert_eq!(b.sample_rate_hz, 10_000.0);
+        assert_eq!(b.header.stamp.to_nanos(), (b.first_index as i64) * 100_000);
+    }
+    clock.wait_for(T, "/clock advancing", |m| {
+        m.len() >= 5 && m[m.len() - 1].clock.to_nanos() > m[0].clock.to_nanos()
+    });
+    state.wait_for(T, "an IDLE drive/state", |m| {
+        m.iter().any(|s| s.state == DriveState::STATE_IDLE)
+    });
+    // Idle: no amplitude.
+    assert!(samples
+        .all()
+        .iter()
+        .all(|b| b.delta1_m.iter().all(|d| *d == 0.0)));
+
+    // A command: RUNNING, and the outputs stay inside the configured limits even when asked for more.
+    let mut big = command(500e-6);
+    big.power_amplitude_m = 1e-3;
+    peer.publish_until(&cmd_pub, &big, T, "RUNNING", || {
+        state
+            .last()
+            .is_some_and(|s| s.state == DriveState::STATE_RUNNING)
+    });
+    // Keep commanding for a while: the ramps move, the limits hold.
+    let start = std::time::Instant::now();
+    while start.elapsed() < Duration::from_millis(600) {
+        let _ = cmd_pub.publish(big.clone());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let s = state.last().expect("state");
+    assert!(
+        s.limited,
+        "1 mm amplitude and 500 um control must be clamped"
+    );
+    assert!(
+        s.target_delta2_m <= 100e-6 + 1e-15 && s.target_power_amplitude_m <= 415e-6 + 1e-15,
+        "{s:?}"
+    );
+    for b in samples.all() {
+        assert!(b.delta1_m.iter().all(|d| d.abs() <= 415e-6 + 1e-15));
+        assert!(b
+            .delta2_m
+            .iter()
+            .chain(&b.delta3_m)
+            .all(|d| d.abs() <= 100e-6 + 1e-15));
+    }
+    assert!(
+        samples
+            .all()
+            .iter()
+            .any(|b| b.delta1_m.iter().any(|d| d.abs() > 1e-6)),
+        "power ramps up"
+    );
+
+    // Commands stop: SAFE 0.25 s of stand time after the last accepted command (within a block).
+    let safe = state.wait_for(T, "SAFE after commands stop", |m| {
+        m.iter().any(|s| s.state == DriveState::STATE_SAFE)
+    });
+    let states = state.all();
+    let i = states
+        .iter()
+        .position(|s| s.state == DriveState::STATE_SAFE)
+        .expect("safe");
+    let first_safe = states[i].clone();
+    let running = states[..i]
+        .iter()
+        .rev()
+        .find(|s| s.state == DriveState::STATE_RUNNING)
+        .expect("running before");
+    let last_cmd_stand_s = running.header.stamp.to_secs_f64() - running.command_age_s;
+    let since = first_safe.header.stamp.to_secs_f64() - last_cmd_stand_s;
+    assert!(
+        since > 0.25 && since <= 0.25 + 0.0101,
+        "SAFE {since} s of stand time after the last command"
+    );
+    assert!(
+        safe < Duration::from_secs(3),
+        "SAFE took {safe:?} of wall time"
+    );
+    assert_eq!(first_safe.target_delta2_m, 0.0);
+    assert_eq!(first_safe.target_power_amplitude_m, 0.0);
+    // It stays SAFE without a new command.
+    let n = state.count();
+    state.wait_for(T, "more states", |m| m.len() >= n + 5);
+    assert!(state.all()[n..]
+        .iter()
+        .all(|s| s.state == DriveState::STATE_SAFE));
+    // A new explicit command leaves SAFE.
+    peer.publish_until(&cmd_pub, &command(0.0), T, "RUNNING again", || {
+        state
+            .last()
+            .is_some_and(|s| s.state == DriveState::STATE_RUNNING)
+    });
+
+    drive.signal("INT");
+    let st = drive.wait_exit(T);
+    assert!(st.success(), "exit status {st}\n{}", drive.log());
+    assert!(drive.log().contains("stopped cleanly"));
+}
+
+#[test]
+fn nan_and_inf_commands_are_rejected_and_counted_while_the_drive_keeps_running() {
+    let domain = 12;
+    let dir = test_dir("drive_nan");
+    let mut peer = Peer::new(domain);
+    let diags = peer.collect::<DiagnosticArray>(&topics::DIAGNOSTICS);
+    let samples = peer.collect::<ActuatorSamples>(&topics::DRIVE_SAMPLES);
+    let cmd_pub = peer.publisher::<DriveCommand>(&topics::DRIVE_COMMAND);
+    let args = stand_args();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut drive = NodeProc::spawn(EXE, &args, domain, &dir);
+    samples.wait_for(T, "first blocks", |m| m.len() >= 3);
+    let mut bad = command(0.0);
+    bad.delta2_m = f64::NAN;
+    let mut inf = command(0.0);
+    inf.power_frequency_hz = f64::INFINITY;
+    let rejected = || {
+        diag_value(&diags.all(), "fly_drive", "/fly/drive/command rejected")
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or(0)
+    };
+    peer.publish_until(&cmd_pub, &bad, T, "NaN counted", || rejected() >= 1);
+    peer.publish_until(&cmd_pub, &inf, T, "inf counted", || rejected() >= 2);
+    drive.assert_running();
+    let n = samples.count();
+    samples.wait_for(T, "blocks after the bad commands", |m| m.len() >= n + 10);
+    // Rejected commands did not start the drive.
+    let d = diags.all();
+    assert_eq!(
+        diag_value(&d, "fly_drive", "state").as_deref(),
+        Some("IDLE")
+    );
+    assert_eq!(
+        diag_value(&d, "fly_drive", "commands_accepted").as_deref(),
+        Some("0")
+    );
+    assert!(diag_value(&d, "fly_drive", "late_blocks").is_some());
+    drive.signal("TERM");
+    assert!(drive.wait_exit(T).success());
+}
+
+#[test]
+fn a_bad_parameter_stops_it_at_start_up_naming_parameter_value_and_range() {
+    support::assert_private_netns();
+    let y = stand_yaml().display().to_string();
+    let (st, log) = run_to_exit(
+        EXE,
+        &[
+            "--ros-args",
+            "--params-file",
+            &y,
+            "-p",
+            "watchdog_timeout_s:=-1.0",
+        ],
+        13,
+        T,
+    );
+    assert!(!st.success());
+    assert!(
+        log.contains("watchdog_timeout_s") && log.contains("-1") && log.contains("[0.001, 3600]"),
+        "{log}"
+    );
+    // A cross-check of the core: the highest frequency needs 10 samples per cycle.
+    let (st, log) = run_to_exit(
+        EXE,
+        &[
+            "--ros-args",
+            "--params-file",
+            &y,
+            "-p",
+            "sample_rate_hz:=1000.0",
+            "-p",
+            "frequency_max_hz:=500.0",
+        ],
+        13,
+        T,
+    );
+    assert!(!st.success());
+    assert!(
+        log.contains("frequency_max_hz") && log.contains("500"),
+        "{log}"
+    );
+    // Limits cannot be widened beyond Table I.
+    let (st, log) = run_to_exit(
+        EXE,
+        &[
+            "--ros-args",
+            "--params-file",
+            &y,
+            "-p",
+            "control_limit_m:=0.0002",
+        ],
+        13,
+        T,
+    );
+    assert!(!st.success());
+    assert!(
+        log.contains("control_limit_m") && log.contains("0.00011"),
+        "{log}"
+    );
+}
+
+#[test]
+fn an_unknown_parameter_in_its_section_is_reported() {
+    support::assert_private_netns();
+    let dir = test_dir("drive_unknown");
+    let extra = params_file(
+        &dir,
+        "typo.yaml",
+        "fly_drive:\n  ros__parameters:\n    watchdog_timout_s: 0.5\n",
+    );
+    let y = stand_yaml().display().to_string();
+    let e = extra.display().to_string();
+    let (st, log) = run_to_exit(
+        EXE,
+        &["--ros-args", "--params-file", &y, "--params-file", &e],
+        14,
+        T,
+    );
+    assert!(!st.success());
+    assert!(
+        log.contains("watchdog_timout_s") && log.contains("typo.yaml"),
+        "{log}"
+    );
+}

@@ -1,0 +1,317 @@
+//! Shared support of the node shell tests (included by every node crate's tests with
+//! `#[path = "../../fly_drive/tests/support/mod.rs"] mod support;`): node processes with captured
+//! logs, an in-process fly_node peer that publishes and collects topics, and condition waits
+//! (never fixed sleeps). Every DDS test runs inside `unshare -n` (checked), each test in its own
+//! `ROS_DOMAIN_ID`.
+#![allow(dead_code)] // each test binary uses a different part
+
+use std::{
+    fs::File,
+    path::PathBuf,
+    process::{Child, Command, ExitStatus, Stdio},
+    sync::{Arc, Mutex},
+    time::{Duration, Instant},
+};
+
+use fly_msgs::{diagnostic_msgs::DiagnosticArray, topics::Topic, RosMessage, Validate};
+use fly_node::{FlyNode, NodeBuilder, Pub};
+
+/// The stand's parameter file.
+pub fn stand_yaml() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/stand.yaml")
+}
+
+/// A fresh folder for one test's files (unique per call).
+pub fn test_dir(name: &str) -> PathBuf {
+    static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let k = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("{name}-{}-{k}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("create test dir");
+    d
+}
+
+/// Panics unless this process's network namespace has only `lo`.
+pub fn assert_private_netns() {
+    fly_node::testing::assert_private_netns();
+}
+
+/// Polls `cond` until it holds or `timeout` passes.
+pub fn wait_until(
+    timeout: Duration,
+    what: &str,
+    mut cond: impl FnMut() -> bool,
+) -> Result<Duration, String> {
+    let start = Instant::now();
+    loop {
+        if cond() {
+            return Ok(start.elapsed());
+        }
+        if start.elapsed() > timeout {
+            return Err(format!("timed out after {timeout:?} waiting for {what}"));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// A node process with its stdout and stderr captured in a file; killed on drop.
+pub struct NodeProc {
+    pub name: String,
+    child: Child,
+    log_path: PathBuf,
+    exited: Option<ExitStatus>,
+}
+
+impl NodeProc {
+    /// Starts `exe` with `args` in DDS domain `domain`, logging into `dir`.
+    pub fn spawn(exe: &str, args: &[&str], domain: u16, dir: &std::path::Path) -> NodeProc {
+        let name = std::path::Path::new(exe)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| exe.to_string());
+        let log_path = dir.join(format!(
+            "{name}-{}.log",
+            Instant::now().elapsed().as_nanos()
+        ));
+        let log = File::create(&log_path).expect("create log");
+        let err = log.try_clone().expect("clone log");
+        let child = Command::new(exe)
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("RUST_BACKTRACE", "1")
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(err)
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {exe}: {e}"));
+        NodeProc {
+            name,
+            child,
+            log_path,
+            exited: None,
+        }
+    }
+
+    /// Output so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log_path).unwrap_or_default()
+    }
+
+    /// Exit status, if it has exited.
+    pub fn try_status(&mut self) -> Option<ExitStatus> {
+        if self.exited.is_none() {
+            self.exited = self.child.try_wait().ok().flatten();
+        }
+        self.exited
+    }
+
+    /// Waits for the exit, up to `timeout`.
+    pub fn wait_exit(&mut self, timeout: Duration) -> ExitStatus {
+        let name = self.name.clone();
+        if let Err(e) = wait_until(timeout, &format!("{name} to exit"), || {
+            self.try_status().is_some()
+        }) {
+            panic!("{e}\n--- log of {name} ---\n{}", self.log());
+        }
+        self.exited.expect("exited")
+    }
+
+    /// Waits until the log contains `needle`.
+    pub fn wait_log(&mut self, timeout: Duration, needle: &str) {
+        let what = format!("{} to log {needle:?}", self.name);
+        if let Err(e) = wait_until(timeout, &what, || self.log().contains(needle)) {
+            panic!("{e}\n--- log of {} ---\n{}", self.name, self.log());
+        }
+    }
+
+    /// Sends a signal by name (`INT`, `TERM`, `KILL`) with kill(1).
+    pub fn signal(&mut self, sig: &str) {
+        if self.try_status().is_none() {
+            let _ = Command::new("kill")
+                .arg(format!("-{sig}"))
+                .arg(self.child.id().to_string())
+                .status();
+        }
+    }
+
+    /// Panics with the log if the process has exited.
+    pub fn assert_running(&mut self) {
+        if let Some(s) = self.try_status() {
+            panic!("{} exited with {s}\n--- log ---\n{}", self.name, self.log());
+        }
+    }
+}
+
+impl Drop for NodeProc {
+    fn drop(&mut self) {
+        if self.try_status().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        if std::thread::panicking() {
+            eprintln!("----- log of {} -----\n{}", self.name, self.log());
+        }
+    }
+}
+
+/// Messages collected on one topic, with receive instants.
+pub struct Collected<T> {
+    msgs: Arc<Mutex<Vec<(Instant, T)>>>,
+    topic: String,
+}
+
+impl<T: Clone> Collected<T> {
+    /// Number received so far.
+    pub fn count(&self) -> usize {
+        self.msgs.lock().map(|m| m.len()).unwrap_or(0)
+    }
+    /// A copy of what arrived so far.
+    pub fn all(&self) -> Vec<T> {
+        self.msgs
+            .lock()
+            .map(|m| m.iter().map(|(_, x)| x.clone()).collect())
+            .unwrap_or_default()
+    }
+    /// With receive instants.
+    pub fn timed(&self) -> Vec<(Instant, T)> {
+        self.msgs.lock().map(|m| m.clone()).unwrap_or_default()
+    }
+    /// The latest message.
+    pub fn last(&self) -> Option<T> {
+        self.msgs
+            .lock()
+            .ok()
+            .and_then(|m| m.last().map(|(_, x)| x.clone()))
+    }
+    /// Waits until `pred` holds over what arrived; panics with `what` on timeout.
+    pub fn wait_for(
+        &self,
+        timeout: Duration,
+        what: &str,
+        mut pred: impl FnMut(&[T]) -> bool,
+    ) -> Duration {
+        let what = format!("{what} on {}", self.topic);
+        wait_until(timeout, &what, || pred(&self.all())).unwrap_or_else(|e| panic!("{e}"))
+    }
+    /// Forgets what arrived.
+    pub fn clear(&self) {
+        if let Ok(mut m) = self.msgs.lock() {
+            m.clear();
+        }
+    }
+}
+
+/// An in-process ROS 2 peer (a fly_node node in namespace `/fly`) in one DDS domain.
+pub struct Peer {
+    pub rt: tokio::runtime::Runtime,
+    pub node: FlyNode,
+}
+
+impl Peer {
+    /// A peer node in `domain`.
+    pub fn new(domain: u16) -> Peer {
+        assert_private_netns();
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .expect("tokio runtime");
+        let node = rt.block_on(async {
+            NodeBuilder::new(&format!("test_peer_{}_{domain}", std::process::id()))
+                .args(Vec::<String>::new())
+                .env([("ROS_DOMAIN_ID", domain.to_string())])
+                .build()
+                .expect("peer node")
+        });
+        Peer { rt, node }
+    }
+
+    /// Collects every valid message of `topic`.
+    pub fn collect<T: RosMessage + Validate + Clone + Send + 'static>(
+        &mut self,
+        topic: &Topic,
+    ) -> Collected<T> {
+        let _guard = self.rt.enter();
+        let sub = self.node.subscription::<T>(topic).expect("subscription");
+        let msgs = Arc::new(Mutex::new(Vec::new()));
+        let m = Arc::clone(&msgs);
+        let name = sub.topic().to_string();
+        self.rt.spawn(async move {
+            while let Ok((msg, _)) = sub.recv().await {
+                if let Ok(mut v) = m.lock() {
+                    v.push((Instant::now(), msg));
+                }
+            }
+        });
+        Collected { msgs, topic: name }
+    }
+
+    /// A publisher on `topic`.
+    pub fn publisher<T: RosMessage>(&mut self, topic: &Topic) -> Pub<T> {
+        let _guard = self.rt.enter();
+        self.node.publisher::<T>(topic).expect("publisher")
+    }
+
+    /// Publishes `msg` until `done` holds (each try 20 ms apart), so discovery delays do not matter.
+    pub fn publish_until<T: RosMessage + Clone>(
+        &self,
+        p: &Pub<T>,
+        msg: &T,
+        timeout: Duration,
+        what: &str,
+        mut done: impl FnMut() -> bool,
+    ) {
+        let start = Instant::now();
+        loop {
+            let _ = p.publish(msg.clone());
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_millis(20) {
+                if done() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "timed out after {timeout:?} publishing until {what}"
+            );
+        }
+    }
+}
+
+/// Value of `key` in the latest status named `node` among collected `/diagnostics` arrays.
+pub fn diag_value(arrays: &[DiagnosticArray], node: &str, key: &str) -> Option<String> {
+    arrays
+        .iter()
+        .rev()
+        .flat_map(|a| a.status.iter())
+        .find(|s| s.name == node)
+        .and_then(|s| {
+            s.values
+                .iter()
+                .find(|kv| kv.key == key)
+                .map(|kv| kv.value.clone())
+        })
+}
+
+/// Runs `exe` with `args` to its exit (for start-up failures); returns status and output.
+pub fn run_to_exit(
+    exe: &str,
+    args: &[&str],
+    domain: u16,
+    timeout: Duration,
+) -> (ExitStatus, String) {
+    let dir = test_dir("exit");
+    let mut p = NodeProc::spawn(exe, args, domain, &dir);
+    let st = p.wait_exit(timeout);
+    (st, p.log())
+}
+
+/// Writes a parameter file `name` in `dir` holding `text` (give it as a second `--params-file`:
+/// later files win).
+pub fn params_file(dir: &std::path::Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write params");
+    p
+}
