@@ -8,7 +8,20 @@
 //! direction of the error) plus a bound `|ki I| <= integral_limit_nm`.
 //!
 //! Settling: [`LoopModel`] gives the closed-loop poles and the strokes to settle for a plant that
-//! is a static gain `g` on the map's torque followed by a first-order lag per stroke.
+//! is a static gain `g` on the map's torque followed by a first-order lag per stroke. With the
+//! default gains (`kp` 0.2, `ki` 40/s) at 80 Hz (`ki T` = 0.5), strokes until a step stays within
+//! +-5 % (`LoopModel::settling_strokes(0.05)`):
+//!
+//! | lag pole p per stroke | g = 0.8 | g = 1.0 | g = 1.2 | g = 1.0, one extra stroke of delay |
+//! |---|---|---|---|---|
+//! | 0.2 | 5 | 6 | 5 | 12 |
+//! | 0.35 | 7 | 6 | 6 | 14 |
+//! | 0.5 | 8 | 7 | 7 | 17 |
+//! | 0.65 | 11 | 9 | 13 | 22 |
+//!
+//! `p = exp(-T / tau_w)`: `tau_w` the wing's amplitude transient plus the drive's slew (100 um at
+//! 20 mm/s is 5 ms) and the estimator's averaging; the e2e test takes `p` and the delay from the
+//! stand's parameters and asks `LoopModel` for its bound.
 
 use crate::torque_map::{Saturation, TorqueMap};
 

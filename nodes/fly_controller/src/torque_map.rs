@@ -441,6 +441,7 @@ impl TorqueMap {
 
     /// Computes the map from the model's settled cycle averages (`fly_model::steady_state`) on
     /// `grid`: yaw over the control coordinate at zero offset, pitch over the offset at zero control.
+    /// The model's operating range is widened to the grid (at most Table I's limits).
     /// Each curve keeps the longest strictly monotone run through the grid point nearest zero that
     /// the model solves (grid points past the linkage singularity or unsettled end the run).
     pub fn from_model(
@@ -460,17 +461,32 @@ impl TorqueMap {
                 });
             }
         }
-        let room = params.operating.power_max_m - grid.amplitude_m;
-        if !(grid.offset_max_m >= 0.0 && grid.offset_max_m <= room * (1.0 + 1e-12)) {
-            return Err(MapError::OutOfRange {
-                parameter: "offset_max_m",
-                value: grid.offset_max_m,
-                range: format!(
-                    "[0, {room}] m (model power_max_m {} minus amplitude)",
-                    params.operating.power_max_m
-                ),
-            });
+        // The grid spans the stand's actuator range (Table I: power 415 um, control 110 um); the
+        // model's own operating range (the paper's +-300 um) is widened to it for the map.
+        let checks = [
+            ("amplitude_m", grid.amplitude_m, 0.0, 415e-6),
+            (
+                "offset_max_m",
+                grid.offset_max_m,
+                0.0,
+                415e-6 - grid.amplitude_m,
+            ),
+            ("control_max_m", grid.control_max_m, 0.0, 110e-6),
+        ];
+        for (parameter, value, lo, hi) in checks {
+            if !(value.is_finite() && value >= lo && value <= hi * (1.0 + 1e-12)) {
+                return Err(MapError::OutOfRange {
+                    parameter,
+                    value,
+                    range: format!("[{lo}, {hi}] m"),
+                });
+            }
         }
+        let mut widened = *params;
+        let op = &mut widened.operating;
+        op.power_max_m = op.power_max_m.max(grid.amplitude_m + grid.offset_max_m);
+        op.control_max_m = op.control_max_m.max(grid.control_max_m);
+        let params = &widened;
         let axis = |max: f64, n: usize| -> Vec<f64> {
             (0..n)
                 .map(|i| -max + 2.0 * max * i as f64 / (n - 1) as f64)

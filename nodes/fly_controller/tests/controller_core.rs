@@ -156,15 +156,20 @@ fn closed_loop_settles_as_the_loop_model_predicts() {
 
 #[test]
 fn closed_loop_on_the_model_steady_state_settles_within_five_percent() {
-    let mut params = fly_model::FlyParams::paper();
-    params.operating.power_max_m = 415e-6;
+    // The paper's operating range (+-300 um) is widened to the grid by from_model itself; the
+    // default grid (offset +-100 um, 21 points) builds from the paper's parameters as they are.
+    let params = fly_model::FlyParams::paper();
+    let opts = fly_model::SteadyOptions::default();
+    let full = TorqueMap::from_model(&params, &ModelGrid::default(), &opts).unwrap();
+    assert!(full.pitch.inputs_m().len() >= 15 && full.yaw.inputs_m().len() == 21);
+    let mut plant_params = params;
+    plant_params.operating.power_max_m = 415e-6;
     let grid = ModelGrid {
         control_points: 11,
         offset_points: 11,
         offset_max_m: 60e-6,
         ..ModelGrid::default()
     };
-    let opts = fly_model::SteadyOptions::default();
     let map = TorqueMap::from_model(&params, &grid, &opts).unwrap();
     assert!(map.source.starts_with("model"));
     let (lo, hi) = map.yaw.torque_range_nm();
@@ -179,7 +184,7 @@ fn closed_loop_on_the_model_steady_state_settles_within_five_percent() {
                 delta2_m: c.delta2_m,
                 delta3_m: c.delta3_m,
             };
-            let a = fly_model::steady_state(&params, &sp, &opts)
+            let a = fly_model::steady_state(&plant_params, &sp, &opts)
                 .expect("model solves inside the map's range");
             (a.torque_yaw_nm, a.torque_pitch_nm)
         },
@@ -464,6 +469,26 @@ fn loop_model_poles_match_its_simulated_decay() {
     let n = m.settling_strokes(0.05).unwrap();
     // |e_k| <~ C r^k: the 5 % time is near ln(0.05) / ln(r) = 6.5 strokes.
     assert!((5..=9).contains(&n), "{n}");
+    // The table in the core's module docs.
+    let table = [
+        (0.2, [5, 6, 5, 12]),
+        (0.35, [7, 6, 6, 14]),
+        (0.5, [8, 7, 7, 17]),
+        (0.65, [11, 9, 13, 22]),
+    ];
+    for (p, row) in table {
+        let cells = [(0.8, 0), (1.0, 0), (1.2, 0), (1.0, 1)].map(|(gain, delay_strokes)| {
+            LoopModel {
+                pole_per_stroke: p,
+                gain,
+                delay_strokes,
+                ..m
+            }
+            .settling_strokes(0.05)
+            .unwrap()
+        });
+        assert_eq!(cells, row, "p = {p}");
+    }
     let unstable = LoopModel { kp: 3.5, ..m };
     assert!(unstable.settling_strokes(0.05).is_none());
     let slower = LoopModel {
