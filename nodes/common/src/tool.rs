@@ -55,6 +55,14 @@ pub enum ToolError {
     /// Writing the output failed.
     #[error("output: {0}")]
     Io(#[from] std::io::Error),
+    /// `--timeout` passed before the requested number of messages arrived.
+    #[error("{topic}: {got} of {wanted} messages arrived within {timeout_s} s")]
+    Timeout {
+        topic: String,
+        got: u64,
+        wanted: u64,
+        timeout_s: f64,
+    },
     /// A rate outside (0, 100 kHz].
     #[error("--rate {0}: must be > 0 and <= 100000 Hz")]
     BadRate(f64),
@@ -289,7 +297,7 @@ pub struct EchoArgs {
     pub full_length: bool,
     /// How long to wait for discovery of a topic outside the table.
     pub wait: Duration,
-    /// Give up after this long (None = until Ctrl-C).
+    /// Give up after this long (None = until Ctrl-C); with `count`, falling short is an error.
     pub timeout: Option<Duration>,
 }
 
@@ -340,7 +348,17 @@ pub fn echo(args: &EchoArgs, out: &mut dyn Write) -> Result<u64, ToolError> {
         while args.count.is_none_or(|c| n < c) {
             let next = tokio::select! {
                 _ = shutdown.wait() => break,
-                _ = sleep_until(deadline) => break,
+                _ = sleep_until(deadline) => {
+                    if let (Some(wanted), Some(t)) = (args.count, args.timeout) {
+                        return Err(ToolError::Timeout {
+                            topic: r.name.clone(),
+                            got: n,
+                            wanted,
+                            timeout_s: t.as_secs_f64(),
+                        });
+                    }
+                    break;
+                }
                 s = futures::StreamExt::next(&mut stream) => s,
             };
             let Some(sample) = next else { break };

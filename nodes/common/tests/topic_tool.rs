@@ -106,6 +106,20 @@ fn unknown_topic_and_type_errors_list_valid_ones() {
         e.contains("/nowhere/nothing") && e.contains("/fly/wing_angle"),
         "{e}"
     );
+    let mut a = echo_args("/t_quiet/stroke");
+    a.timeout = Some(Duration::from_millis(500));
+    let e = tool::echo(&a, &mut Vec::new()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            tool::ToolError::Timeout {
+                got: 0,
+                wanted: 1,
+                ..
+            }
+        ),
+        "{e}"
+    );
     let e = pub_error("geometry_msgs/msg/Vector4");
     assert!(
         e.contains("Vector4") && e.contains("geometry_msgs/msg/Vector3Stamped"),
