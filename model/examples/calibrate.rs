@@ -1,6 +1,6 @@
 //! Re-runs the calibration of the `paper` and `fig9` presets and prints the values to paste into
 //! `model/src/params.rs` (also `flystand reproduce --calibrate`).
-use fly_model::calibrate::{calibrate, physical_estimate, Preset};
+use fly_model::calibrate::{calibrate, start_point, Preset, MAX_EVALUATIONS};
 use fly_model::params::{CalibratedSet, CALIBRATED_FIG9, CALIBRATED_PAPER};
 use fly_model::SteadyOptions;
 
@@ -9,14 +9,14 @@ fn main() {
     let max: u32 = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
-        .unwrap_or(150);
-    let from_estimate = std::env::args().any(|a| a == "--from-estimate");
+        .unwrap_or(MAX_EVALUATIONS);
+    let from_estimate = std::env::args().any(|a| a == "--from-start");
     for (preset, current) in [
         (Preset::Paper, CALIBRATED_PAPER),
         (Preset::Fig9, CALIBRATED_FIG9),
     ] {
         let start: CalibratedSet = if from_estimate {
-            physical_estimate()
+            start_point(preset)
         } else {
             current
         };

@@ -133,6 +133,24 @@ pub fn physical_estimate() -> CalibratedSet {
     }
 }
 
+/// Where each preset's calibration starts: `Paper` from the physical estimate; `Fig9` from a
+/// lighter wing damped mostly by the air (half J_yy, b_act / 5), since from the physical estimate
+/// Nelder-Mead stays in the `paper` basin.
+pub fn start_point(preset: Preset) -> CalibratedSet {
+    match preset {
+        Preset::Paper => physical_estimate(),
+        Preset::Fig9 => CalibratedSet {
+            j_yy: 3.0e-11,
+            j_ratio: 3.0,
+            b_act: 0.1,
+            c: 2.5e-9,
+        },
+    }
+}
+
+/// Objective evaluations each preset's calibration gets.
+pub const MAX_EVALUATIONS: u32 = 400;
+
 fn to_vec(s: &CalibratedSet, preset: Preset) -> Vec<f64> {
     let mut v = vec![s.j_yy.ln(), s.b_act.ln(), s.c.ln()];
     if preset == Preset::Fig9 {

@@ -381,31 +381,27 @@ fn targets_within_tolerances_except_the_documented_misses() {
 }
 
 #[test]
-fn stored_calibration_is_the_optimum_the_calibration_finds() {
-    use fly_model::calibrate::{calibrate, residuals, Preset};
+fn stored_calibration_is_what_the_calibration_finds_from_its_start() {
+    use fly_model::calibrate::{calibrate, start_point, Preset, MAX_EVALUATIONS};
     use fly_model::params::CALIBRATED_PAPER;
     let o = SteadyOptions::default();
-    let stored = residuals(
-        &CALIBRATED_PAPER.apply(FlyParams::paper()),
+    let again = calibrate(
         Preset::Paper,
+        start_point(Preset::Paper),
+        MAX_EVALUATIONS,
         &o,
+        &mut |_, _| {},
     );
-    let obj: f64 = stored
-        .iter()
-        .map(|r| ((r.model.expect("ok") - r.paper) / r.scale).powi(2))
-        .sum();
-    let again = calibrate(Preset::Paper, CALIBRATED_PAPER, 25, &o, &mut |_, _| {});
+    let (p, q) = (CALIBRATED_PAPER, again.set);
+    let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-9;
     assert!(
-        again.objective > 0.98 * obj,
-        "stored {obj} vs re-run {}",
-        again.objective
-    );
-    let p = CALIBRATED_PAPER;
-    let q = again.set;
-    assert!(
-        (q.j_yy / p.j_yy - 1.0).abs() < 0.05 && (q.c / p.c - 1.0).abs() < 0.05,
+        close(q.j_yy, p.j_yy)
+            && close(q.b_act, p.b_act)
+            && close(q.c, p.c)
+            && q.j_ratio == p.j_ratio,
         "{q:?}"
     );
+    assert!(again.objective < 2.0, "{}", again.objective);
 }
 
 #[test]

@@ -153,11 +153,14 @@ fn run_calibration(out: &Path, opts: &SteadyOptions) -> Result<()> {
         (Preset::Paper, CALIBRATED_PAPER, "paper"),
         (Preset::Fig9, CALIBRATED_FIG9, "fig9"),
     ] {
-        let pb = bar(300, &format!("calibrating {name}"));
+        let pb = bar(
+            calibrate::MAX_EVALUATIONS as u64,
+            &format!("calibrating {name}"),
+        );
         let c = calibrate::calibrate(
             preset,
-            calibrate::physical_estimate(),
-            300,
+            calibrate::start_point(preset),
+            calibrate::MAX_EVALUATIONS,
             opts,
             &mut |e, f| {
                 pb.set_position(e as u64);
@@ -170,7 +173,7 @@ fn run_calibration(out: &Path, opts: &SteadyOptions) -> Result<()> {
             c.set, c.objective, stored
         );
         results.push(
-            serde_json::json!({ "preset": name, "from_physical_estimate": c, "stored": stored }),
+            serde_json::json!({ "preset": name, "calibrated": c, "start": calibrate::start_point(preset), "stored": stored }),
         );
     }
     write(
