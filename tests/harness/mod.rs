@@ -17,7 +17,9 @@ use std::sync::atomic::{AtomicU16, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+pub mod expect;
 pub mod probe;
+pub mod stand_set;
 pub use probe::Probe;
 
 /// Domain ids handed out to the stands of one test binary (binaries run one after another).

@@ -1,0 +1,449 @@
+//! The real node set for the end-to-end tests and the stand benchmark: starting the nodes (one by
+//! one, so a test can kill and restart any of them, or all through `flystand launch`), typed probes
+//! and a test publisher on the topic table's names, the actuator limits the drive must enforce, and
+//! per-process CPU and memory from `/proc`.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use fly_msgs::diagnostic_msgs::DiagnosticArray;
+use fly_msgs::fly::{ActuatorSamples, DriveState};
+use fly_msgs::topics::{self, Topic};
+use fly_msgs::RosMessage;
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+
+use super::{bin_path, repo_root, wait_until, Probe, Proc, Stand};
+
+/// The stand's nodes in `flystand launch`'s start order (the drive last: it is the clock).
+pub const NODES: [&str; 5] = [
+    "fly_plant",
+    "fly_torque_sensor",
+    "fly_estimator",
+    "fly_controller",
+    "fly_drive",
+];
+
+/// The namespace the set runs in.
+pub const NS: &str = topics::DEFAULT_NAMESPACE;
+
+/// The stand's parameter file.
+pub fn params_file() -> PathBuf {
+    repo_root().join("config/stand.yaml")
+}
+
+/// Absolute name of a topic-table entry in [`NS`].
+pub fn name(t: &Topic) -> String {
+    t.resolve(NS)
+}
+
+/// ROS arguments every node gets: the parameter file, the namespace, then `extra`.
+pub fn node_args(extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = vec![
+        "--ros-args".into(),
+        "-r".into(),
+        format!("__ns:={NS}"),
+        "--params-file".into(),
+        params_file().display().to_string(),
+    ];
+    v.extend(extra.iter().map(|s| s.to_string()));
+    v
+}
+
+/// Starts node executable `node` (a [`NODES`] entry) as child `name` with `extra` ROS arguments
+/// (e.g. `["-p", "real_time_factor:=2.0"]`).
+pub fn spawn_node<'a>(
+    stand: &'a mut Stand,
+    name: &str,
+    node: &str,
+    extra: &[&str],
+) -> &'a mut Proc {
+    let args = node_args(extra);
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    stand.spawn(name, bin_path(node), &refs)
+}
+
+/// Starts the whole set, each node as its own child named after its executable; `extra(node)`
+/// gives each node's extra ROS arguments.
+pub fn spawn_set(stand: &mut Stand, extra: &dyn Fn(&str) -> Vec<String>) {
+    for n in NODES {
+        let e = extra(n);
+        let refs: Vec<&str> = e.iter().map(String::as_str).collect();
+        spawn_node(stand, n, n, &refs);
+    }
+}
+
+/// Starts the set through `flystand launch` (child `launch`) with `extra` ROS arguments for every node.
+pub fn launch<'a>(stand: &'a mut Stand, extra: &[&str]) -> &'a mut Proc {
+    let exe_dir = bin_path("fly_drive")
+        .parent()
+        .expect("target/<profile>")
+        .display()
+        .to_string();
+    let params = params_file().display().to_string();
+    let mut args: Vec<&str> = vec![
+        "launch",
+        "--exe-dir",
+        &exe_dir,
+        "--params-file",
+        &params,
+        "--namespace",
+        NS,
+        "--",
+    ];
+    args.extend_from_slice(extra);
+    stand.spawn("launch", bin_path("flystand"), &args)
+}
+
+/// A probe of a topic-table entry with its generated message type.
+pub fn probe<T>(stand: &Stand, t: &Topic) -> Probe<T>
+where
+    T: RosMessage,
+{
+    assert!(
+        t.carries::<T>(),
+        "{} does not carry {}",
+        t.name,
+        T::TYPE_NAME
+    );
+    stand.probe::<T>(&name(t), T::PACKAGE, T::NAME)
+}
+
+/// The value of parameter `param` of node `node` in the parameter file: the node's own section
+/// (`fly_drive:`, `/fly/fly_drive:`, `/**/fly_drive:`) over the `/**:` wildcard.
+pub fn file_param(node: &str, param: &str) -> Option<serde_yaml::Value> {
+    let text = std::fs::read_to_string(params_file()).ok()?;
+    let doc: serde_yaml::Value = serde_yaml::from_str(&text).ok()?;
+    let map = doc.as_mapping()?;
+    let mut found = None;
+    for key in [
+        "/**".to_string(),
+        format!("/**/{node}"),
+        node.to_string(),
+        format!("{NS}/{node}"),
+    ] {
+        if let Some(v) = map
+            .get(serde_yaml::Value::String(key))
+            .and_then(|s| s.get("ros__parameters"))
+            .and_then(|p| p.get(param))
+        {
+            found = Some(v.clone());
+        }
+    }
+    found
+}
+
+/// A numeric parameter of the file, or `default` when the file does not set it.
+pub fn file_param_f64(node: &str, param: &str, default: f64) -> f64 {
+    file_param(node, param)
+        .and_then(|v| v.as_f64().or_else(|| v.as_i64().map(|i| i as f64)))
+        .unwrap_or(default)
+}
+
+/// The actuator limits the drive enforces: Table I, narrowed by the drive's configured ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Largest |delta1| = amplitude + |offset| [m].
+    pub power_m: f64,
+    /// Largest |delta2|, |delta3| [m].
+    pub control_m: f64,
+    /// Power drive frequency range [Hz].
+    pub frequency_min_hz: f64,
+    pub frequency_max_hz: f64,
+}
+
+impl Limits {
+    /// The limits of `config/stand.yaml`'s drive (core defaults where the file sets none), never
+    /// wider than Table I.
+    pub fn of_drive() -> Limits {
+        let d = fly_drive::core::Config::default();
+        Limits {
+            power_m: file_param_f64("fly_drive", "power_limit_m", d.power_limit_m)
+                .min(fly_drive::core::TABLE_I_POWER_LIMIT_M),
+            control_m: file_param_f64("fly_drive", "control_limit_m", d.control_limit_m)
+                .min(fly_drive::core::TABLE_I_CONTROL_LIMIT_M),
+            frequency_min_hz: file_param_f64("fly_drive", "frequency_min_hz", d.frequency_min_hz),
+            frequency_max_hz: file_param_f64("fly_drive", "frequency_max_hz", d.frequency_max_hz),
+        }
+    }
+
+    /// Every sample of a block within the limits (a relative 1e-12 for rounding), and the block
+    /// well formed; the first violation otherwise.
+    pub fn check_block(&self, b: &ActuatorSamples) -> Result<(), String> {
+        let n = b.delta1_m.len();
+        if b.delta2_m.len() != n || b.delta3_m.len() != n || n == 0 {
+            return Err(format!(
+                "block {} malformed: {} / {} / {} samples",
+                b.first_index,
+                n,
+                b.delta2_m.len(),
+                b.delta3_m.len()
+            ));
+        }
+        let (p, c) = (self.power_m * (1.0 + 1e-12), self.control_m * (1.0 + 1e-12));
+        for i in 0..n {
+            let (d1, d2, d3) = (b.delta1_m[i], b.delta2_m[i], b.delta3_m[i]);
+            if !(d1.abs() <= p && d2.abs() <= c && d3.abs() <= c) {
+                return Err(format!(
+                    "sample {} (block {} + {i}) outside the limits: delta1 {d1:e} m (|.| <= {:e}), \
+                     delta2 {d2:e} m, delta3 {d3:e} m (|.| <= {:e})",
+                    b.first_index + i as u64,
+                    b.first_index,
+                    self.power_m,
+                    self.control_m
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Present and target values of a drive state within the limits.
+    pub fn check_state(&self, s: &DriveState) -> Result<(), String> {
+        let (p, c) = (self.power_m * (1.0 + 1e-12), self.control_m * (1.0 + 1e-12));
+        let f_ok = |f: f64| {
+            f >= self.frequency_min_hz * (1.0 - 1e-12) && f <= self.frequency_max_hz * (1.0 + 1e-12)
+        };
+        let checks = [
+            (
+                "power_amplitude_m + |power_offset_m|",
+                s.power_amplitude_m + s.power_offset_m.abs() <= p,
+            ),
+            ("power_amplitude_m >= 0", s.power_amplitude_m >= 0.0),
+            ("delta2_m", s.delta2_m.abs() <= c),
+            ("delta3_m", s.delta3_m.abs() <= c),
+            ("power_frequency_hz", f_ok(s.power_frequency_hz)),
+            (
+                "target amplitude + |offset|",
+                s.target_power_amplitude_m + s.target_power_offset_m.abs() <= p,
+            ),
+            ("target_delta2_m", s.target_delta2_m.abs() <= c),
+            ("target_delta3_m", s.target_delta3_m.abs() <= c),
+            (
+                "target_power_frequency_hz",
+                f_ok(s.target_power_frequency_hz),
+            ),
+        ];
+        for (what, ok) in checks {
+            if !ok {
+                return Err(format!(
+                    "drive state outside the limits {self:?} ({what}): {s:?}"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Asserts that every block and drive state received so far is within `limits`; returns how many
+/// of each were checked.
+pub fn assert_within_limits(
+    limits: &Limits,
+    samples: &Probe<ActuatorSamples>,
+    states: &Probe<DriveState>,
+) -> (usize, usize) {
+    let nb = samples.with(|m| {
+        for (_, b) in m {
+            if let Err(e) = limits.check_block(b) {
+                panic!("{e}");
+            }
+        }
+        m.len()
+    });
+    let ns = states.with(|m| {
+        for (_, s) in m {
+            if let Err(e) = limits.check_state(s) {
+                panic!("{e}");
+            }
+        }
+        m.len()
+    });
+    (nb, ns)
+}
+
+/// The latest value of key `key` in the `/diagnostics` status whose name contains `node`.
+pub fn diagnostic_value(diag: &Probe<DiagnosticArray>, node: &str, key: &str) -> Option<String> {
+    diag.with(|m| {
+        m.iter().rev().find_map(|(_, a)| {
+            a.status
+                .iter()
+                .filter(|s| s.name.contains(node))
+                .find_map(|s| {
+                    s.values
+                        .iter()
+                        .find(|kv| kv.key == key)
+                        .map(|kv| kv.value.clone())
+                })
+        })
+    })
+}
+
+/// Every key/value of the latest `/diagnostics` status of `node` (for messages on failure).
+pub fn diagnostic_values(diag: &Probe<DiagnosticArray>, node: &str) -> BTreeMap<String, String> {
+    diag.with(|m| {
+        m.iter()
+            .rev()
+            .find_map(|(_, a)| a.status.iter().find(|s| s.name.contains(node)).cloned())
+            .map(|s| s.values.into_iter().map(|kv| (kv.key, kv.value)).collect())
+            .unwrap_or_default()
+    })
+}
+
+/// A ros2-client publisher in a background thread (reliable, volatile, keep-last `depth`).
+pub struct TestPublisher<T> {
+    pub topic: String,
+    tx: tokio::sync::mpsc::UnboundedSender<T>,
+    matched: Arc<AtomicUsize>,
+    published: Arc<AtomicUsize>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl<T: RosMessage> TestPublisher<T> {
+    /// A publisher of topic-table entry `t` in `stand`'s domain with `t`'s depth.
+    pub fn on(stand: &Stand, t: &Topic) -> TestPublisher<T> {
+        assert!(
+            t.carries::<T>(),
+            "{} does not carry {}",
+            t.name,
+            T::TYPE_NAME
+        );
+        let depth = match t.qos.history {
+            topics::History::KeepLast(d) => d as usize,
+            _ => 100,
+        };
+        TestPublisher::new(stand.domain_id, &name(t), depth)
+    }
+
+    /// A publisher of absolute topic `topic`.
+    pub fn new(domain_id: u16, topic: &str, depth: usize) -> TestPublisher<T> {
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<T>();
+        let matched = Arc::new(AtomicUsize::new(0));
+        let published = Arc::new(AtomicUsize::new(0));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (m, p, s) = (matched.clone(), published.clone(), stop.clone());
+        let topic_s = topic.to_string();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let thread = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .expect("tokio runtime");
+            rt.block_on(async move {
+                let ctx = Context::with_options(ContextOptions::new().domain_id(domain_id))
+                    .expect("DDS context");
+                let mut node = ctx
+                    .new_node(
+                        NodeName::new("/", &format!("test_pub_{}", std::process::id()))
+                            .expect("node name"),
+                        NodeOptions::new().enable_rosout(false),
+                    )
+                    .expect("node");
+                let (ns, base) = match topic_s.rsplit_once('/') {
+                    Some(("", b)) => ("/".to_string(), b.to_string()),
+                    Some((n, b)) => (n.to_string(), b.to_string()),
+                    None => ("/".to_string(), topic_s.clone()),
+                };
+                let qos = ros2_client::QosProfile::publisher_default()
+                    .reliability_reliable(ros2_client::qos::WhenFull::DEFAULT)
+                    .history(ros2_client::qos::History::KeepLast { depth });
+                let t = node
+                    .create_topic(
+                        &Name::new(&ns, &base).expect("topic name"),
+                        MessageTypeName::new(T::PACKAGE, T::NAME),
+                        &qos,
+                    )
+                    .expect("topic");
+                let publisher = node
+                    .create_publisher::<T>(&t, Some(qos))
+                    .expect("publisher");
+                tokio::spawn(node.spinner().expect("spinner").spin());
+                let _ = ready_tx.send(());
+                while !s.load(Ordering::Relaxed) {
+                    m.store(publisher.get_subscription_count(&node), Ordering::Relaxed);
+                    match tokio::time::timeout(Duration::from_millis(10), rx.recv()).await {
+                        Ok(Some(msg)) => {
+                            if publisher.async_publish(msg).await.is_ok() {
+                                p.fetch_add(1, Ordering::SeqCst);
+                            }
+                        }
+                        Ok(None) => break,
+                        Err(_) => {}
+                    }
+                }
+            });
+        });
+        ready_rx
+            .recv_timeout(Duration::from_secs(10))
+            .expect("test publisher did not start");
+        TestPublisher {
+            topic: topic.to_string(),
+            tx,
+            matched,
+            published,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    /// Waits until at least `n` DDS readers are matched.
+    pub fn wait_matched(&self, n: usize, timeout: Duration) -> Result<Duration, String> {
+        let what = format!("{n} reader(s) of {}", self.topic);
+        wait_until(timeout, &what, || self.matched.load(Ordering::Relaxed) >= n)
+    }
+
+    /// Queues `msg` and waits (up to 5 s) until it has been written.
+    pub fn publish(&self, msg: T) {
+        let before = self.published.load(Ordering::SeqCst);
+        self.tx.send(msg).expect("test publisher thread gone");
+        wait_until(
+            Duration::from_secs(5),
+            &format!("a write on {}", self.topic),
+            || self.published.load(Ordering::SeqCst) > before,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+impl<T> Drop for TestPublisher<T> {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// CPU time and memory of one process, from `/proc/<pid>/stat` and `/proc/<pid>/status`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcSample {
+    /// utime + stime of the process and its threads [s].
+    pub cpu_s: f64,
+    /// Resident set size [bytes].
+    pub rss_bytes: u64,
+}
+
+/// Reads `/proc/<pid>`; `None` if the process is gone.
+pub fn proc_sample(pid: u32) -> Option<ProcSample> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the parenthesised command (which may contain spaces): state is field 3.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 (1-based, counting pid and comm): indices 11, 12 here.
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    // SAFETY: sysconf has no memory effects.
+    let tck = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let rss_kb: u64 = status
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())?;
+    Some(ProcSample {
+        cpu_s: (utime + stime) / tck,
+        rss_bytes: rss_kb * 1024,
+    })
+}
