@@ -5,3 +5,4 @@
 //! to `drive/samples` and publishes `wing_angle` and `wing_forces` wraps it.
 
 pub mod core;
+pub mod node;

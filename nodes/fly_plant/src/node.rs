@@ -1,0 +1,515 @@
+//! The `fly_plant` DDS shell: `drive/samples` in, `wing_angle` (JointState) and `wing_forces`
+//! out, around the pure [`crate::core::Plant`]. The model parameters are ROS parameters
+//! `model.<flat name>` (fly_model's flat list), their defaults those of `model_preset`.
+//!
+//! The output is a function of the sample stream only: stamps are the drive's stand time. A gap
+//! in the sample index is held through by the core, counted and logged; a plant (re)started
+//! mid-stream starts at rest-equilibrium on the first block it receives; a stream that jumps
+//! back (the drive restarted) restarts the plant.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use fly_model::{params::PARAMETERS, FlyOutput, FlyParams};
+use fly_msgs::{
+    builtin_interfaces::Time,
+    fly::{ActuatorSamples, WingForce, WingForces},
+    geometry_msgs::{Point, Vector3, Wrench},
+    sensor_msgs::JointState,
+    std_msgs::Header,
+    topics,
+};
+use fly_node::{
+    diagnostics::{Diagnostics, Level},
+    topic::LogLimiter,
+    FlyNode, NodeConfig, ParamSpec, ParamValues,
+};
+
+use crate::core::{Plant, PlantConfig, PlantError, PlantSample};
+
+/// The node's name (and executable).
+pub const NODE_NAME: &str = "fly_plant";
+/// Joint names on `wing_angle`, in order.
+pub const JOINT_NAMES: [&str; 4] = [
+    "left_stroke",
+    "right_stroke",
+    "left_rotation",
+    "right_rotation",
+];
+/// Frame of every output.
+pub const FRAME_ID: &str = "body";
+/// Prefix of the model parameters.
+pub const MODEL_PREFIX: &str = "model.";
+
+/// The parameters, model defaults from `preset`.
+pub fn param_specs(preset: &FlyParams) -> Vec<ParamSpec> {
+    let d = PlantConfig::default();
+    let mut v = vec![
+        ParamSpec::f64("publish_rate_hz", d.publish_rate_hz)
+            .unit("Hz")
+            .range(1.0, 100_000.0)
+            .describe("rate of wing_angle and wing_forces, on the drive's stand clock"),
+        ParamSpec::f64("tracking_noise_rad", d.noise_std_rad)
+            .unit("rad")
+            .range(0.0, 0.5)
+            .describe("std of Gaussian noise on the reported wing angles (video tracking)"),
+        ParamSpec::i64("noise_seed", d.seed as i64)
+            .range(0.0, i64::MAX as f64)
+            .describe("seed of the tracking noise"),
+        ParamSpec::string("model_preset", "paper")
+            .describe("fly_model preset the model.* defaults come from (paper | fig9)"),
+    ];
+    let flat = preset.to_flat();
+    for s in PARAMETERS {
+        let (unit, _) = unit_of(s.doc);
+        v.push(
+            ParamSpec::f64(
+                &format!("{MODEL_PREFIX}{}", s.name),
+                flat.get(s.name).copied().unwrap_or(f64::NAN),
+            )
+            .unit(unit)
+            .range(s.min, s.max)
+            .describe(s.doc),
+        );
+    }
+    v
+}
+
+/// The unit in a fly_model doc line (`"... [N/m] (Table I)"` -> `N/m`), `-` if none.
+fn unit_of(doc: &str) -> (&str, &str) {
+    match (doc.find('['), doc.find(']')) {
+        (Some(a), Some(b)) if b > a => (&doc[a + 1..b], doc),
+        _ => ("-", doc),
+    }
+}
+
+/// Settings checked before any DDS endpoint exists.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// The model.
+    pub model: FlyParams,
+    /// Rates and noise.
+    pub plant: PlantConfig,
+    /// The preset named.
+    pub preset: String,
+}
+
+impl Settings {
+    /// From resolved parameters; the model's own checks (exclusive bounds, linkage over the
+    /// operating range, Table I) name the parameter.
+    pub fn from_params(p: &ParamValues) -> anyhow::Result<Settings> {
+        let preset = p.string("model_preset")?;
+        let mut flat = BTreeMap::new();
+        for s in PARAMETERS {
+            flat.insert(
+                s.name.to_string(),
+                p.f64(&format!("{MODEL_PREFIX}{}", s.name))?,
+            );
+        }
+        let model = FlyParams::from_flat(&flat)
+            .map_err(|e| anyhow::anyhow!("model parameters (model.*): {e}"))?;
+        let plant = PlantConfig {
+            publish_rate_hz: p.f64("publish_rate_hz")?,
+            noise_std_rad: p.f64("tracking_noise_rad")?,
+            seed: p.i64("noise_seed")? as u64,
+        };
+        plant.validate()?;
+        Ok(Settings {
+            model,
+            plant,
+            preset,
+        })
+    }
+}
+
+/// Parse, resolve and check everything; no DDS yet. Resolves twice when `model_preset` is not
+/// `paper`, so that the model defaults are the preset's.
+pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
+    let build = |preset: &FlyParams| {
+        let mut b = fly_node::NodeBuilder::new(NODE_NAME).params(param_specs(preset));
+        if let Some(a) = &args {
+            b = b.args(a.clone());
+        }
+        b.configure()
+    };
+    let mut config = build(&FlyParams::paper())?;
+    let name = config.params.string("model_preset")?;
+    if name != "paper" {
+        let preset = FlyParams::preset(&name)
+            .map_err(|e| anyhow::anyhow!("parameter `model_preset`: {e}"))?;
+        config = build(&preset)?;
+    }
+    let settings = Settings::from_params(&config.params)?;
+    Ok((config, settings))
+}
+
+/// Backward-difference rates of the rotation angles (the model reports no rotation rate).
+#[derive(Debug, Default, Clone)]
+pub struct RotationRates {
+    last: Option<(f64, [f64; 2])>,
+}
+
+impl RotationRates {
+    /// Rates [rad/s] of `[left, right]` rotation at `time_s` (0 for the first sample).
+    pub fn next(&mut self, time_s: f64, rot: [f64; 2]) -> [f64; 2] {
+        let r = match self.last {
+            Some((t, prev)) if time_s > t => [
+                (rot[0] - prev[0]) / (time_s - t),
+                (rot[1] - prev[1]) / (time_s - t),
+            ],
+            _ => [0.0, 0.0],
+        };
+        self.last = Some((time_s, rot));
+        r
+    }
+}
+
+/// `wing_angle` of one plant sample.
+pub fn joint_state(s: &PlantSample, rotation_rates: [f64; 2]) -> JointState {
+    let o = &s.output;
+    JointState {
+        header: header(s.time_s),
+        name: JOINT_NAMES.map(String::from).to_vec(),
+        position: vec![
+            o.left.stroke_rad,
+            o.right.stroke_rad,
+            o.left.rotation_rad,
+            o.right.rotation_rad,
+        ],
+        velocity: vec![
+            o.left.stroke_rate_rad_s,
+            o.right.stroke_rate_rad_s,
+            rotation_rates[0],
+            rotation_rates[1],
+        ],
+        effort: vec![],
+    }
+}
+
+fn header(time_s: f64) -> Header {
+    Header {
+        stamp: Time::from_secs_f64(time_s),
+        frame_id: FRAME_ID.to_string(),
+    }
+}
+
+fn v3(a: [f64; 3]) -> Vector3 {
+    Vector3 {
+        x: a[0],
+        y: a[1],
+        z: a[2],
+    }
+}
+
+fn wing(w: &fly_model::dynamics::WingOutput) -> WingForce {
+    WingForce {
+        stroke_rad: w.stroke_rad,
+        stroke_rate_rad_s: w.stroke_rate_rad_s,
+        angle_of_attack_rad: w.angle_of_attack_rad,
+        lift_n: w.lift_n,
+        drag_n: w.drag_n,
+        force_n: v3(w.force_n),
+        center_of_pressure_m: Point {
+            x: w.center_of_pressure_m[0],
+            y: w.center_of_pressure_m[1],
+            z: w.center_of_pressure_m[2],
+        },
+    }
+}
+
+/// `wing_forces` of one plant sample.
+pub fn wing_forces(time_s: f64, o: &FlyOutput) -> WingForces {
+    WingForces {
+        header: header(time_s),
+        left: wing(&o.left),
+        right: wing(&o.right),
+        body_wrench: Wrench {
+            force: v3(o.body_wrench.force_n),
+            torque: v3(o.body_wrench.torque_nm),
+        },
+    }
+}
+
+/// Counters of the shell.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct Counts {
+    /// Blocks integrated.
+    pub blocks: u64,
+    /// Gaps in the sample index.
+    pub gaps: u64,
+    /// Samples held through gaps.
+    pub samples_missing: u64,
+    /// Blocks ignored as duplicates or reordered.
+    pub stale_blocks: u64,
+    /// Blocks refused (lengths, rate, non-finite values).
+    pub rejected_blocks: u64,
+    /// Model failures (wings reset to equilibrium).
+    pub model_failures: u64,
+    /// Restarts because the stream jumped back.
+    pub restarts: u64,
+}
+
+/// The plant with its counters: what the shell does with one block, without DDS.
+pub struct Stepper {
+    settings: Settings,
+    plant: Plant,
+    rates: RotationRates,
+    /// Counters so far.
+    pub counts: Counts,
+    out: Vec<PlantSample>,
+}
+
+/// A jump back of more than this many samples means the drive restarted.
+const RESTART_JUMP_SAMPLES: u64 = 10_000;
+
+impl Stepper {
+    /// A plant at rest waiting for its first block.
+    pub fn new(settings: Settings) -> anyhow::Result<Stepper> {
+        let plant = Plant::new(settings.model, settings.plant)?;
+        Ok(Stepper {
+            settings,
+            plant,
+            rates: RotationRates::default(),
+            counts: Counts::default(),
+            out: Vec::new(),
+        })
+    }
+
+    /// Integrates one block; returns the outputs to publish and what to report (if anything).
+    pub fn push(&mut self, b: &ActuatorSamples) -> (Vec<(JointState, WingForces)>, Option<String>) {
+        self.out.clear();
+        let mut r = self.plant.push_block(
+            b.first_index,
+            b.sample_rate_hz,
+            &b.delta1_m,
+            &b.delta2_m,
+            &b.delta3_m,
+            &mut self.out,
+        );
+        let mut note = None;
+        if let Err(PlantError::Stale { expected, got }) = r {
+            if expected - got > RESTART_JUMP_SAMPLES || got == 0 {
+                // The drive restarted: start over on its new stream.
+                match Plant::new(self.settings.model, self.settings.plant) {
+                    Ok(p) => self.plant = p,
+                    Err(e) => return (vec![], Some(format!("cannot restart the plant: {e}"))),
+                }
+                self.rates = RotationRates::default();
+                self.counts.restarts += 1;
+                note = Some(format!(
+                    "drive stream jumped back from index {expected} to {got}: plant restarted"
+                ));
+                r = self.plant.push_block(
+                    b.first_index,
+                    b.sample_rate_hz,
+                    &b.delta1_m,
+                    &b.delta2_m,
+                    &b.delta3_m,
+                    &mut self.out,
+                );
+            }
+        }
+        match &r {
+            Ok(()) => self.counts.blocks += 1,
+            Err(PlantError::Gap { missing, .. }) => {
+                self.counts.blocks += 1;
+                self.counts.gaps += 1;
+                self.counts.samples_missing += missing;
+            }
+            Err(PlantError::Model { .. }) => {
+                self.counts.blocks += 1;
+                self.counts.model_failures += 1;
+            }
+            Err(PlantError::Stale { .. }) => self.counts.stale_blocks += 1,
+            Err(_) => self.counts.rejected_blocks += 1,
+        }
+        if let Err(e) = r {
+            note = Some(note.map_or_else(|| e.to_string(), |n| format!("{n}; {e}")));
+        }
+        let msgs = self
+            .out
+            .iter()
+            .map(|s| {
+                let rr = self.rates.next(
+                    s.time_s,
+                    [s.output.left.rotation_rad, s.output.right.rotation_rad],
+                );
+                (joint_state(s, rr), wing_forces(s.time_s, &s.output))
+            })
+            .collect();
+        (msgs, note)
+    }
+}
+
+/// Runs the node until SIGINT/SIGTERM.
+pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
+    log::info!(
+        "plant: model preset {}, wing_angle at {} Hz, tracking noise {} rad",
+        settings.preset,
+        settings.plant.publish_rate_hz,
+        settings.plant.noise_std_rad
+    );
+    let mut stepper = Stepper::new(settings).context("plant configuration")?;
+    let samples = node.subscription::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?;
+    let angle_pub = node.publisher::<JointState>(&topics::WING_ANGLE)?;
+    let forces_pub = node.publisher::<WingForces>(&topics::WING_FORCES)?;
+    let diagnostics = Diagnostics::start(&mut node)?;
+    let shutdown = node.shutdown();
+    let mut limiter = LogLimiter::new(Duration::from_secs(1));
+    let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
+    let mut publish_errors: u64 = 0;
+    loop {
+        tokio::select! {
+            biased;
+            _ = shutdown.wait() => break,
+            r = samples.recv() => {
+                let (block, _) = r.context("drive/samples subscription closed")?;
+                let (msgs, note) = stepper.push(&block);
+                if let Some(n) = note {
+                    if let Some(held) = limiter.admit(Instant::now()) {
+                        let more = if held > 0 { format!(" ({held} similar messages suppressed)") } else { String::new() };
+                        log::warn!("{n}{more}");
+                    }
+                }
+                for (js, wf) in msgs {
+                    if angle_pub.publish(js).is_err() | forces_pub.publish(wf).is_err() {
+                        publish_errors += 1;
+                    }
+                }
+            }
+            _ = diag_tick.tick() => publish_diag(&diagnostics, &stepper.counts, publish_errors),
+        }
+    }
+    log::info!(
+        "fly_plant stopped cleanly after {} blocks",
+        stepper.counts.blocks
+    );
+    Ok(())
+}
+
+fn publish_diag(d: &Diagnostics, c: &Counts, publish_errors: u64) {
+    let (level, msg) = if c.blocks == 0 {
+        (Level::Ok, "waiting for drive/samples")
+    } else if c.gaps > 0 || c.model_failures > 0 || c.rejected_blocks > 0 {
+        (
+            Level::Warn,
+            "running; input gaps, rejected blocks or model failures seen",
+        )
+    } else {
+        (Level::Ok, "running")
+    };
+    d.set_status(level, msg);
+    d.set_value("blocks", c.blocks.to_string());
+    d.set_value("gaps", c.gaps.to_string());
+    d.set_value("samples_missing", c.samples_missing.to_string());
+    d.set_value("stale_blocks", c.stale_blocks.to_string());
+    d.set_value("rejected_blocks", c.rejected_blocks.to_string());
+    d.set_value("model_failures", c.model_failures.to_string());
+    d.set_value("restarts", c.restarts.to_string());
+    d.set_value("publish_errors", publish_errors.to_string());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> Settings {
+        let specs = param_specs(&FlyParams::paper());
+        let p = fly_node::params::resolve(&specs, &[], &[], "/fly/fly_plant", NODE_NAME, NODE_NAME)
+            .expect("defaults");
+        Settings::from_params(&p).expect("valid")
+    }
+
+    fn block(first: u64, n: usize, d2: f64) -> ActuatorSamples {
+        let fs = 10_000.0;
+        let d1 = (0..n)
+            .map(|i| 300e-6 * (std::f64::consts::TAU * 80.0 * (first as f64 + i as f64) / fs).sin())
+            .collect();
+        ActuatorSamples {
+            sample_rate_hz: fs,
+            first_index: first,
+            delta1_m: d1,
+            delta2_m: vec![d2; n],
+            delta3_m: vec![-d2; n],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn every_model_parameter_is_declared_with_the_preset_default() {
+        let s = settings();
+        assert_eq!(s.model, FlyParams::paper());
+        let fig9 = FlyParams::preset("fig9").expect("fig9");
+        let specs = param_specs(&fig9);
+        let p = fly_node::params::resolve(&specs, &[], &[], "/fly/fly_plant", NODE_NAME, NODE_NAME)
+            .expect("defaults");
+        assert_eq!(Settings::from_params(&p).expect("valid").model, fig9);
+        assert_eq!(
+            specs
+                .iter()
+                .filter(|s| s.name.starts_with(MODEL_PREFIX))
+                .count(),
+            PARAMETERS.len()
+        );
+    }
+
+    #[test]
+    fn a_bad_model_parameter_is_named() {
+        let specs = param_specs(&FlyParams::paper());
+        let a = fly_node::args::RosArgs::parse("--ros-args -p model.l1_m:=0.0".split(' '))
+            .expect("args");
+        let p = fly_node::params::resolve(
+            &specs,
+            &[],
+            &a.params,
+            "/fly/fly_plant",
+            NODE_NAME,
+            NODE_NAME,
+        )
+        .expect("in declared range");
+        let e = Settings::from_params(&p).unwrap_err().to_string();
+        assert!(e.contains("l1_m"), "{e}");
+    }
+
+    #[test]
+    fn blocks_become_joint_states_and_forces_stamped_on_stand_time() {
+        let mut st = Stepper::new(settings()).expect("stepper");
+        let (m, note) = st.push(&block(0, 100, 50e-6));
+        assert!(note.is_none());
+        assert_eq!(m.len(), 20); // 10 ms at 2 kHz
+        let (js, wf) = &m[3];
+        assert_eq!(js.name, JOINT_NAMES.map(String::from).to_vec());
+        assert_eq!(js.position.len(), 4);
+        assert_eq!(js.velocity.len(), 4);
+        assert!(js.effort.is_empty());
+        assert_eq!(js.header.frame_id, "body");
+        assert_eq!(js.header.stamp.to_nanos(), 1_500_000);
+        assert_eq!(wf.header.stamp, js.header.stamp);
+        assert_eq!(wf.left.stroke_rad, js.position[0]);
+    }
+
+    #[test]
+    fn a_gap_is_counted_and_a_jump_back_restarts_the_plant() {
+        let mut st = Stepper::new(settings()).expect("stepper");
+        st.push(&block(0, 100, 0.0));
+        let (m, note) = st.push(&block(300, 100, 0.0));
+        assert!(note.expect("gap reported").contains("expected index 100"));
+        assert_eq!(m.len(), 60, "the gap's instants are still emitted");
+        assert_eq!((st.counts.gaps, st.counts.samples_missing), (1, 200));
+        let (_, note) = st.push(&block(300, 100, 0.0));
+        assert!(note.expect("stale").contains("stale"));
+        assert_eq!(st.counts.stale_blocks, 1);
+        let (m, note) = st.push(&block(0, 100, 0.0));
+        assert!(note.expect("restart").contains("restarted"));
+        assert_eq!(st.counts.restarts, 1);
+        assert_eq!(m[0].0.header.stamp.to_nanos(), 0);
+    }
+
+    #[test]
+    fn rotation_rates_are_backward_differences() {
+        let mut r = RotationRates::default();
+        assert_eq!(r.next(0.0, [0.0, 1.0]), [0.0, 0.0]);
+        assert_eq!(r.next(0.5, [1.0, 0.0]), [2.0, -2.0]);
+    }
+}
