@@ -5,3 +5,4 @@
 //! [`core`] is the pure, deterministic part (seeded noise, time is an input); the DDS shell wraps it.
 
 pub mod core;
+pub mod node;

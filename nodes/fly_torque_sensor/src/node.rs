@@ -1,0 +1,479 @@
+//! The `fly_torque_sensor` DDS shell: the ideal body wrench of `wing_forces` in, `body_torque`
+//! (WrenchStamped, frame `body`: torque.z yaw, torque.y pitch, force.x lift) out at
+//! `sample_rate_hz` of stand time, `torque_sensor/status` at `status_rate_hz` of wall time, tare
+//! on `torque_sensor/tare` (std_msgs/Empty) or on any new value of the `tare_request` parameter.
+//! Its own node so that a real sensor driver can replace it.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use fly_msgs::{
+    builtin_interfaces::Time,
+    fly::{TorqueSensorStatus, WingForces},
+    geometry_msgs::{Vector3, Wrench, WrenchStamped},
+    std_msgs::{Empty, Header},
+    topics,
+};
+use fly_node::{
+    diagnostics::{Diagnostics, Level},
+    topic::LogLimiter,
+    FlyNode, NodeConfig, ParamSpec, ParamValues,
+};
+
+use crate::core::{Config, Reading, Sensor, SensorStatus, WrenchSample};
+
+/// The node's name (and executable).
+pub const NODE_NAME: &str = "fly_torque_sensor";
+/// Frame of `body_torque`.
+pub const FRAME_ID: &str = "body";
+/// An input stamped this much before the previous one means the stand restarted.
+pub const RESTART_JUMP_S: f64 = 1.0;
+
+/// Every parameter: the sensor core's [`Config`] plus the status rate and the tare request.
+pub fn param_specs() -> Vec<ParamSpec> {
+    let d = Config::default();
+    let f = |name: &str, v: f64, unit: &str, lo: f64, hi: f64, what: &str| {
+        ParamSpec::f64(name, v)
+            .unit(unit)
+            .range(lo, hi)
+            .describe(what)
+    };
+    vec![
+        f(
+            "sample_rate_hz",
+            d.sample_rate_hz,
+            "Hz",
+            1.0,
+            1e6,
+            "body_torque rate (stand time)",
+        ),
+        f(
+            "natural_frequency_hz",
+            d.natural_frequency_hz,
+            "Hz",
+            1.0,
+            1e6,
+            "second-order sensor dynamics: natural frequency (bandwidth)",
+        ),
+        f(
+            "damping_ratio",
+            d.damping_ratio,
+            "-",
+            0.05,
+            10.0,
+            "second-order sensor dynamics: damping ratio",
+        ),
+        f(
+            "torque_range_nm",
+            d.torque_range_nm,
+            "N m",
+            1e-9,
+            1.0,
+            "torque range +- (saturates, flagged)",
+        ),
+        f(
+            "torque_resolution_nm",
+            d.torque_resolution_nm,
+            "N m",
+            1e-15,
+            1.0,
+            "torque quantization step",
+        ),
+        f(
+            "torque_noise_std_nm",
+            d.torque_noise_std_nm,
+            "N m",
+            0.0,
+            1.0,
+            "torque white noise std per sample",
+        ),
+        f(
+            "torque_bias_walk_nm_per_sqrt_s",
+            d.torque_bias_walk_nm_per_sqrt_s,
+            "N m/sqrt(s)",
+            0.0,
+            1.0,
+            "torque bias random walk",
+        ),
+        f(
+            "lift_range_n",
+            d.lift_range_n,
+            "N",
+            1e-9,
+            10.0,
+            "lift range +-",
+        ),
+        f(
+            "lift_resolution_n",
+            d.lift_resolution_n,
+            "N",
+            1e-15,
+            10.0,
+            "lift quantization step",
+        ),
+        f(
+            "lift_noise_std_n",
+            d.lift_noise_std_n,
+            "N",
+            0.0,
+            10.0,
+            "lift white noise std per sample",
+        ),
+        f(
+            "lift_bias_walk_n_per_sqrt_s",
+            d.lift_bias_walk_n_per_sqrt_s,
+            "N/sqrt(s)",
+            0.0,
+            10.0,
+            "lift bias random walk",
+        ),
+        f(
+            "initial_bias_yaw_nm",
+            d.initial_bias_yaw_nm,
+            "N m",
+            -1.0,
+            1.0,
+            "yaw bias at start-up",
+        ),
+        f(
+            "initial_bias_pitch_nm",
+            d.initial_bias_pitch_nm,
+            "N m",
+            -1.0,
+            1.0,
+            "pitch bias at start-up",
+        ),
+        f(
+            "initial_bias_lift_n",
+            d.initial_bias_lift_n,
+            "N",
+            -10.0,
+            10.0,
+            "lift bias at start-up",
+        ),
+        ParamSpec::i64("tare_samples", i64::from(d.tare_samples))
+            .range(1.0, 1e6)
+            .describe("raw readings a tare averages"),
+        ParamSpec::i64("seed", d.seed as i64)
+            .range(0.0, i64::MAX as f64)
+            .describe("seed of the noise and bias walk"),
+        f(
+            "status_rate_hz",
+            10.0,
+            "Hz",
+            0.1,
+            1000.0,
+            "torque_sensor/status rate (wall time)",
+        ),
+        ParamSpec::i64("tare_request", 0)
+            .live()
+            .describe("set to a new value to tare (like a message on torque_sensor/tare)"),
+    ]
+}
+
+/// Settings checked before any DDS endpoint exists.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// The sensor core's configuration (validated).
+    pub sensor: Config,
+    /// Status rate [Hz].
+    pub status_rate_hz: f64,
+}
+
+impl Settings {
+    /// From resolved parameters; the core's cross-checks name the parameter and range.
+    pub fn from_params(p: &ParamValues) -> anyhow::Result<Settings> {
+        let sensor = Config {
+            sample_rate_hz: p.f64("sample_rate_hz")?,
+            natural_frequency_hz: p.f64("natural_frequency_hz")?,
+            damping_ratio: p.f64("damping_ratio")?,
+            torque_range_nm: p.f64("torque_range_nm")?,
+            torque_resolution_nm: p.f64("torque_resolution_nm")?,
+            torque_noise_std_nm: p.f64("torque_noise_std_nm")?,
+            torque_bias_walk_nm_per_sqrt_s: p.f64("torque_bias_walk_nm_per_sqrt_s")?,
+            lift_range_n: p.f64("lift_range_n")?,
+            lift_resolution_n: p.f64("lift_resolution_n")?,
+            lift_noise_std_n: p.f64("lift_noise_std_n")?,
+            lift_bias_walk_n_per_sqrt_s: p.f64("lift_bias_walk_n_per_sqrt_s")?,
+            initial_bias_yaw_nm: p.f64("initial_bias_yaw_nm")?,
+            initial_bias_pitch_nm: p.f64("initial_bias_pitch_nm")?,
+            initial_bias_lift_n: p.f64("initial_bias_lift_n")?,
+            tare_samples: p.i64("tare_samples")? as u32,
+            seed: p.i64("seed")? as u64,
+        };
+        sensor.validate()?;
+        Ok(Settings {
+            sensor,
+            status_rate_hz: p.f64("status_rate_hz")?,
+        })
+    }
+}
+
+/// Parse, resolve and check everything; no DDS yet.
+pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
+    let mut b = fly_node::NodeBuilder::new(NODE_NAME).params(param_specs());
+    if let Some(a) = args {
+        b = b.args(a);
+    }
+    let config = b.configure()?;
+    let settings = Settings::from_params(&config.params)?;
+    Ok((config, settings))
+}
+
+/// The sensor input of a `wing_forces` message: its ideal body wrench at its stamp.
+pub fn wrench_sample(m: &WingForces) -> WrenchSample {
+    WrenchSample {
+        stamp_s: m.header.stamp.to_secs_f64(),
+        torque_yaw_nm: m.body_wrench.torque.z,
+        torque_pitch_nm: m.body_wrench.torque.y,
+        lift_n: m.body_wrench.force.x,
+    }
+}
+
+/// `body_torque` of one reading.
+pub fn body_torque(r: &Reading) -> WrenchStamped {
+    WrenchStamped {
+        header: Header {
+            stamp: Time::from_secs_f64(r.stamp_s),
+            frame_id: FRAME_ID.to_string(),
+        },
+        wrench: Wrench {
+            force: Vector3 {
+                x: r.lift_n,
+                y: 0.0,
+                z: 0.0,
+            },
+            torque: Vector3 {
+                x: 0.0,
+                y: r.torque_pitch_nm,
+                z: r.torque_yaw_nm,
+            },
+        },
+    }
+}
+
+/// `torque_sensor/status` of a core status.
+pub fn status_msg(s: &SensorStatus, stamp: Time) -> TorqueSensorStatus {
+    TorqueSensorStatus {
+        header: Header {
+            stamp,
+            frame_id: FRAME_ID.to_string(),
+        },
+        saturated_yaw: s.saturated_yaw,
+        saturated_pitch: s.saturated_pitch,
+        saturated_lift: s.saturated_lift,
+        tare_yaw_nm: s.tare_yaw_nm,
+        tare_pitch_nm: s.tare_pitch_nm,
+        tare_lift_n: s.tare_lift_n,
+        samples_published: s.samples_published,
+        saturated_samples: s.saturated_samples,
+        tare_count: s.tare_count,
+    }
+}
+
+/// The sensor with the shell's restart rule: what the node does with one input, without DDS.
+pub struct Stage {
+    cfg: Config,
+    sensor: Sensor,
+    last_stamp_s: Option<f64>,
+    /// Restarts because the input jumped back in time.
+    pub restarts: u64,
+    out: Vec<Reading>,
+}
+
+impl Stage {
+    /// A sensor that starts on its first input.
+    pub fn new(cfg: Config) -> anyhow::Result<Stage> {
+        Ok(Stage {
+            sensor: Sensor::new(cfg.clone())?,
+            cfg,
+            last_stamp_s: None,
+            restarts: 0,
+            out: Vec::new(),
+        })
+    }
+
+    /// The core (status, tare).
+    pub fn sensor(&mut self) -> &mut Sensor {
+        &mut self.sensor
+    }
+
+    /// Feeds one input; returns the readings due and a note to log if the input was refused or
+    /// restarted the sensor.
+    pub fn push(&mut self, s: &WrenchSample) -> (&[Reading], Option<String>) {
+        self.out.clear();
+        let mut note = None;
+        if let Some(prev) = self.last_stamp_s {
+            if s.stamp_s < prev - RESTART_JUMP_S {
+                // The stand clock restarted (drive restarted): start over, keeping the counters' meaning.
+                if let Ok(fresh) = Sensor::new(self.cfg.clone()) {
+                    self.sensor = fresh;
+                    self.restarts += 1;
+                    note = Some(format!(
+                        "input time jumped back from {prev} s to {} s: sensor restarted",
+                        s.stamp_s
+                    ));
+                }
+            }
+        }
+        match self.sensor.push(s, &mut self.out) {
+            Ok(()) => self.last_stamp_s = Some(s.stamp_s),
+            Err(e) => note = Some(e.to_string()),
+        }
+        (&self.out, note)
+    }
+}
+
+/// Runs the node until SIGINT/SIGTERM.
+pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
+    let mut stage = Stage::new(settings.sensor.clone()).context("sensor configuration")?;
+    let forces = node.subscription::<WingForces>(&topics::WING_FORCES)?;
+    let tare = node.subscription::<Empty>(&topics::TORQUE_SENSOR_TARE)?;
+    let torque_pub = node.publisher::<WrenchStamped>(&topics::BODY_TORQUE)?;
+    let status_pub = node.publisher::<TorqueSensorStatus>(&topics::TORQUE_SENSOR_STATUS)?;
+    let diagnostics = Diagnostics::start(&mut node)?;
+    let shutdown = node.shutdown();
+    let mut updates = node.param_updates();
+    let mut tare_request = node.params().i64("tare_request")?;
+    let mut status_tick =
+        tokio::time::interval(Duration::from_secs_f64(1.0 / settings.status_rate_hz));
+    let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
+    let mut limiter = LogLimiter::new(Duration::from_secs(1));
+    let mut last_stamp = Time::default();
+    let mut saturated_since_diag = false;
+    let mut publish_errors: u64 = 0;
+    log::info!(
+        "torque sensor at {} Hz, range +-{} N m, resolution {} N m",
+        settings.sensor.sample_rate_hz,
+        settings.sensor.torque_range_nm,
+        settings.sensor.torque_resolution_nm
+    );
+    loop {
+        tokio::select! {
+            biased;
+            _ = shutdown.wait() => break,
+            r = forces.recv() => {
+                let (m, _) = r.context("wing_forces subscription closed")?;
+                let (readings, note) = stage.push(&wrench_sample(&m));
+                for r in readings {
+                    saturated_since_diag |= r.saturated_yaw || r.saturated_pitch || r.saturated_lift;
+                    if torque_pub.publish(body_torque(r)).is_err() {
+                        publish_errors += 1;
+                    }
+                }
+                last_stamp = m.header.stamp;
+                if let Some(n) = note {
+                    if limiter.admit(Instant::now()).is_some() {
+                        log::warn!("{n}");
+                    }
+                }
+            }
+            r = tare.recv() => {
+                r.context("torque_sensor/tare subscription closed")?;
+                log::info!("tare requested on torque_sensor/tare");
+                stage.sensor().request_tare();
+            }
+            Ok(()) = updates.changed() => {
+                let v = updates.borrow_and_update().i64("tare_request").unwrap_or(tare_request);
+                if v != tare_request {
+                    tare_request = v;
+                    log::info!("tare requested by parameter tare_request = {v}");
+                    stage.sensor().request_tare();
+                }
+            }
+            _ = status_tick.tick() => {
+                let s = stage.sensor().take_status();
+                if status_pub.publish(status_msg(&s, last_stamp.clone())).is_err() {
+                    publish_errors += 1;
+                }
+                saturated_since_diag |= s.saturated_yaw || s.saturated_pitch || s.saturated_lift;
+                update_diag(&diagnostics, &s, saturated_since_diag, stage.restarts, publish_errors);
+            }
+            _ = diag_tick.tick() => saturated_since_diag = false,
+        }
+    }
+    log::info!("fly_torque_sensor stopped cleanly");
+    Ok(())
+}
+
+fn update_diag(
+    d: &Diagnostics,
+    s: &SensorStatus,
+    saturated: bool,
+    restarts: u64,
+    publish_errors: u64,
+) {
+    let (level, msg) = if saturated {
+        (Level::Warn, "saturated: a reading hit the sensor range")
+    } else if s.tare_in_progress {
+        (Level::Ok, "taring")
+    } else {
+        (Level::Ok, "measuring")
+    };
+    d.set_status(level, msg);
+    d.set_value("samples_published", s.samples_published.to_string());
+    d.set_value("saturated_samples", s.saturated_samples.to_string());
+    d.set_value("saturated", saturated.to_string());
+    d.set_value("tare_count", s.tare_count.to_string());
+    d.set_value("tare_yaw_nm", format!("{:e}", s.tare_yaw_nm));
+    d.set_value("tare_pitch_nm", format!("{:e}", s.tare_pitch_nm));
+    d.set_value("tare_lift_n", format!("{:e}", s.tare_lift_n));
+    d.set_value("inputs_rejected", s.inputs_rejected.to_string());
+    d.set_value("restarts", restarts.to_string());
+    d.set_value("publish_errors", publish_errors.to_string());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input(t: f64, yaw: f64) -> WrenchSample {
+        WrenchSample {
+            stamp_s: t,
+            torque_yaw_nm: yaw,
+            torque_pitch_nm: -yaw,
+            lift_n: 1e-3,
+        }
+    }
+
+    #[test]
+    fn defaults_are_the_papers_sensor() {
+        let p = fly_node::params::resolve(&param_specs(), &[], &[], "/fly/s", NODE_NAME, NODE_NAME)
+            .expect("defaults");
+        let s = Settings::from_params(&p).expect("valid");
+        assert_eq!(s.sensor, Config::default());
+    }
+
+    #[test]
+    fn readings_map_to_body_axes() {
+        let r = Reading {
+            stamp_s: 0.25,
+            torque_yaw_nm: 1e-6,
+            torque_pitch_nm: -2e-6,
+            lift_n: 1e-3,
+            ..Default::default()
+        };
+        let m = body_torque(&r);
+        assert_eq!(
+            (m.wrench.torque.z, m.wrench.torque.y, m.wrench.force.x),
+            (1e-6, -2e-6, 1e-3)
+        );
+        assert_eq!(m.header.frame_id, "body");
+        assert_eq!(m.header.stamp.to_nanos(), 250_000_000);
+    }
+
+    #[test]
+    fn a_jump_back_in_time_restarts_the_sensor() {
+        let mut st = Stage::new(Config::default()).expect("stage");
+        for k in 0..3000 {
+            st.push(&input(k as f64 / 2000.0, 1e-6));
+        }
+        let (_, note) = st.push(&input(1.0, 1e-6));
+        assert!(note.expect("out of order").contains("before the previous"));
+        assert_eq!(st.restarts, 0);
+        let (r, note) = st.push(&input(0.0, 1e-6));
+        assert!(note.expect("restart").contains("restarted"));
+        assert_eq!(r.len(), 1);
+        assert_eq!(st.restarts, 1);
+    }
+}
