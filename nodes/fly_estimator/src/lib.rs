@@ -5,3 +5,4 @@
 //! [`core`] is the pure, deterministic part (time is an input); the DDS shell wraps it.
 
 pub mod core;
+pub mod node;

@@ -1,0 +1,500 @@
+//! The `fly_estimator` DDS shell around the pure [`crate::core::Estimator`]: `wing_angle`
+//! (JointState, joints by name) and `body_torque` (WrenchStamped: torque.z yaw, torque.y pitch,
+//! force.x lift) in, `stroke` (StrokeEstimate) out once per stroke. With `phase_from_drive` it also
+//! reads `drive/samples` so that the wing phase is relative to the power drive.
+//!
+//! Robustness (see the core's docs): noise is averaged by line and parabola fits and defeated by
+//! hysteresis on the crossings; dropped samples are bridged and counted (`samples_missing`, and
+//! `valid = false` past `max_missing_fraction`); reordered or duplicate stamps are sorted or
+//! dropped by a reorder buffer. A stream that jumps back in time (the stand restarted) restarts
+//! the estimator.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use fly_msgs::{
+    builtin_interfaces::Time,
+    fly::{ActuatorSamples, StrokeEstimate as StrokeMsg, WingStroke as WingStrokeMsg},
+    geometry_msgs::WrenchStamped,
+    sensor_msgs::JointState,
+    std_msgs::Header,
+    topics,
+};
+use fly_node::{
+    diagnostics::{Diagnostics, Level},
+    topic::LogLimiter,
+    FlyNode, NodeConfig, ParamSpec, ParamValues,
+};
+
+use crate::core::{
+    Config, Counters, Estimator, StrokeEstimate, TorqueSample, Wing, WingSample, WingStroke,
+};
+
+/// The node's name (and executable).
+pub const NODE_NAME: &str = "fly_estimator";
+/// A wing stamp this much before the previous one means the stand restarted.
+pub const RESTART_JUMP_S: f64 = 1.0;
+
+/// Every parameter: the core's [`Config`] plus the joint names and the drive-phase switch.
+pub fn param_specs() -> Vec<ParamSpec> {
+    let d = Config::default();
+    let f = |name: &str, v: f64, unit: &str, lo: f64, hi: f64, what: &str| {
+        ParamSpec::f64(name, v)
+            .unit(unit)
+            .range(lo, hi)
+            .describe(what)
+    };
+    vec![
+        f(
+            "wing_sample_rate_hz",
+            d.wing_sample_rate_hz,
+            "Hz",
+            10.0,
+            1e6,
+            "nominal wing_angle rate (for samples_missing)",
+        ),
+        ParamSpec::string("reference_wing", "left")
+            .describe("wing whose crossings define the cycles: left | right"),
+        f(
+            "hysteresis_min_rad",
+            d.hysteresis_min_rad,
+            "rad",
+            0.0,
+            1.0,
+            "smallest crossing hysteresis",
+        ),
+        f(
+            "hysteresis_fraction",
+            d.hysteresis_fraction,
+            "-",
+            0.0,
+            0.9,
+            "hysteresis as a fraction of the half stroke",
+        ),
+        f(
+            "extremum_window_fraction",
+            d.extremum_window_fraction,
+            "-",
+            0.01,
+            0.2,
+            "half-width of the max/min parabola fit, fraction of a period",
+        ),
+        ParamSpec::i64("crossing_fit_samples", d.crossing_fit_samples as i64)
+            .range(1.0, 10.0)
+            .describe("samples each side of a crossing in its line fit"),
+        f(
+            "frequency_min_hz",
+            d.frequency_min_hz,
+            "Hz",
+            0.01,
+            1e5,
+            "slower cycles are flagged invalid",
+        ),
+        f(
+            "frequency_max_hz",
+            d.frequency_max_hz,
+            "Hz",
+            0.1,
+            1e5,
+            "faster cycles are flagged invalid (at most wing_sample_rate_hz / 4)",
+        ),
+        f(
+            "max_missing_fraction",
+            d.max_missing_fraction,
+            "-",
+            0.0,
+            1.0,
+            "largest fraction of missing samples in a valid cycle",
+        ),
+        ParamSpec::i64("reorder_depth", d.reorder_depth as i64)
+            .range(0.0, 1000.0)
+            .describe("samples held to sort out-of-order stamps (latency)"),
+        f(
+            "torque_wait_s",
+            d.torque_wait_s,
+            "s",
+            0.0,
+            10.0,
+            "longest wait for body_torque to pass a cycle's end (stand time)",
+        ),
+        ParamSpec::bool("phase_from_drive", true)
+            .describe("read drive/samples so the wing phase is relative to the power drive"),
+    ]
+}
+
+/// Settings checked before any DDS endpoint exists.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// The core's configuration (validated).
+    pub estimator: Config,
+    /// Subscribe to drive/samples.
+    pub phase_from_drive: bool,
+}
+
+impl Settings {
+    /// From resolved parameters; the core's cross-checks name the parameter and range.
+    pub fn from_params(p: &ParamValues) -> anyhow::Result<Settings> {
+        let reference = match p.string("reference_wing")?.as_str() {
+            "left" => Wing::Left,
+            "right" => Wing::Right,
+            other => {
+                anyhow::bail!("parameter `reference_wing` = {other:?} is not one of left, right")
+            }
+        };
+        let estimator = Config {
+            wing_sample_rate_hz: p.f64("wing_sample_rate_hz")?,
+            reference,
+            hysteresis_min_rad: p.f64("hysteresis_min_rad")?,
+            hysteresis_fraction: p.f64("hysteresis_fraction")?,
+            extremum_window_fraction: p.f64("extremum_window_fraction")?,
+            crossing_fit_samples: p.i64("crossing_fit_samples")? as usize,
+            frequency_min_hz: p.f64("frequency_min_hz")?,
+            frequency_max_hz: p.f64("frequency_max_hz")?,
+            max_missing_fraction: p.f64("max_missing_fraction")?,
+            reorder_depth: p.i64("reorder_depth")? as usize,
+            torque_wait_s: p.f64("torque_wait_s")?,
+        };
+        estimator.validate()?;
+        Ok(Settings {
+            estimator,
+            phase_from_drive: p.bool("phase_from_drive")?,
+        })
+    }
+}
+
+/// Parse, resolve and check everything; no DDS yet.
+pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
+    let mut b = fly_node::NodeBuilder::new(NODE_NAME).params(param_specs());
+    if let Some(a) = args {
+        b = b.args(a);
+    }
+    let config = b.configure()?;
+    let settings = Settings::from_params(&config.params)?;
+    Ok((config, settings))
+}
+
+/// Why a `wing_angle` message cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum JointError {
+    /// A stroke joint is missing from `name` (or has no position).
+    #[error("wing_angle has no position for joint `{joint}` (names: {names:?})")]
+    Missing {
+        joint: &'static str,
+        names: Vec<String>,
+    },
+}
+
+/// The stroke angles of a `wing_angle` message, joints looked up by name.
+pub fn wing_sample(m: &JointState) -> Result<WingSample, JointError> {
+    let get = |joint: &'static str| {
+        m.name
+            .iter()
+            .position(|n| n == joint)
+            .and_then(|i| m.position.get(i).copied())
+            .ok_or_else(|| JointError::Missing {
+                joint,
+                names: m.name.clone(),
+            })
+    };
+    Ok(WingSample {
+        stamp_s: m.header.stamp.to_secs_f64(),
+        left_rad: get("left_stroke")?,
+        right_rad: get("right_stroke")?,
+    })
+}
+
+/// The sensor sample of a `body_torque` message.
+pub fn torque_sample(m: &WrenchStamped) -> TorqueSample {
+    TorqueSample {
+        stamp_s: m.header.stamp.to_secs_f64(),
+        torque_yaw_nm: m.wrench.torque.z,
+        torque_pitch_nm: m.wrench.torque.y,
+        lift_n: m.wrench.force.x,
+    }
+}
+
+fn wing_msg(w: &WingStroke) -> WingStrokeMsg {
+    WingStrokeMsg {
+        max_rad: w.max_rad,
+        min_rad: w.min_rad,
+        mean_rad: w.mean_rad,
+        total_rad: w.total_rad,
+        phase_rad: w.phase_rad,
+    }
+}
+
+/// `stroke` message of one estimate.
+pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
+    StrokeMsg {
+        header: Header {
+            stamp: Time::from_secs_f64(e.stamp_s),
+            frame_id: "body".into(),
+        },
+        cycle: e.cycle,
+        cycle_start: Time::from_secs_f64(e.cycle_start_s),
+        frequency_hz: e.frequency_hz,
+        left: wing_msg(&e.left),
+        right: wing_msg(&e.right),
+        lift_n: e.lift_n,
+        torque_yaw_nm: e.torque_yaw_nm,
+        torque_pitch_nm: e.torque_pitch_nm,
+        samples_used: e.samples_used,
+        samples_missing: e.samples_missing,
+        valid: e.valid,
+    }
+}
+
+/// The estimator with the shell's restart rule: what the node does with its inputs, without DDS.
+pub struct Stage {
+    cfg: Config,
+    est: Estimator,
+    last_wing_s: Option<f64>,
+    /// Restarts because the wing stream jumped back.
+    pub restarts: u64,
+    /// Counters of estimators before the last restart, added up.
+    before: Counters,
+    /// Estimates ready to publish.
+    pub out: Vec<StrokeEstimate>,
+}
+
+impl Stage {
+    /// An estimator waiting for its first sample.
+    pub fn new(cfg: Config) -> anyhow::Result<Stage> {
+        Ok(Stage {
+            est: Estimator::new(cfg.clone())?,
+            cfg,
+            last_wing_s: None,
+            restarts: 0,
+            before: Counters::default(),
+            out: Vec::new(),
+        })
+    }
+
+    /// Feeds a wing sample; `Err` names why it was not used.
+    pub fn wing(&mut self, s: WingSample) -> Result<(), String> {
+        if let Some(prev) = self.last_wing_s {
+            if s.stamp_s < prev - RESTART_JUMP_S {
+                let c = self.est.counters();
+                if let Ok(fresh) = Estimator::new(self.cfg.clone()) {
+                    self.before = add(&self.before, &c);
+                    self.est = fresh;
+                    self.restarts += 1;
+                    self.last_wing_s = None;
+                    log::warn!(
+                        "wing_angle time jumped back from {prev} s to {} s: estimator restarted",
+                        s.stamp_s
+                    );
+                }
+            }
+        }
+        self.est
+            .push_wing(s, &mut self.out)
+            .map_err(|e| e.to_string())?;
+        self.last_wing_s = Some(self.last_wing_s.map_or(s.stamp_s, |p| p.max(s.stamp_s)));
+        Ok(())
+    }
+
+    /// Feeds a torque sample.
+    pub fn torque(&mut self, s: TorqueSample) -> Result<(), String> {
+        self.est
+            .push_torque(s, &mut self.out)
+            .map_err(|e| e.to_string())
+    }
+
+    /// Feeds a drive block (power channel only).
+    pub fn drive(&mut self, b: &ActuatorSamples) {
+        let t0 = b.header.stamp.to_secs_f64();
+        for (i, d) in b.delta1_m.iter().enumerate() {
+            self.est.push_drive(t0 + i as f64 / b.sample_rate_hz, *d);
+        }
+    }
+
+    /// Counters since start (across restarts).
+    pub fn counters(&self) -> Counters {
+        add(&self.before, &self.est.counters())
+    }
+}
+
+fn add(a: &Counters, b: &Counters) -> Counters {
+    Counters {
+        wing_samples_accepted: a.wing_samples_accepted + b.wing_samples_accepted,
+        wing_samples_duplicate: a.wing_samples_duplicate + b.wing_samples_duplicate,
+        wing_samples_late: a.wing_samples_late + b.wing_samples_late,
+        wing_samples_nonfinite: a.wing_samples_nonfinite + b.wing_samples_nonfinite,
+        torque_samples_rejected: a.torque_samples_rejected + b.torque_samples_rejected,
+        cycles: a.cycles + b.cycles,
+    }
+}
+
+/// Runs the node until SIGINT/SIGTERM.
+pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
+    let mut stage = Stage::new(settings.estimator.clone()).context("estimator configuration")?;
+    let angles = node.subscription::<JointState>(&topics::WING_ANGLE)?;
+    let torques = node.subscription::<WrenchStamped>(&topics::BODY_TORQUE)?;
+    let drive = if settings.phase_from_drive {
+        Some(node.subscription::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?)
+    } else {
+        None
+    };
+    let stroke_pub = node.publisher::<StrokeMsg>(&topics::STROKE)?;
+    let diagnostics = Diagnostics::start(&mut node)?;
+    let shutdown = node.shutdown();
+    let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
+    let mut limiter = LogLimiter::new(Duration::from_secs(1));
+    let mut unusable: u64 = 0;
+    let mut last_valid: Option<bool> = None;
+    log::info!(
+        "estimator: reference wing {:?}, wing_angle nominal {} Hz, phase from drive: {}",
+        settings.estimator.reference,
+        settings.estimator.wing_sample_rate_hz,
+        settings.phase_from_drive
+    );
+    loop {
+        let note = tokio::select! {
+            biased;
+            _ = shutdown.wait() => break,
+            r = angles.recv() => {
+                let (m, _) = r.context("wing_angle subscription closed")?;
+                match wing_sample(&m) {
+                    Ok(s) => stage.wing(s).err(),
+                    Err(e) => {
+                        unusable += 1;
+                        Some(e.to_string())
+                    }
+                }
+            }
+            r = torques.recv() => {
+                let (m, _) = r.context("body_torque subscription closed")?;
+                stage.torque(torque_sample(&m)).err()
+            }
+            r = async {
+                match &drive {
+                    Some(d) => d.recv().await,
+                    None => std::future::pending().await,
+                }
+            } => {
+                let (b, _) = r.context("drive/samples subscription closed")?;
+                stage.drive(&b);
+                None
+            }
+            _ = diag_tick.tick() => {
+                update_diag(&diagnostics, &stage.counters(), stage.restarts, unusable, last_valid);
+                None
+            }
+        };
+        if let Some(n) = note {
+            if limiter.admit(Instant::now()).is_some() {
+                log::warn!("input not used: {n}");
+            }
+        }
+        for e in stage.out.drain(..) {
+            last_valid = Some(e.valid);
+            if let Err(err) = stroke_pub.publish(stroke_msg(&e)) {
+                log::warn!("{err}");
+            }
+        }
+    }
+    log::info!(
+        "fly_estimator stopped cleanly after {} cycles",
+        stage.counters().cycles
+    );
+    Ok(())
+}
+
+fn update_diag(
+    d: &Diagnostics,
+    c: &Counters,
+    restarts: u64,
+    unusable: u64,
+    last_valid: Option<bool>,
+) {
+    let (level, msg) = match last_valid {
+        None => (Level::Ok, "waiting for stroke cycles"),
+        Some(true) => (Level::Ok, "tracking"),
+        Some(false) => (
+            Level::Warn,
+            "last cycle flagged invalid (samples missing or implausible period)",
+        ),
+    };
+    d.set_status(level, msg);
+    d.set_value("cycles", c.cycles.to_string());
+    d.set_value("wing_samples_accepted", c.wing_samples_accepted.to_string());
+    d.set_value(
+        "wing_samples_duplicate",
+        c.wing_samples_duplicate.to_string(),
+    );
+    d.set_value("wing_samples_late", c.wing_samples_late.to_string());
+    d.set_value(
+        "wing_samples_nonfinite",
+        c.wing_samples_nonfinite.to_string(),
+    );
+    d.set_value("wing_messages_unusable", unusable.to_string());
+    d.set_value(
+        "torque_samples_rejected",
+        c.torque_samples_rejected.to_string(),
+    );
+    d.set_value("restarts", restarts.to_string());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_core_defaults() {
+        let p = fly_node::params::resolve(&param_specs(), &[], &[], "/fly/e", NODE_NAME, NODE_NAME)
+            .expect("defaults");
+        let s = Settings::from_params(&p).expect("valid");
+        assert_eq!(s.estimator, Config::default());
+        assert!(s.phase_from_drive);
+    }
+
+    #[test]
+    fn joints_are_found_by_name_whatever_their_order() {
+        let m = JointState {
+            name: ["right_stroke", "left_rotation", "left_stroke"]
+                .map(String::from)
+                .to_vec(),
+            position: vec![0.2, 9.0, -0.1],
+            ..Default::default()
+        };
+        let s = wing_sample(&m).expect("found");
+        assert_eq!((s.left_rad, s.right_rad), (-0.1, 0.2));
+        let bad = JointState {
+            name: vec!["left_stroke".into()],
+            position: vec![0.0],
+            ..Default::default()
+        };
+        assert!(wing_sample(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("right_stroke"));
+    }
+
+    #[test]
+    fn a_sine_pair_gives_one_estimate_per_cycle_and_a_jump_back_restarts() {
+        let mut st = Stage::new(Config::default()).expect("stage");
+        let w = std::f64::consts::TAU * 80.0;
+        for k in 0..3000 {
+            let t = k as f64 / 2000.0;
+            st.wing(WingSample {
+                stamp_s: t,
+                left_rad: (w * t).sin(),
+                right_rad: 0.8 * (w * t).sin(),
+            })
+            .expect("sample");
+        }
+        let n = st.out.len();
+        assert!((115..=120).contains(&n), "{n} cycles in 1.5 s at 80 Hz");
+        let e = &st.out[n / 2];
+        assert!((e.frequency_hz - 80.0).abs() < 0.5, "{}", e.frequency_hz);
+        assert!((e.left.total_rad - 2.0).abs() < 0.02 && (e.right.total_rad - 1.6).abs() < 0.02);
+        st.wing(WingSample {
+            stamp_s: 0.0,
+            left_rad: 0.0,
+            right_rad: 0.0,
+        })
+        .expect("restart");
+        assert_eq!(st.restarts, 1);
+    }
+}
