@@ -6,4 +6,5 @@
 //! and its file format. The DDS shell wraps them.
 
 pub mod core;
+pub mod node;
 pub mod torque_map;

@@ -1,0 +1,626 @@
+//! The `fly_controller` DDS shell around the pure [`crate::core::Controller`]: `torque_setpoint`
+//! (Vector3Stamped: z yaw, y pitch), `stroke` (cycle-averaged measurement), `actuator_setpoint`
+//! (open loop) and `drive/state` in; `drive/command` at `command_rate_hz` of wall time (also the
+//! drive's watchdog keep-alive) and `controller/status` once per stroke out.
+//!
+//! In `closed_loop` and `feedforward_only` the command sets all five drive fields: the power
+//! frequency and amplitude the torque map holds for, and the core's offset, delta2, delta3. In
+//! `open_loop` the latest `actuator_setpoint` fields are forwarded (delta2, delta3, offset
+//! clamped by the core; frequency and amplitude unchanged, the drive clamps them); nothing is sent
+//! before the first one.
+
+use std::{
+    path::Path,
+    time::{Duration, Instant},
+};
+
+use anyhow::Context as _;
+use fly_model::{FlyParams, SteadyOptions};
+use fly_msgs::{
+    builtin_interfaces::Time,
+    fly::{ControllerStatus, DriveCommand, DriveState, StrokeEstimate},
+    geometry_msgs::Vector3Stamped,
+    std_msgs::Header,
+    topics,
+};
+use fly_node::{
+    diagnostics::{Diagnostics, Level},
+    topic::LogLimiter,
+    FlyNode, NodeConfig, ParamSpec, ParamValues,
+};
+
+use crate::{
+    core::{Command, Config, Controller, Measurement, Mode, Setpoint},
+    torque_map::{Differential, ModelGrid, TorqueMap},
+};
+
+/// The node's name (and executable).
+pub const NODE_NAME: &str = "fly_controller";
+
+/// Mode names as the `mode` parameter spells them.
+pub fn mode_from_name(name: &str) -> Option<Mode> {
+    match name {
+        "closed_loop" => Some(Mode::ClosedLoop),
+        "open_loop" => Some(Mode::OpenLoop),
+        "feedforward_only" => Some(Mode::FeedforwardOnly),
+        _ => None,
+    }
+}
+
+/// Every parameter: the core's [`Config`], the command rate, and where the torque map comes from.
+pub fn param_specs() -> Vec<ParamSpec> {
+    let d = Config::default();
+    let g = ModelGrid::default();
+    let f = |name: &str, v: f64, unit: &str, lo: f64, hi: f64, what: &str| {
+        ParamSpec::f64(name, v)
+            .unit(unit)
+            .range(lo, hi)
+            .describe(what)
+    };
+    vec![
+        ParamSpec::string("mode", "closed_loop")
+            .live()
+            .describe("closed_loop | open_loop | feedforward_only"),
+        f(
+            "kp_yaw",
+            d.kp_yaw,
+            "-",
+            0.0,
+            10.0,
+            "proportional gain, yaw (torque per torque)",
+        )
+        .live(),
+        f(
+            "ki_yaw_per_s",
+            d.ki_yaw_per_s,
+            "1/s",
+            0.0,
+            1e4,
+            "integral gain, yaw",
+        )
+        .live(),
+        f(
+            "kp_pitch",
+            d.kp_pitch,
+            "-",
+            0.0,
+            10.0,
+            "proportional gain, pitch",
+        )
+        .live(),
+        f(
+            "ki_pitch_per_s",
+            d.ki_pitch_per_s,
+            "1/s",
+            0.0,
+            1e4,
+            "integral gain, pitch",
+        )
+        .live(),
+        f(
+            "max_torque_yaw_nm",
+            d.setpoint_yaw_max_nm,
+            "N m",
+            0.0,
+            1e-3,
+            "largest |yaw setpoint| accepted",
+        )
+        .live(),
+        f(
+            "max_torque_pitch_nm",
+            d.setpoint_pitch_max_nm,
+            "N m",
+            0.0,
+            1e-3,
+            "largest |pitch setpoint| accepted",
+        )
+        .live(),
+        f(
+            "control_limit_m",
+            d.control_limit_m,
+            "m",
+            0.0,
+            110e-6,
+            "largest |delta2|, |delta3| commanded",
+        ),
+        f(
+            "offset_limit_m",
+            d.offset_limit_m,
+            "m",
+            0.0,
+            415e-6,
+            "largest |power offset| commanded",
+        ),
+        f(
+            "integral_limit_nm",
+            d.integral_limit_nm,
+            "N m",
+            0.0,
+            1e-3,
+            "bound on the integral's torque |ki I|",
+        )
+        .live(),
+        f(
+            "max_dt_s",
+            d.max_dt_s,
+            "s",
+            1e-4,
+            10.0,
+            "longest measurement interval integrated",
+        ),
+        f(
+            "command_rate_hz",
+            100.0,
+            "Hz",
+            1.0,
+            1000.0,
+            "drive/command rate (wall time; watchdog keep-alive)",
+        ),
+        ParamSpec::string("torque_map_file", "").describe(
+            "JSON torque map (torque_map.rs format); empty: computed from fly_model at start-up",
+        ),
+        ParamSpec::string("map_model_preset", "paper")
+            .describe("fly_model preset the computed map uses"),
+        ParamSpec::string("map_differential", "antisymmetric")
+            .describe("yaw control: antisymmetric (delta3 = -delta2) | one_sided (delta3 = 0)"),
+        f(
+            "map_frequency_hz",
+            g.frequency_hz,
+            "Hz",
+            1.0,
+            200.0,
+            "power frequency of the computed map",
+        ),
+        f(
+            "map_amplitude_m",
+            g.amplitude_m,
+            "m",
+            1e-6,
+            415e-6,
+            "power amplitude of the computed map",
+        ),
+        f(
+            "map_control_max_m",
+            g.control_max_m,
+            "m",
+            0.0,
+            110e-6,
+            "control span of the computed map",
+        ),
+        ParamSpec::i64("map_control_points", g.control_points as i64)
+            .range(3.0, 1001.0)
+            .describe("grid points on the control axis (odd)"),
+        f(
+            "map_offset_max_m",
+            g.offset_max_m,
+            "m",
+            0.0,
+            415e-6,
+            "offset span of the computed map",
+        ),
+        ParamSpec::i64("map_offset_points", g.offset_points as i64)
+            .range(3.0, 1001.0)
+            .describe("grid points on the offset axis (odd)"),
+    ]
+}
+
+/// Settings checked before any DDS endpoint exists (the map is built in [`load_map`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// The core's configuration (validated).
+    pub controller: Config,
+    /// drive/command rate [Hz].
+    pub command_rate_hz: f64,
+    /// Map file, if any.
+    pub torque_map_file: Option<String>,
+    /// Preset of the computed map.
+    pub map_preset: String,
+    /// Grid of the computed map.
+    pub grid: ModelGrid,
+}
+
+/// The core configuration of (possibly live-changed) parameters.
+pub fn core_config(p: &ParamValues) -> anyhow::Result<Config> {
+    let name = p.string("mode")?;
+    let mode = mode_from_name(&name).ok_or_else(|| {
+        anyhow::anyhow!(
+            "parameter `mode` = {name:?} is not one of closed_loop, open_loop, feedforward_only"
+        )
+    })?;
+    let c = Config {
+        mode,
+        kp_yaw: p.f64("kp_yaw")?,
+        ki_yaw_per_s: p.f64("ki_yaw_per_s")?,
+        kp_pitch: p.f64("kp_pitch")?,
+        ki_pitch_per_s: p.f64("ki_pitch_per_s")?,
+        setpoint_yaw_max_nm: p.f64("max_torque_yaw_nm")?,
+        setpoint_pitch_max_nm: p.f64("max_torque_pitch_nm")?,
+        control_limit_m: p.f64("control_limit_m")?,
+        offset_limit_m: p.f64("offset_limit_m")?,
+        integral_limit_nm: p.f64("integral_limit_nm")?,
+        max_dt_s: p.f64("max_dt_s")?,
+    };
+    c.validate()?;
+    Ok(c)
+}
+
+impl Settings {
+    /// From resolved parameters.
+    pub fn from_params(p: &ParamValues) -> anyhow::Result<Settings> {
+        let diff = p.string("map_differential")?;
+        let differential = match diff.as_str() {
+            "antisymmetric" => Differential::Antisymmetric,
+            "one_sided" => Differential::OneSided,
+            other => anyhow::bail!(
+                "parameter `map_differential` = {other:?} is not one of antisymmetric, one_sided"
+            ),
+        };
+        let file = p.string("torque_map_file")?;
+        let map_preset = p.string("map_model_preset")?;
+        FlyParams::preset(&map_preset)
+            .map_err(|e| anyhow::anyhow!("parameter `map_model_preset`: {e}"))?;
+        Ok(Settings {
+            controller: core_config(p)?,
+            command_rate_hz: p.f64("command_rate_hz")?,
+            torque_map_file: if file.is_empty() { None } else { Some(file) },
+            map_preset,
+            grid: ModelGrid {
+                differential,
+                frequency_hz: p.f64("map_frequency_hz")?,
+                amplitude_m: p.f64("map_amplitude_m")?,
+                control_max_m: p.f64("map_control_max_m")?,
+                control_points: p.i64("map_control_points")? as usize,
+                offset_max_m: p.f64("map_offset_max_m")?,
+                offset_points: p.i64("map_offset_points")? as usize,
+            },
+        })
+    }
+}
+
+/// Parse, resolve and check everything; no DDS yet.
+pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
+    let mut b = fly_node::NodeBuilder::new(NODE_NAME).params(param_specs());
+    if let Some(a) = args {
+        b = b.args(a);
+    }
+    let config = b.configure()?;
+    let settings = Settings::from_params(&config.params)?;
+    Ok((config, settings))
+}
+
+/// The feedforward map: loaded from the file, or computed from the model.
+pub fn load_map(s: &Settings) -> anyhow::Result<TorqueMap> {
+    match &s.torque_map_file {
+        Some(f) => TorqueMap::load(Path::new(f))
+            .with_context(|| format!("parameter `torque_map_file` = {f:?}")),
+        None => {
+            let params = FlyParams::preset(&s.map_preset)?;
+            TorqueMap::from_model(&params, &s.grid, &SteadyOptions::default())
+                .context("computing the torque map from fly_model (map_* parameters)")
+        }
+    }
+}
+
+/// The core setpoint of a message (z yaw, y pitch).
+pub fn setpoint_of(m: &Vector3Stamped) -> Setpoint {
+    Setpoint {
+        yaw_nm: m.vector.z,
+        pitch_nm: m.vector.y,
+    }
+}
+
+/// The core measurement of a stroke estimate.
+pub fn measurement_of(m: &StrokeEstimate) -> Measurement {
+    Measurement {
+        stamp_s: m.header.stamp.to_secs_f64(),
+        torque_yaw_nm: m.torque_yaw_nm,
+        torque_pitch_nm: m.torque_pitch_nm,
+        valid: m.valid,
+    }
+}
+
+/// The drive command for closed loop and feedforward: all five fields.
+pub fn closed_loop_command(map: &TorqueMap, c: &Command, stamp: Time) -> DriveCommand {
+    DriveCommand {
+        header: Header {
+            stamp,
+            frame_id: String::new(),
+        },
+        fields: DriveCommand::SET_ALL,
+        power_frequency_hz: map.frequency_hz,
+        power_amplitude_m: map.amplitude_m,
+        power_offset_m: c.offset_m,
+        delta2_m: c.delta2_m,
+        delta3_m: c.delta3_m,
+    }
+}
+
+/// Open loop: the setpoint's fields, with delta2, delta3 and offset replaced by the core's
+/// (clamped) values.
+pub fn open_loop_command(setpoint: &DriveCommand, c: &Command, stamp: Time) -> DriveCommand {
+    DriveCommand {
+        header: Header {
+            stamp,
+            frame_id: String::new(),
+        },
+        power_offset_m: c.offset_m,
+        delta2_m: c.delta2_m,
+        delta3_m: c.delta3_m,
+        ..setpoint.clone()
+    }
+}
+
+/// Merges an open-loop setpoint into the accumulated one (only the fields it sets).
+pub fn merge_setpoint(acc: &mut DriveCommand, new: &DriveCommand) {
+    let f = new.fields;
+    if f & DriveCommand::SET_FREQUENCY != 0 {
+        acc.power_frequency_hz = new.power_frequency_hz;
+    }
+    if f & DriveCommand::SET_AMPLITUDE != 0 {
+        acc.power_amplitude_m = new.power_amplitude_m;
+    }
+    if f & DriveCommand::SET_OFFSET != 0 {
+        acc.power_offset_m = new.power_offset_m;
+    }
+    if f & DriveCommand::SET_DELTA2 != 0 {
+        acc.delta2_m = new.delta2_m;
+    }
+    if f & DriveCommand::SET_DELTA3 != 0 {
+        acc.delta3_m = new.delta3_m;
+    }
+    acc.fields |= f & DriveCommand::SET_ALL;
+}
+
+/// `controller/status` of the core status; `rejected_on_wire` adds setpoints the subscription
+/// dropped (NaN/inf) before they reached the core.
+pub fn status_msg(c: &Controller, stamp: Time, rejected_on_wire: u64) -> ControllerStatus {
+    let s = c.status();
+    ControllerStatus {
+        header: Header {
+            stamp,
+            frame_id: "body".into(),
+        },
+        mode: s.mode as u8,
+        setpoint_yaw_nm: s.setpoint_yaw_nm,
+        setpoint_pitch_nm: s.setpoint_pitch_nm,
+        measured_yaw_nm: s.measured_yaw_nm,
+        measured_pitch_nm: s.measured_pitch_nm,
+        feedforward_delta2_m: s.feedforward.delta2_m,
+        feedforward_delta3_m: s.feedforward.delta3_m,
+        feedforward_offset_m: s.feedforward.offset_m,
+        feedback_delta2_m: s.feedback.delta2_m,
+        feedback_delta3_m: s.feedback.delta3_m,
+        feedback_offset_m: s.feedback.offset_m,
+        command_delta2_m: s.command.delta2_m,
+        command_delta3_m: s.command.delta3_m,
+        command_offset_m: s.command.offset_m,
+        integral_yaw: s.integral_yaw,
+        integral_pitch: s.integral_pitch,
+        saturated_yaw: s.saturated_yaw,
+        saturated_pitch: s.saturated_pitch,
+        setpoints_rejected: s.setpoints_rejected + rejected_on_wire,
+        torque_map_source: s.torque_map_source,
+    }
+}
+
+/// Runs the node until SIGINT/SIGTERM.
+pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let map = load_map(&settings)?;
+    log::info!(
+        "torque map from {} ({} Hz, {} m): yaw {:?} N m, pitch {:?} N m; built in {:.2} s",
+        map.source,
+        map.frequency_hz,
+        map.amplitude_m,
+        map.yaw.torque_range_nm(),
+        map.pitch.torque_range_nm(),
+        t0.elapsed().as_secs_f64()
+    );
+    let mut ctl =
+        Controller::new(settings.controller.clone(), map).context("controller configuration")?;
+    let setpoints = node.subscription::<Vector3Stamped>(&topics::TORQUE_SETPOINT)?;
+    let strokes = node.subscription::<StrokeEstimate>(&topics::STROKE)?;
+    let actuator = node.subscription::<DriveCommand>(&topics::ACTUATOR_SETPOINT)?;
+    let drive_state = node.subscription::<DriveState>(&topics::DRIVE_STATE)?;
+    let command_pub = node.publisher::<DriveCommand>(&topics::DRIVE_COMMAND)?;
+    let status_pub = node.publisher::<ControllerStatus>(&topics::CONTROLLER_STATUS)?;
+    let diagnostics = Diagnostics::start(&mut node)?;
+    let clock = node.clock();
+    let shutdown = node.shutdown();
+    let mut updates = node.param_updates();
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / settings.command_rate_hz));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
+    let mut reject_log = LogLimiter::new(Duration::from_secs(1));
+    let mut open_loop: Option<DriveCommand> = None;
+    let mut last_drive: Option<DriveState> = None;
+    let mut commands_sent: u64 = 0;
+    let wire_rejected = || setpoints.stats().rejected();
+    loop {
+        tokio::select! {
+            biased;
+            _ = shutdown.wait() => break,
+            _ = tick.tick() => {
+                let msg = match ctl.config().mode {
+                    Mode::OpenLoop => open_loop.as_ref().map(|sp| open_loop_command(sp, &ctl.command(), clock.now())),
+                    _ => Some(closed_loop_command(ctl.map(), &ctl.command(), clock.now())),
+                };
+                if let Some(m) = msg {
+                    match command_pub.publish(m) {
+                        Ok(()) => commands_sent += 1,
+                        Err(e) => log::warn!("{e}"),
+                    }
+                }
+            }
+            r = setpoints.recv() => {
+                let (m, _) = r.context("torque_setpoint subscription closed")?;
+                if let Err(e) = ctl.set_setpoint(setpoint_of(&m)) {
+                    if let Some(held) = reject_log.admit(Instant::now()) {
+                        log::warn!("torque_setpoint rejected: {e} ({held} more rejected since the last report)");
+                    }
+                }
+            }
+            r = strokes.recv() => {
+                let (m, _) = r.context("stroke subscription closed")?;
+                if let Err(e) = ctl.update(&measurement_of(&m)) {
+                    log::debug!("stroke not used: {e}");
+                }
+                if let Err(e) = status_pub.publish(status_msg(&ctl, m.header.stamp, wire_rejected())) {
+                    log::warn!("{e}");
+                }
+            }
+            r = actuator.recv() => {
+                let (m, _) = r.context("actuator_setpoint subscription closed")?;
+                if ctl.config().mode != Mode::OpenLoop {
+                    log::debug!("actuator_setpoint ignored outside open_loop mode");
+                    continue;
+                }
+                let acc = open_loop.get_or_insert_with(DriveCommand::default);
+                merge_setpoint(acc, &m);
+                let cmd = Command { delta2_m: acc.delta2_m, delta3_m: acc.delta3_m, offset_m: acc.power_offset_m };
+                if let Err(e) = ctl.forward(&cmd) {
+                    log::warn!("actuator_setpoint not forwarded: {e}");
+                }
+            }
+            r = drive_state.recv() => {
+                let (m, _) = r.context("drive/state subscription closed")?;
+                last_drive = Some(m);
+            }
+            Ok(()) = updates.changed() => {
+                let p = updates.borrow_and_update().clone();
+                match core_config(&p).and_then(|c| ctl.set_config(c).map_err(anyhow::Error::new)) {
+                    Ok(()) => log::info!("controller parameters updated (mode {:?})", ctl.config().mode),
+                    Err(e) => log::error!("parameter update not applied: {e}"),
+                }
+                if ctl.config().mode != Mode::OpenLoop {
+                    open_loop = None;
+                }
+            }
+            _ = diag_tick.tick() => {
+                update_diag(&diagnostics, &ctl, wire_rejected(), commands_sent, last_drive.as_ref());
+            }
+        }
+    }
+    log::info!("fly_controller stopped cleanly after {commands_sent} drive commands");
+    Ok(())
+}
+
+fn update_diag(
+    d: &Diagnostics,
+    c: &Controller,
+    wire_rejected: u64,
+    sent: u64,
+    drive: Option<&DriveState>,
+) {
+    let s = c.status();
+    let saturated = s.saturated_yaw || s.saturated_pitch;
+    let (level, msg) = match (saturated, drive.map(|d| d.state)) {
+        (_, Some(DriveState::STATE_SAFE)) => (Level::Warn, "drive is SAFE"),
+        (true, _) => (Level::Warn, "command saturated (anti-windup holding)"),
+        _ => (Level::Ok, "tracking"),
+    };
+    d.set_status(level, msg);
+    d.set_value("mode", format!("{:?}", s.mode));
+    d.set_value("setpoint_yaw_nm", format!("{:e}", s.setpoint_yaw_nm));
+    d.set_value("setpoint_pitch_nm", format!("{:e}", s.setpoint_pitch_nm));
+    d.set_value("measured_yaw_nm", format!("{:e}", s.measured_yaw_nm));
+    d.set_value("measured_pitch_nm", format!("{:e}", s.measured_pitch_nm));
+    d.set_value("saturated_yaw", s.saturated_yaw.to_string());
+    d.set_value("saturated_pitch", s.saturated_pitch.to_string());
+    d.set_value(
+        "setpoints_rejected",
+        (s.setpoints_rejected + wire_rejected).to_string(),
+    );
+    d.set_value("measurements_rejected", s.measurements_rejected.to_string());
+    d.set_value("commands_sent", sent.to_string());
+    d.set_value("torque_map_source", s.torque_map_source);
+    if let Some(ds) = drive {
+        d.set_value("drive_state", ds.state.to_string());
+        d.set_value("drive_limited", ds.limited.to_string());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(cmd: &str) -> ParamValues {
+        let a = fly_node::args::RosArgs::parse(cmd.split_whitespace()).expect("args");
+        fly_node::params::resolve(
+            &param_specs(),
+            &[],
+            &a.params,
+            "/fly/c",
+            NODE_NAME,
+            NODE_NAME,
+        )
+        .expect("resolve")
+    }
+
+    #[test]
+    fn defaults_are_the_core_defaults_in_closed_loop() {
+        let s = Settings::from_params(&params("")).expect("valid");
+        assert_eq!(s.controller, Config::default());
+        assert_eq!(s.grid, ModelGrid::default());
+        assert!(s.torque_map_file.is_none());
+    }
+
+    #[test]
+    fn a_bad_mode_is_named_with_the_choices() {
+        let e = Settings::from_params(&params("--ros-args -p mode:=fast"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("mode") && e.contains("fast") && e.contains("open_loop"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn open_loop_setpoints_accumulate_their_fields() {
+        let mut acc = DriveCommand::default();
+        let a = DriveCommand {
+            fields: DriveCommand::SET_FREQUENCY,
+            power_frequency_hz: 90.0,
+            delta2_m: 9.0,
+            ..Default::default()
+        };
+        merge_setpoint(&mut acc, &a);
+        let b = DriveCommand {
+            fields: DriveCommand::SET_DELTA2,
+            delta2_m: 5e-5,
+            ..Default::default()
+        };
+        merge_setpoint(&mut acc, &b);
+        assert_eq!(
+            acc.fields,
+            DriveCommand::SET_FREQUENCY | DriveCommand::SET_DELTA2
+        );
+        assert_eq!((acc.power_frequency_hz, acc.delta2_m), (90.0, 5e-5));
+        let out = open_loop_command(
+            &acc,
+            &Command {
+                delta2_m: 4e-5,
+                delta3_m: 0.0,
+                offset_m: 0.0,
+            },
+            Time::default(),
+        );
+        assert_eq!(out.fields, acc.fields);
+        assert_eq!((out.power_frequency_hz, out.delta2_m), (90.0, 4e-5));
+    }
+
+    #[test]
+    fn setpoint_axes_follow_rep_103() {
+        let m = Vector3Stamped {
+            vector: fly_msgs::geometry_msgs::Vector3 {
+                x: 9.0,
+                y: 2e-6,
+                z: 1e-6,
+            },
+            ..Default::default()
+        };
+        let s = setpoint_of(&m);
+        assert_eq!((s.yaw_nm, s.pitch_nm), (1e-6, 2e-6));
+    }
+}

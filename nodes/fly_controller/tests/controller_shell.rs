@@ -1,0 +1,221 @@
+//! The `fly_controller` executable over real DDS (run inside `unshare -n`): drive/command at
+//! 100 Hz (all five fields in closed loop), the feedforward moving with the torque setpoint, a
+//! status per stroke, NaN/inf and out-of-range setpoints rejected and counted, open-loop
+//! forwarding with clamping, and bad or unknown parameters stopping it at start-up.
+
+#[path = "../../fly_drive/tests/support/mod.rs"]
+mod support;
+
+use std::time::{Duration, Instant};
+
+use fly_msgs::{
+    builtin_interfaces::Time,
+    diagnostic_msgs::DiagnosticArray,
+    fly::{ControllerStatus, DriveCommand, StrokeEstimate},
+    geometry_msgs::{Vector3, Vector3Stamped},
+    std_msgs::Header,
+    topics,
+};
+use support::{diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc, Peer};
+
+const EXE: &str = env!("CARGO_BIN_EXE_fly_controller");
+const T: Duration = Duration::from_secs(30);
+
+fn stand_args(extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = vec![
+        "--ros-args".into(),
+        "--params-file".into(),
+        stand_yaml().display().to_string(),
+    ];
+    v.extend(extra.iter().map(|s| s.to_string()));
+    v
+}
+
+fn setpoint(yaw: f64, pitch: f64) -> Vector3Stamped {
+    Vector3Stamped {
+        header: Header::default(),
+        vector: Vector3 {
+            x: 0.0,
+            y: pitch,
+            z: yaw,
+        },
+    }
+}
+
+fn stroke(cycle: u64, yaw: f64, pitch: f64) -> StrokeEstimate {
+    StrokeEstimate {
+        header: Header {
+            stamp: Time::from_secs_f64(cycle as f64 / 80.0),
+            frame_id: "body".into(),
+        },
+        cycle,
+        frequency_hz: 80.0,
+        torque_yaw_nm: yaw,
+        torque_pitch_nm: pitch,
+        valid: true,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn commands_follow_the_setpoint_and_bad_setpoints_are_rejected_and_counted() {
+    let domain = 51;
+    let dir = test_dir("controller_closed");
+    let mut peer = Peer::new(domain);
+    let commands = peer.collect::<DriveCommand>(&topics::DRIVE_COMMAND);
+    let status = peer.collect::<ControllerStatus>(&topics::CONTROLLER_STATUS);
+    let diags = peer.collect::<DiagnosticArray>(&topics::DIAGNOSTICS);
+    let sp = peer.publisher::<Vector3Stamped>(&topics::TORQUE_SETPOINT);
+    let strokes = peer.publisher::<StrokeEstimate>(&topics::STROKE);
+    let args = stand_args(&[]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut ctl = NodeProc::spawn(EXE, &args, domain, &dir);
+    ctl.wait_log(T, "torque map from model");
+    commands.wait_for(T, "50 drive commands", |c| c.len() >= 50);
+    let t = commands.timed();
+    let rate = (t.len() - 1) as f64 / (t[t.len() - 1].0 - t[0].0).as_secs_f64();
+    assert!(
+        (60.0..140.0).contains(&rate),
+        "drive/command at {rate} Hz (100 Hz wanted)"
+    );
+    let c = commands.last().expect("command");
+    assert_eq!(c.fields, DriveCommand::SET_ALL);
+    assert_eq!((c.power_frequency_hz, c.power_amplitude_m), (80.0, 300e-6));
+    assert_eq!(c.delta2_m, 0.0);
+
+    // +1 uN m yaw: the feedforward moves the control actuators at once, antisymmetrically.
+    peer.publish_until(&sp, &setpoint(1e-6, 0.0), T, "delta2 moves", || {
+        commands.last().is_some_and(|c| c.delta2_m != 0.0)
+    });
+    let c = commands.last().expect("command");
+    assert!(
+        c.delta2_m.abs() <= 100e-6 && (c.delta2_m + c.delta3_m).abs() < 1e-12,
+        "{c:?}"
+    );
+    // A stroke measurement gives a status.
+    peer.publish_until(&strokes, &stroke(1, 0.5e-6, 0.0), T, "a status", || {
+        status.count() >= 1
+    });
+    let s = status.last().expect("status");
+    assert_eq!(s.mode, ControllerStatus::MODE_CLOSED_LOOP);
+    assert_eq!(s.setpoint_yaw_nm, 1e-6);
+    assert_eq!(s.measured_yaw_nm, 0.5e-6);
+    assert!(s.torque_map_source.contains("model"));
+
+    // NaN and inf are dropped on receipt, out-of-range ones by the core: all counted.
+    let wire = || {
+        diag_value(
+            &diags.all(),
+            "fly_controller",
+            "/fly/torque_setpoint rejected",
+        )
+        .and_then(|v| v.parse::<u64>().ok())
+        .unwrap_or(0)
+    };
+    peer.publish_until(&sp, &setpoint(f64::NAN, 0.0), T, "NaN counted", || {
+        wire() >= 1
+    });
+    peer.publish_until(&sp, &setpoint(0.0, f64::INFINITY), T, "inf counted", || {
+        wire() >= 2
+    });
+    peer.publish_until(&sp, &setpoint(1e-3, 0.0), T, "out of range counted", || {
+        diag_value(&diags.all(), "fly_controller", "setpoints_rejected")
+            .and_then(|v| v.parse::<u64>().ok())
+            .is_some_and(|n| n >= 3)
+    });
+    ctl.wait_log(T, "torque_setpoint rejected");
+    ctl.assert_running();
+    peer.publish_until(
+        &strokes,
+        &stroke(2, 0.5e-6, 0.0),
+        T,
+        "status counting rejections",
+        || status.last().is_some_and(|s| s.setpoints_rejected >= 3),
+    );
+    assert_eq!(
+        status.last().expect("status").setpoint_yaw_nm,
+        1e-6,
+        "the good setpoint stays"
+    );
+    ctl.signal("INT");
+    assert!(ctl.wait_exit(T).success(), "{}", ctl.log());
+}
+
+#[test]
+fn open_loop_forwards_actuator_setpoints_clamped_and_sends_nothing_before() {
+    let domain = 52;
+    let dir = test_dir("controller_open");
+    let mut peer = Peer::new(domain);
+    let commands = peer.collect::<DriveCommand>(&topics::DRIVE_COMMAND);
+    let actuator = peer.publisher::<DriveCommand>(&topics::ACTUATOR_SETPOINT);
+    let args = stand_args(&["-p", "mode:=open_loop"]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut ctl = NodeProc::spawn(EXE, &args, domain, &dir);
+    ctl.wait_log(T, "torque map from model");
+    // Wait long enough for a dozen commands at 100 Hz had there been any.
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(300) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(
+        commands.count(),
+        0,
+        "no command before the first actuator_setpoint"
+    );
+    let cmd = DriveCommand {
+        fields: DriveCommand::SET_FREQUENCY
+            | DriveCommand::SET_AMPLITUDE
+            | DriveCommand::SET_DELTA2,
+        power_frequency_hz: 95.0,
+        power_amplitude_m: 250e-6,
+        delta2_m: 300e-6,
+        ..Default::default()
+    };
+    peer.publish_until(&actuator, &cmd, T, "forwarded", || commands.count() >= 5);
+    let c = commands.last().expect("command");
+    assert_eq!(c.fields, cmd.fields);
+    assert_eq!((c.power_frequency_hz, c.power_amplitude_m), (95.0, 250e-6));
+    assert_eq!(c.delta2_m, 100e-6, "clamped to control_limit_m");
+    ctl.signal("TERM");
+    assert!(ctl.wait_exit(T).success());
+}
+
+#[test]
+fn bad_and_unknown_parameters_stop_it_at_start_up() {
+    support::assert_private_netns();
+    let args = stand_args(&["-p", "kp_yaw:=-1.0"]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (st, log) = run_to_exit(EXE, &a, 53, T);
+    assert!(!st.success());
+    assert!(
+        log.contains("kp_yaw") && log.contains("-1") && log.contains("[0, 10]"),
+        "{log}"
+    );
+    let args = stand_args(&["-p", "mode:=fast"]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (st, log) = run_to_exit(EXE, &a, 53, T);
+    assert!(!st.success());
+    assert!(
+        log.contains("mode") && log.contains("fast") && log.contains("closed_loop"),
+        "{log}"
+    );
+    let args = stand_args(&["-p", "torque_map_file:=/nonexistent/map.json"]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (st, log) = run_to_exit(EXE, &a, 53, T);
+    assert!(!st.success());
+    assert!(
+        log.contains("torque_map_file") && log.contains("/nonexistent/map.json"),
+        "{log}"
+    );
+    let dir = test_dir("controller_unknown");
+    let e = params_file(
+        &dir,
+        "typo.yaml",
+        "fly_controller:\n  ros__parameters:\n    kp: 1.0\n",
+    );
+    let args = stand_args(&["--params-file", e.to_str().expect("path")]);
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let (st, log) = run_to_exit(EXE, &a, 53, T);
+    assert!(!st.success());
+    assert!(log.contains("`kp`") && log.contains("typo.yaml"), "{log}");
+}
