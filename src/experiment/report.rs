@@ -511,7 +511,7 @@ fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::Tor
             );
         }
     }
-    let _ = writeln!(s, "## Points\n");
+    let _ = writeln!(s, "\n## Points\n");
     let _ = writeln!(s, "| section | # | f [Hz] | offset [um] | delta2 [um] | delta3 [um] | settled (strokes) | n | left total [deg] | model | right total [deg] | lift [mN] | model | yaw [mN mm] | model | pitch [mN mm] | model |");
     let _ = writeln!(
         s,

@@ -87,7 +87,76 @@ struct CtlConfig {
     map_file: Option<PathBuf>,
 }
 
+/// fly_recorder, started here with its own command line (`-o BAG -a --ros-args ...`).
+struct Recorder {
+    child: std::process::Child,
+}
+
+impl Recorder {
+    fn start(
+        exe_dir: &std::path::Path,
+        bag: &std::path::Path,
+        a: &launch::Args,
+    ) -> Result<Recorder> {
+        let exe = exe_dir.join("fly_recorder");
+        if !exe.is_file() {
+            bail!(
+                "executable {} not found (build with `cargo build --release --workspace --bins`, or give --exe-dir)",
+                exe.display()
+            );
+        }
+        let log_dir = a.log_dir.clone().unwrap_or_else(|| PathBuf::from("."));
+        std::fs::create_dir_all(&log_dir)?;
+        let log = std::fs::File::create(log_dir.join("fly_recorder.log"))?;
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.arg("-o")
+            .arg(bag)
+            .arg("-a")
+            .args([
+                "--ros-args",
+                "-r",
+                &format!("__ns:={}", a.namespace),
+                "--params-file",
+            ])
+            .arg(&a.params_file)
+            .args(["--log-level", "warn"])
+            .stdin(std::process::Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log);
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting {}", exe.display()))?;
+        Ok(Recorder { child })
+    }
+
+    fn poll(&mut self) -> Option<String> {
+        match self.child.try_wait() {
+            Ok(Some(st)) => Some(format!("fly_recorder {}", describe(st))),
+            _ => None,
+        }
+    }
+
+    /// SIGINT (the recorder closes the bag), SIGKILL after 10 s.
+    fn stop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            // SAFETY: kill(2) on our own child's pid.
+            unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
+        }
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while let Ok(None) = self.child.try_wait() {
+            if Instant::now() > deadline {
+                eprintln!("fly_recorder did not stop within 10 s; killing it");
+                let _ = self.child.kill();
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.wait();
+    }
+}
+
 struct Stand {
+    recorder: Option<Recorder>,
     sets: Vec<NodeSet>,
     controller: Option<NodeSet>,
     ctl_config: Option<CtlConfig>,
@@ -96,6 +165,9 @@ struct Stand {
 
 impl Stand {
     fn poll(&mut self) -> Option<String> {
+        if let Some(d) = self.recorder.as_mut().and_then(Recorder::poll) {
+            return Some(d);
+        }
         for s in self.sets.iter_mut().chain(self.controller.iter_mut()) {
             if let Some((name, st)) = s.poll() {
                 return Some(format!("{name} {}", describe(st)));
@@ -131,9 +203,12 @@ impl Stand {
         if let Some(mut c) = self.controller.take() {
             c.stop_all();
         }
-        // Recorder last (it was started first in its set; sets stop in reverse).
         while let Some(mut s) = self.sets.pop() {
             s.stop_all();
+        }
+        // The recorder last, so it hears everything up to the end.
+        if let Some(mut r) = self.recorder.take() {
+            r.stop();
         }
     }
 }
@@ -558,9 +633,12 @@ impl Runner<'_> {
             self.io.last_drive = None;
             let deadline = Instant::now() + Duration::from_secs_f64(self.opts.startup_timeout_s);
             loop {
+                let (at, tt) = (
+                    self.io.actuator.topic().to_string(),
+                    self.io.torque.topic().to_string(),
+                );
                 let ros = self.io.node.ros_node();
-                let a = self.io.actuator.inner().get_subscription_count(ros);
-                let t = self.io.torque.inner().get_subscription_count(ros);
+                let (a, t) = (ros.subscription_count(&at), ros.subscription_count(&tt));
                 if a > 0 && t > 0 {
                     break;
                 }
@@ -616,23 +694,34 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
     }
     let launch_args = launch::Args {
         params_file: opts.params_file.clone(),
-        nodes: if opts.use_running {
-            vec![]
-        } else {
-            launch::STAND_NODES
-                .iter()
-                .filter(|n| **n != "fly_controller")
-                .map(|n| n.to_string())
-                .collect()
-        },
+        nodes: launch::STAND_NODES
+            .iter()
+            .filter(|n| **n != "fly_controller")
+            .map(|n| n.to_string())
+            .collect(),
         namespace: opts.namespace.clone(),
-        record: Some(bag.clone()),
+        record: None,
         exe_dir: opts.exe_dir.clone(),
         log_dir: Some(opts.out.join("logs")),
         ros_args,
     };
+    let exe_dir = match &opts.exe_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("executable has no folder")?
+            .to_path_buf(),
+    };
+    // The recorder first, so it hears the other nodes from their first message.
+    let recorder = Recorder::start(&exe_dir, &bag, &launch_args)?;
+    let sets = if opts.use_running {
+        vec![]
+    } else {
+        vec![NodeSet::start(&launch_args)?]
+    };
     let stand = Stand {
-        sets: vec![NodeSet::start(&launch_args)?],
+        recorder: Some(recorder),
+        sets,
         controller: None,
         ctl_config: None,
         launch_args,
@@ -713,7 +802,8 @@ async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
         let io = &mut r.io;
         let deadline = Instant::now() + up;
         loop {
-            let n = io.events.inner().get_subscription_count(io.node.ros_node());
+            let topic = io.events.topic().to_string();
+            let n = io.node.ros_node().subscription_count(&topic);
             if n > 0 || Instant::now() > deadline {
                 break n > 0;
             }
