@@ -169,10 +169,11 @@ fn torque_steps_settle_within_the_derived_number_of_strokes() {
         assert!(
             settled_at <= settle.strokes,
             "step {step:?}: the {} torque settled within +-5% only after {settled_at} strokes \
-             (bound {}); strokes after the step [uN m]: {}",
+             (bound {}); strokes after the step [uN m]: {}; last controller status: {:?}",
             if axis == 1 { "yaw" } else { "pitch" },
             settle.strokes,
-            series.join(", ")
+            series.join(", "),
+            status.with(|m| m.last().map(|(_, s)| s.clone()))
         );
         stand.assert_all_running();
     }

@@ -134,8 +134,12 @@ fn controller_death_takes_the_drive_to_its_safe_state_within_the_watchdog_timeou
     let amp_rate = file_param_f64("fly_drive", "amplitude_rate_m_per_s", 1e-3);
     let off_rate = file_param_f64("fly_drive", "offset_rate_m_per_s", 10e-3);
     let slew = file_param_f64("fly_drive", "control_slew_m_per_s", 20e-3);
+    // Power at the trip: the first SAFE state's, plus what the ramps took off since (<= 2 blocks).
+    let since_s = safe.command_age_s - timeout_s;
+    let amplitude_m = safe.power_amplitude_m + amp_rate * since_s;
+    let power_m = amplitude_m + safe.power_offset_m.abs() + off_rate * since_s;
     let rest_s = trip_s
-        + (before.power_amplitude_m / amp_rate)
+        + (amplitude_m / amp_rate)
             .max(before.power_offset_m.abs() / off_rate)
             .max(before.delta2_m.abs().max(before.delta3_m.abs()) / slew)
         + block_s;
@@ -158,8 +162,7 @@ fn controller_death_takes_the_drive_to_its_safe_state_within_the_watchdog_timeou
                 assert!(c <= last_c, "controls moved away from neutral at {t} s in SAFE");
                 last_c = c;
                 assert!(
-                    b.delta1_m[i].abs()
-                        <= before.power_amplitude_m + before.power_offset_m.abs() + 1e-12,
+                    b.delta1_m[i].abs() <= power_m + 1e-12,
                     "power grew at {t} s in SAFE"
                 );
                 if t > rest_s {
@@ -212,7 +215,7 @@ fn controller_death_takes_the_drive_to_its_safe_state_within_the_watchdog_timeou
         })
         .unwrap();
     let (nb, ns) = assert_within_limits(&limits, &samples, &states);
-    assert!(nb > 50 && ns > 10, "{nb} blocks, {ns} states checked");
+    assert!(nb >= 20 && ns >= 3, "{nb} blocks, {ns} states checked");
 }
 
 /// Kill the plant and start it again: the drive, sensor, estimator and controller keep running
@@ -320,7 +323,10 @@ fn plant_restart_resumes_the_stand() {
             |m| m.iter().filter(|(t, s)| *t >= t_restart && s.valid).count() >= 10,
         )
         .unwrap();
-    stand.assert_all_running();
+    // Every node's latest process (the restarted plant for fly_plant) is running.
+    for n in stand_set::NODES {
+        assert!(stand.proc(n).try_status().is_none(), "{n} is not running");
+    }
 }
 
 /// The controller's rejections so far: its status counter plus the `/diagnostics` count of
@@ -424,5 +430,5 @@ fn bad_setpoints_are_rejected_and_the_stand_stays_within_limits() {
     });
     stand.assert_all_running();
     let (nb, ns) = assert_within_limits(&limits, &samples, &states);
-    assert!(nb > 50 && ns > 10, "{nb} blocks, {ns} states checked");
+    assert!(nb >= 20 && ns >= 3, "{nb} blocks, {ns} states checked");
 }

@@ -61,6 +61,7 @@ fn cyclone_peer_decodes_the_stand_and_its_setpoint_is_tracked() {
         .rev()
         .find(|l| l.starts_with('{'))
         .unwrap_or_else(|| panic!("no report from the peer (exit {st}): {log}"));
+    eprintln!("peer report: {line}");
     let r: Value = serde_json::from_str(line).unwrap();
     assert!(
         st.success() && r["ok"] == true,
@@ -163,5 +164,10 @@ fn cyclone_peer_decodes_the_stand_and_its_setpoint_is_tracked() {
             );
         }
     });
-    stand.assert_all_running();
+    // The set is still up (the peer itself has exited).
+    assert!(
+        stand.proc("launch").try_status().is_none(),
+        "the node set stopped: {}",
+        stand.proc("launch").log()
+    );
 }
