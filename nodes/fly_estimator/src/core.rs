@@ -484,7 +484,21 @@ impl Estimator {
         }
         self.torque.push(s);
         self.release(out, false);
+        let keep = self
+            .torque
+            .partition_point(|x| x.stamp_s < s.stamp_s - self.retention_s());
+        self.torque.drain(..keep);
         Ok(())
+    }
+
+    /// Longest span of torque or drive samples kept [s]: the longest valid cycle plus the torque wait.
+    fn retention_s(&self) -> f64 {
+        1.0 / self.cfg.frequency_min_hz + self.cfg.torque_wait_s + 0.01
+    }
+
+    /// Wing, torque and drive samples held (bounded whatever the input).
+    pub fn buffered_samples(&self) -> usize {
+        self.history.len() + self.reorder.len() + self.torque.len() + self.drive.len()
     }
 
     /// Feeds one power-drive sample `delta1` [m] (optional; gives the wing phase relative to the drive).
@@ -494,6 +508,10 @@ impl Estimator {
             && self.drive.last().is_none_or(|d| stamp_s > d.0)
         {
             self.drive.push((stamp_s, delta1_m));
+            let keep = self
+                .drive
+                .partition_point(|x| x.0 < stamp_s - self.retention_s());
+            self.drive.drain(..keep);
         }
     }
 
@@ -507,6 +525,23 @@ impl Estimator {
 
     fn process(&mut self, s: WingSample, out: &mut Vec<StrokeEstimate>) {
         self.released_s = Some(s.stamp_s);
+        // No crossing for longer than the slowest valid cycle (wings stopped, e.g. the drive is
+        // SAFE): start over at the next crossing and keep only the recent samples.
+        if let Some((t_last, _)) = self.last_crossing {
+            if s.stamp_s - t_last > 1.0 / self.cfg.frequency_min_hz && self.crossing_at.is_none() {
+                self.last_crossing = None;
+                let keep = self
+                    .history
+                    .len()
+                    .saturating_sub(self.cfg.crossing_fit_samples + 2);
+                self.history.drain(..keep);
+            }
+        } else if self.crossing_at.is_none() {
+            let limit = (self.cfg.wing_sample_rate_hz / self.cfg.frequency_min_hz) as usize + 16;
+            if self.history.len() > 2 * limit {
+                self.history.drain(..limit);
+            }
+        }
         self.history.push(s);
         let v = value(&s, self.cfg.reference);
         self.seen_min = self.seen_min.min(v);

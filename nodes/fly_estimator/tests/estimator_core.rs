@@ -458,6 +458,61 @@ fn model_trajectory_matches_the_model_cycle_statistics() {
 }
 
 #[test]
+fn stopped_wings_keep_buffers_bounded_and_flapping_resumes() {
+    let f = 80.0;
+    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut out = Vec::new();
+    let mut t = 0.0003;
+    let push = |est: &mut Estimator, out: &mut Vec<StrokeEstimate>, t: f64, flap: bool| {
+        let (l, r) = if flap { angles(f, t) } else { (0.1, -0.05) };
+        est.push_wing(
+            WingSample {
+                stamp_s: t,
+                left_rad: l,
+                right_rad: r,
+            },
+            out,
+        )
+        .unwrap();
+        est.push_drive(t, 0.0);
+        let s = TorqueSample {
+            stamp_s: t,
+            torque_yaw_nm: 0.0,
+            torque_pitch_nm: 0.0,
+            lift_n: 0.0,
+        };
+        est.push_torque(s, out).unwrap();
+    };
+    for _ in 0..1000 {
+        push(&mut est, &mut out, t, true);
+        t += 1.0 / FS;
+    }
+    let before = out.len();
+    // 20 s with the wings at rest (drive SAFE): no cycles, buffers stay bounded.
+    let mut peak = 0;
+    for _ in 0..40_000 {
+        push(&mut est, &mut out, t, false);
+        peak = peak.max(est.buffered_samples());
+        t += 1.0 / FS;
+    }
+    assert!(peak < 3000, "buffers grew to {peak} samples");
+    assert!(out.len() <= before + 1, "no cycles while the wings rest");
+    // Flapping again: valid cycles at the right frequency.
+    let n = out.len();
+    for _ in 0..2000 {
+        push(&mut est, &mut out, t, true);
+        t += 1.0 / FS;
+    }
+    let again: Vec<&StrokeEstimate> = out[n..].iter().filter(|e| e.valid).collect();
+    assert!(
+        again.len() >= 70,
+        "{} valid cycles after resuming",
+        again.len()
+    );
+    assert!(again.iter().all(|e| (e.frequency_hz - f).abs() < 0.1));
+}
+
+#[test]
 fn config_errors_name_the_parameter() {
     let err = Config {
         hysteresis_fraction: 2.0,
