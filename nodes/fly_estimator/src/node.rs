@@ -213,18 +213,37 @@ pub fn torque_sample(m: &WrenchStamped) -> TorqueSample {
     }
 }
 
-fn wing_msg(w: &WingStroke) -> WingStrokeMsg {
-    WingStrokeMsg {
-        max_rad: w.max_rad,
-        min_rad: w.min_rad,
-        mean_rad: w.mean_rad,
-        total_rad: w.total_rad,
-        phase_rad: w.phase_rad,
+/// `x` if finite, else 0 with `*valid = false`: every flystand subscriber drops messages holding
+/// NaN, so a value the core could not estimate (e.g. torques before the first sensor sample) goes
+/// out as 0 in a cycle flagged invalid.
+fn finite(x: f64, valid: &mut bool) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        *valid = false;
+        0.0
     }
 }
 
-/// `stroke` message of one estimate.
+fn wing_msg(w: &WingStroke, valid: &mut bool) -> WingStrokeMsg {
+    WingStrokeMsg {
+        max_rad: finite(w.max_rad, valid),
+        min_rad: finite(w.min_rad, valid),
+        mean_rad: finite(w.mean_rad, valid),
+        total_rad: finite(w.total_rad, valid),
+        phase_rad: finite(w.phase_rad, valid),
+    }
+}
+
+/// `stroke` message of one estimate (non-finite values: see [`finite`]).
 pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
+    let mut valid = e.valid;
+    let left = wing_msg(&e.left, &mut valid);
+    let right = wing_msg(&e.right, &mut valid);
+    let frequency_hz = finite(e.frequency_hz, &mut valid);
+    let lift_n = finite(e.lift_n, &mut valid);
+    let torque_yaw_nm = finite(e.torque_yaw_nm, &mut valid);
+    let torque_pitch_nm = finite(e.torque_pitch_nm, &mut valid);
     StrokeMsg {
         header: Header {
             stamp: Time::from_secs_f64(e.stamp_s),
@@ -232,15 +251,15 @@ pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
         },
         cycle: e.cycle,
         cycle_start: Time::from_secs_f64(e.cycle_start_s),
-        frequency_hz: e.frequency_hz,
-        left: wing_msg(&e.left),
-        right: wing_msg(&e.right),
-        lift_n: e.lift_n,
-        torque_yaw_nm: e.torque_yaw_nm,
-        torque_pitch_nm: e.torque_pitch_nm,
+        frequency_hz,
+        left,
+        right,
+        lift_n,
+        torque_yaw_nm,
+        torque_pitch_nm,
         samples_used: e.samples_used,
         samples_missing: e.samples_missing,
-        valid: e.valid,
+        valid,
     }
 }
 
@@ -447,6 +466,31 @@ mod tests {
         let s = Settings::from_params(&p).expect("valid");
         assert_eq!(s.estimator, Config::default());
         assert!(s.phase_from_drive);
+    }
+
+    #[test]
+    fn an_estimate_without_torque_goes_out_finite_and_invalid() {
+        let good = StrokeEstimate {
+            stamp_s: 1.0,
+            cycle: 3,
+            cycle_start_s: 0.9875,
+            frequency_hz: 80.0,
+            left: WingStroke::default(),
+            right: WingStroke::default(),
+            lift_n: 1e-3,
+            torque_yaw_nm: 1e-6,
+            torque_pitch_nm: 0.0,
+            samples_used: 25,
+            samples_missing: 0,
+            valid: true,
+            phase_from_drive: false,
+        };
+        assert!(stroke_msg(&good).valid);
+        let m = stroke_msg(&StrokeEstimate {
+            torque_yaw_nm: f64::NAN,
+            ..good
+        });
+        assert_eq!((m.torque_yaw_nm, m.valid, m.lift_n), (0.0, false, 1e-3));
     }
 
     #[test]
