@@ -120,7 +120,10 @@ fn the_drives_configured_limits_apply() {
     let p = dir.path().join("plan.yaml");
     std::fs::write(&p, PLAN).unwrap();
     let (ok, out) = check(&p, &params);
-    assert!(!ok && out.contains("line 6") && out.contains("+-50.0 um"), "{out}");
+    assert!(
+        !ok && out.contains("line 6") && out.contains("+-50.0 um"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -131,7 +134,10 @@ fn impossible_schedules_are_rejected() {
     );
     rejected(
         &PLAN.replace("hold_strokes: 30", "hold_strokes: 4"),
-        &["hold_strokes = 4 is shorter than measure_strokes = 10", "line 10"],
+        &[
+            "hold_strokes = 4 is shorter than measure_strokes = 10",
+            "line 10",
+        ],
     );
     rejected(
         &PLAN.replace("offset_m: [-50.0e-6, 0.0, 50.0e-6]", "offset_m: []"),
@@ -142,7 +148,10 @@ fn impossible_schedules_are_rejected() {
         &["steps = 0", "line 6"],
     );
     rejected(
-        &PLAN.replace("      delta2_m: {from", "      frequency_hz: 500.0\n      delta2_m: {from"),
+        &PLAN.replace(
+            "      delta2_m: {from",
+            "      frequency_hz: 500.0\n      delta2_m: {from",
+        ),
         &["500 Hz", "[1, 200] Hz", "line 6"],
     );
 }
