@@ -50,7 +50,8 @@ pub struct Args {
     /// Also write each node's log to DIR/<node>.log.
     #[arg(long, value_name = "DIR")]
     pub log_dir: Option<PathBuf>,
-    /// Extra ROS arguments for every node, after `--`: e.g. `-- -p real_time_factor:=2.0`.
+    /// Extra ROS arguments for every node, after `--`. A parameter for one node takes its name,
+    /// as in ROS 2: `-- -p fly_drive:real_time_factor:=2.0` (a bare `-p` must be declared by all).
     #[arg(last = true)]
     pub ros_args: Vec<String>,
 }
