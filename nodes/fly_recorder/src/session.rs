@@ -31,6 +31,7 @@ enum Cmd {
         publish_ns: u64,
         data: Vec<u8>,
     },
+    Custom(Vec<(String, String)>),
     Stop,
 }
 
@@ -199,7 +200,20 @@ impl Recorder {
     }
 
     /// Writes everything queued, finishes the bag and returns it with per-topic figures.
+    /// The per-topic counts go into the bag's `custom_data` (`received <topic>`,
+    /// `dropped <topic>`), then the bag is finished.
     pub fn stop(mut self) -> BagResult<(BagSummary, Vec<TopicReport>)> {
+        let counts = self
+            .counts()
+            .into_iter()
+            .flat_map(|c| {
+                [
+                    (format!("received {}", c.topic), c.received.to_string()),
+                    (format!("dropped {}", c.topic), c.dropped.to_string()),
+                ]
+            })
+            .collect();
+        let _ = self.tx.send(Cmd::Custom(counts));
         let _ = self.tx.send(Cmd::Stop);
         let summary = match self.thread.take().map(JoinHandle::join) {
             Some(Ok(r)) => r?,
@@ -250,6 +264,11 @@ fn writer_loop(
             }) => {
                 writer.write(topic, log_ns, publish_ns, &data)?;
                 written.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(Cmd::Custom(entries)) => {
+                for (k, v) in entries {
+                    writer.set_custom_data(&k, &v);
+                }
             }
             Ok(Cmd::Stop) | Err(RecvTimeoutError::Disconnected) => break,
             Err(RecvTimeoutError::Timeout) => {}

@@ -286,6 +286,13 @@ impl BagWriter {
         self.flushed
     }
 
+    /// Sets a `custom_data` entry (written with the next metadata.yaml and file close).
+    pub fn set_custom_data(&mut self, key: &str, value: &str) {
+        self.opts
+            .custom_data
+            .insert(key.to_string(), value.to_string());
+    }
+
     /// Registers a topic (schema + channel in the current and every later file).
     pub fn add_topic(&mut self, spec: TopicSpec) -> BagResult<TopicId> {
         self.check_usable()?;

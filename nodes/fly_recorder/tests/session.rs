@@ -51,6 +51,9 @@ fn concurrent_bursts_are_all_written_in_order_per_topic() {
             "{r:?}"
         );
     }
+    let custom = summary.metadata.custom_data.clone().unwrap();
+    assert_eq!(custom["received /fly/b"], per_topic.to_string());
+    assert_eq!(custom["dropped /fly/b"], "0");
     let bag = BagReader::open(&dir).unwrap();
     let a: Vec<_> = bag
         .messages(&fly_recorder::MessageFilter::topics(["/fly/a"]))
