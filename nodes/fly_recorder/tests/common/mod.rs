@@ -88,15 +88,21 @@ pub fn repo_root() -> PathBuf {
 
 /// Runs the independent Python readers on `bags`; returns their JSON verdict.
 pub fn python_read(bags: &[&Path]) -> serde_json::Value {
-    let env = std::process::Command::new(repo_root().join("scripts/python-env"))
-        .output()
-        .expect("run scripts/python-env");
-    assert!(
-        env.status.success(),
-        "python-env failed: {}",
-        String::from_utf8_lossy(&env.stderr)
-    );
-    let python = String::from_utf8(env.stdout).unwrap().trim().to_string();
+    // scripts/test resolves the venv before entering the network namespace.
+    let python = match std::env::var("FLYSTAND_PYTHON") {
+        Ok(p) if !p.is_empty() => p,
+        _ => {
+            let env = std::process::Command::new(repo_root().join("scripts/python-env"))
+                .output()
+                .expect("run scripts/python-env");
+            assert!(
+                env.status.success(),
+                "python-env failed: {}",
+                String::from_utf8_lossy(&env.stderr)
+            );
+            String::from_utf8(env.stdout).unwrap().trim().to_string()
+        }
+    };
     let out = std::process::Command::new(python)
         .arg(repo_root().join("tests/python/bag_read.py"))
         .args(bags)
