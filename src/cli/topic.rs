@@ -90,7 +90,9 @@ fn secs(s: f64) -> anyhow::Result<Duration> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut out = std::io::stdout().lock();
+    // Not `stdout().lock()` for the whole run: rustdds threads log to stdout too, and a
+    // command waiting on them while holding the lock would deadlock.
+    let mut out = std::io::stdout();
     match args.command {
         Cmd::List { wait } => {
             for t in tool::list(secs(wait)?)? {
@@ -159,4 +161,63 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        topic: Args,
+    }
+
+    fn parse(line: &str) -> Result<Args, clap::Error> {
+        Cli::try_parse_from(std::iter::once("topic").chain(line.split_whitespace()))
+            .map(|c| c.topic)
+    }
+
+    #[test]
+    fn command_line_surface() {
+        assert!(parse("echo /fly/wing_angle --once --csv --field position[0]").is_ok());
+        assert!(parse("echo /fly/wing_angle --once --count 3").is_err());
+        assert!(parse("hz /fly/wing_angle --window 100 --duration 2").is_ok());
+        assert!(
+            parse("pub /fly/torque_setpoint geometry_msgs/msg/Vector3Stamped {} --rate 10").is_ok()
+        );
+        assert!(parse("pub /fly/torque_setpoint").is_err());
+        assert!(parse("list --wait 0.5").is_ok());
+    }
+
+    /// `flystand topic pub` and `flystand topic echo --once` against each other over DDS
+    /// (run inside `unshare -n sh -c 'ip link set lo up && cargo test -p flystand ...'`).
+    #[test]
+    fn echo_once_gets_what_pub_sends() {
+        fly_node::testing::assert_private_netns();
+        let echo = std::thread::spawn(|| {
+            run(parse("echo /t_cli/torque_setpoint --once --timeout 20 --field vector.z").unwrap())
+        });
+        let v = "{vector: {z: 1.0e-6}}";
+        let args = Cli::try_parse_from([
+            "topic",
+            "pub",
+            "/t_cli/torque_setpoint",
+            "geometry_msgs/msg/Vector3Stamped",
+            v,
+            "--count",
+            "40",
+            "--rate",
+            "20",
+            "--wait",
+            "10",
+        ])
+        .unwrap()
+        .topic;
+        run(args).expect("pub");
+        echo.join().unwrap().expect("echo --once got a message");
+        let quiet = run(parse("echo /t_cli_quiet/torque_setpoint --once --timeout 0.5").unwrap());
+        assert!(quiet.unwrap_err().to_string().contains("0 of 1 messages"));
+    }
 }
