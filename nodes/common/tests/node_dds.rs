@@ -8,8 +8,8 @@ use std::{
 };
 
 use fly_msgs::{
-    diagnostic_msgs::DiagnosticArray, geometry_msgs::Vector3Stamped, rosgraph_msgs::Clock,
-    sensor_msgs::JointState, topics, RosMessage,
+    diagnostic_msgs::DiagnosticArray, geometry_msgs::Vector3Stamped, rcl_interfaces::Log,
+    rosgraph_msgs::Clock, sensor_msgs::JointState, topics, RosMessage,
 };
 use fly_node::{raw, testing::assert_private_netns, FlyNode, NodeBuilder};
 use ros2_client::{parameters::raw as praw, rcl_interfaces, Name, ServiceMapping, ServiceTypeName};
@@ -199,6 +199,7 @@ async fn demo_node_live_parameters_diagnostics_and_sigterm() {
     let sp = probe
         .publisher::<Vector3Stamped>(&topics::TORQUE_SETPOINT)
         .unwrap();
+    let rosout = probe.subscription::<Log>(&topics::ROSOUT).unwrap();
     let (first, _) = tokio::time::timeout(TIMEOUT, angles.recv())
         .await
         .unwrap()
@@ -277,6 +278,20 @@ async fn demo_node_live_parameters_diagnostics_and_sigterm() {
             .find(|kv| kv.key == "/t_demo/torque_setpoint rejected")
             .map(|kv| kv.value.clone());
         if rejected.as_deref() == Some("1") {
+            break;
+        }
+    }
+
+    // The rejection was also logged to /rosout by the demo node's logger.
+    let t0 = Instant::now();
+    loop {
+        assert!(t0.elapsed() < TIMEOUT, "rejection never logged on /rosout");
+        let (l, _) = tokio::time::timeout(TIMEOUT, rosout.recv())
+            .await
+            .unwrap()
+            .unwrap();
+        if l.name == "fly_demo_node" && l.msg.contains("rejected a message") {
+            assert_eq!(l.level, Log::WARN);
             break;
         }
     }
