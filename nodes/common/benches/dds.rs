@@ -18,8 +18,11 @@ use std::{
     time::{Duration, Instant},
 };
 
-use fly_msgs::{sensor_msgs::JointState, std_msgs::Header, topics::Qos};
-use fly_node::{testing::assert_private_netns, FlyNode, NodeBuilder};
+use fly_msgs::{sensor_msgs::JointState, topics::Qos};
+use fly_node::{
+    testing::{assert_private_netns, wing_angles},
+    FlyNode, NodeBuilder,
+};
 
 const ROLE: &str = "FLY_DDS_BENCH_ROLE";
 
@@ -32,26 +35,11 @@ fn node(name: &str) -> FlyNode {
 }
 
 fn msg(seq: u64) -> JointState {
-    JointState {
-        header: Header {
-            stamp: fly_msgs::builtin_interfaces::Time {
-                sec: (seq / 1_000_000_000) as i32,
-                nanosec: (seq % 1_000_000_000) as u32,
-            },
-            frame_id: "body".into(),
-        },
-        name: [
-            "left_stroke",
-            "right_stroke",
-            "left_rotation",
-            "right_rotation",
-        ]
-        .map(String::from)
-        .to_vec(),
-        position: vec![0.1, -0.1, 0.2, -0.2],
-        velocity: vec![1.0, -1.0, 2.0, -2.0],
-        effort: vec![],
-    }
+    let stamp = fly_msgs::builtin_interfaces::Time {
+        sec: (seq / 1_000_000_000) as i32,
+        nanosec: (seq % 1_000_000_000) as u32,
+    };
+    wing_angles(stamp, [0.1, -0.1, 0.2, -0.2], [1.0, -1.0, 2.0, -2.0])
 }
 
 fn seq_of(m: &JointState) -> u64 {

@@ -1,4 +1,28 @@
-//! Guards for tests and benchmarks that open DDS participants.
+//! Guards and message builders for tests and benchmarks that open DDS participants.
+
+use fly_msgs::{builtin_interfaces::Time, sensor_msgs::JointState, std_msgs::Header};
+
+/// Joint names of `/fly/wing_angle` (topics.md), in message order.
+pub const WING_JOINTS: [&str; 4] = [
+    "left_stroke",
+    "right_stroke",
+    "left_rotation",
+    "right_rotation",
+];
+
+/// A `/fly/wing_angle` message in frame `body`: positions in rad, velocities in rad/s.
+pub fn wing_angles(stamp: Time, position: [f64; 4], velocity: [f64; 4]) -> JointState {
+    JointState {
+        header: Header {
+            stamp,
+            frame_id: "body".into(),
+        },
+        name: WING_JOINTS.map(String::from).to_vec(),
+        position: position.to_vec(),
+        velocity: velocity.to_vec(),
+        effort: vec![],
+    }
+}
 
 /// Network interfaces of the calling process's network namespace.
 ///

@@ -17,7 +17,10 @@ use fly_msgs::{
     std_msgs::Header,
     topics,
 };
-use fly_node::{testing::assert_private_netns, FlyNode, NodeBuilder};
+use fly_node::{
+    testing::{assert_private_netns, wing_angles},
+    FlyNode, NodeBuilder,
+};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(40);
@@ -74,20 +77,11 @@ fn header(k: u32) -> Header {
 /// The k-th message of each stream: every field derived from k, so any sample can be checked.
 fn joint_state(k: u32) -> JointState {
     let x = k as f64 * 1e-3;
-    JointState {
-        header: header(k),
-        name: [
-            "left_stroke",
-            "right_stroke",
-            "left_rotation",
-            "right_rotation",
-        ]
-        .map(String::from)
-        .to_vec(),
-        position: vec![x, -x, 0.5 + x, -0.5 - x],
-        velocity: vec![100.0 * x, -100.0 * x, 1.0, -1.0],
-        effort: vec![],
-    }
+    wing_angles(
+        header(k).stamp,
+        [x, -x, 0.5 + x, -0.5 - x],
+        [100.0 * x, -100.0 * x, 1.0, -1.0],
+    )
 }
 
 fn wrench(k: u32) -> WrenchStamped {

@@ -11,7 +11,11 @@ use fly_msgs::{
     diagnostic_msgs::DiagnosticArray, geometry_msgs::Vector3Stamped, rcl_interfaces::Log,
     rosgraph_msgs::Clock, sensor_msgs::JointState, topics, RosMessage,
 };
-use fly_node::{raw, testing::assert_private_netns, FlyNode, NodeBuilder};
+use fly_node::{
+    raw,
+    testing::{assert_private_netns, wing_angles},
+    FlyNode, NodeBuilder,
+};
 use ros2_client::{parameters::raw as praw, rcl_interfaces, Name, ServiceMapping, ServiceTypeName};
 
 const TIMEOUT: Duration = Duration::from_secs(20);
@@ -26,23 +30,11 @@ fn node(name: &str, ns: &str, extra: &[&str]) -> FlyNode {
 }
 
 fn joint_state(x: f64) -> JointState {
-    JointState {
-        header: fly_msgs::std_msgs::Header {
-            stamp: fly_node::clock::wall_now(),
-            frame_id: "body".into(),
-        },
-        name: [
-            "left_stroke",
-            "right_stroke",
-            "left_rotation",
-            "right_rotation",
-        ]
-        .map(String::from)
-        .to_vec(),
-        position: vec![x, -x, 0.1, -0.1],
-        velocity: vec![1.0, 2.0, 3.0, 4.0],
-        effort: vec![],
-    }
+    wing_angles(
+        fly_node::clock::wall_now(),
+        [x, -x, 0.1, -0.1],
+        [1.0, 2.0, 3.0, 4.0],
+    )
 }
 
 /// Poll `cond` until it holds or `TIMEOUT` passes.

@@ -47,17 +47,9 @@ async fn main() -> anyhow::Result<()> {
         tokio::select! {
             _ = shutdown.wait() => break,
             _ = tick.tick() => {
-                let msg = JointState {
-                    header: fly_msgs::std_msgs::Header {
-                        stamp: fly_node::clock::wall_now(),
-                        frame_id: frame_id.clone(),
-                    },
-                    name: ["left_stroke", "right_stroke", "left_rotation", "right_rotation"]
-                        .map(String::from).to_vec(),
-                    position: vec![amplitude; 4],
-                    velocity: vec![0.0; 4],
-                    effort: vec![],
-                };
+                let mut msg = fly_node::testing::wing_angles(
+                    fly_node::clock::wall_now(), [amplitude; 4], [0.0; 4]);
+                msg.header.frame_id.clone_from(&frame_id);
                 if let Err(e) = angles.publish(msg) {
                     log::warn!("{e}");
                 }
