@@ -83,6 +83,10 @@ fn sigint_stops_every_node_and_exits_zero() {
         )),
         "{log}"
     );
+    assert!(
+        !log.contains("[fly_recorder"),
+        "the recorder starts only with --record: {log}"
+    );
     let dirc = dir.clone();
     wait_until(Duration::from_secs(10), "pid files", || {
         ["fly_plant", "fly_drive"]
@@ -179,5 +183,48 @@ fn bad_arguments_are_rejected_before_anything_starts() {
             .contains("parameter file /nonexistent/stand.yaml not found"),
         "{}",
         p.log()
+    );
+}
+
+#[test]
+fn record_starts_the_recorder_first_with_its_own_flags() {
+    let mut stand = Stand::new_without_dds("launch_record");
+    let dir = stand.dir.path().join("bin");
+    std::fs::create_dir(&dir).unwrap();
+    fake_nodes(&dir, &|_| {
+        "trap 'exit 0' INT\nwhile :; do sleep 0.05; done".into()
+    });
+    let params = harness::repo_root().join("config/stand.yaml");
+    let bag = stand.dir.path().join("run_bag");
+    let p = stand.spawn(
+        "launch",
+        bin_path("flystand"),
+        &[
+            "launch",
+            "--exe-dir",
+            dir.to_str().unwrap(),
+            "--params-file",
+            params.to_str().unwrap(),
+            "--record",
+            bag.to_str().unwrap(),
+        ],
+    );
+    p.wait_log(Duration::from_secs(10), "[fly_recorder")
+        .unwrap();
+    p.wait_log(
+        Duration::from_secs(10),
+        "[launch] started fly_recorder, fly_plant",
+    )
+    .unwrap();
+    let want = format!(
+        "args=-o {} -a --ros-args -r __ns:=/fly --params-file {}",
+        bag.display(),
+        params.display()
+    );
+    p.wait_log(Duration::from_secs(10), &want).unwrap();
+    p.signal(libc::SIGINT);
+    assert_eq!(
+        p.wait_exit(Duration::from_secs(10)).unwrap().code(),
+        Some(0)
     );
 }

@@ -120,21 +120,24 @@ pub struct NodeSet {
     log_threads: Vec<std::thread::JoinHandle<()>>,
 }
 
-/// The command line of one node: `<exe> --ros-args -r __ns:=NS --params-file FILE [extra...]`.
+/// The command line of one node:
+/// `<exe> [own...] --ros-args -r __ns:=NS --params-file FILE [extra...]`.
 pub fn node_command_line(
     exe: &Path,
+    own: &[String],
     namespace: &str,
     params_file: &Path,
     extra: &[String],
 ) -> Vec<String> {
-    let mut v = vec![
-        exe.display().to_string(),
+    let mut v = vec![exe.display().to_string()];
+    v.extend(own.iter().cloned());
+    v.extend([
         "--ros-args".into(),
         "-r".into(),
         format!("__ns:={namespace}"),
         "--params-file".into(),
         params_file.display().to_string(),
-    ];
+    ]);
     v.extend(extra.iter().cloned());
     v
 }
@@ -198,13 +201,20 @@ impl NodeSet {
                     exe.display()
                 );
             }
-            let mut extra = args.ros_args.clone();
-            if name == "fly_recorder" {
-                if let Some(bag) = &args.record {
-                    extra.extend(["-p".into(), format!("output:={}", bag.display())]);
+            // The recorder takes `flystand bag record`'s flags before its ROS arguments.
+            let own: Vec<String> = match (&args.record, name.as_str()) {
+                (Some(bag), "fly_recorder") => {
+                    vec!["-o".into(), bag.display().to_string(), "-a".into()]
                 }
-            }
-            let cl = node_command_line(&exe, &args.namespace, &args.params_file, &extra);
+                _ => Vec::new(),
+            };
+            let cl = node_command_line(
+                &exe,
+                &own,
+                &args.namespace,
+                &args.params_file,
+                &args.ros_args,
+            );
             let mut cmd = Command::new(&cl[0]);
             cmd.args(&cl[1..])
                 .stdin(Stdio::null())
@@ -350,6 +360,7 @@ mod tests {
     fn command_line_carries_namespace_params_and_extras() {
         let cl = node_command_line(
             Path::new("/x/fly_drive"),
+            &[],
             "/fly2",
             Path::new("config/stand.yaml"),
             &["-p".into(), "drive_rate_hz:=5000.0".into()],
@@ -365,6 +376,32 @@ mod tests {
                 "config/stand.yaml",
                 "-p",
                 "drive_rate_hz:=5000.0"
+            ]
+        );
+    }
+
+    #[test]
+    fn recorder_flags_come_before_the_ros_arguments() {
+        let own = ["-o".to_string(), "run/bag".into(), "-a".into()];
+        let cl = node_command_line(
+            Path::new("/x/fly_recorder"),
+            &own,
+            "/fly",
+            Path::new("s.yaml"),
+            &[],
+        );
+        assert_eq!(
+            cl,
+            [
+                "/x/fly_recorder",
+                "-o",
+                "run/bag",
+                "-a",
+                "--ros-args",
+                "-r",
+                "__ns:=/fly",
+                "--params-file",
+                "s.yaml"
             ]
         );
     }
