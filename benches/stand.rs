@@ -11,9 +11,11 @@
 //!    new command: latency = receive time of that sample's block - receive time of the torque
 //!    sample (wall clock, both seen by the same process), and in stand time sample time - torque
 //!    stamp. Median and p99.
-//! 3. Real-time factor: the set restarted with the drive's `real_time_factor` at 1, 2, 3, ...;
-//!    a factor is sustained when the drive's `late_blocks` and `pacing_resyncs` counters (from
-//!    `/diagnostics`) do not grow over a measured window after start-up.
+//! 3. Real-time factor: the set restarted with the drive's `real_time_factor` at 1, 2, 3, ...
+//!    (every factor is tried); a factor is sustained when the drive's `late_blocks` (a block more
+//!    than one block period overdue) and `pacing_resyncs` counters (from `/diagnostics`) do not
+//!    grow over a measured window after start-up. The drive's wall-clock sample rate is printed
+//!    beside them (it shows whether the drive kept up on average despite late blocks).
 //!
 //! Options (environment): `STAND_BENCH_WINDOW_S` (default 10), `STAND_BENCH_RTF` (factors to
 //! try, comma separated, default `1,2,3,4,6,8`).
@@ -303,10 +305,8 @@ fn main() {
             r.valid_strokes,
             if ok { "yes" } else { "no" }
         );
-        if ok {
+        if ok && best.is_none_or(|b| rtf > b) {
             best = Some(rtf);
-        } else {
-            break;
         }
     }
     match best {
