@@ -415,13 +415,16 @@ impl Controller {
         };
         let cmd = self.map.feedforward(tau[0], tau[1]);
         self.command = self.limit(cmd.delta2_m, cmd.delta3_m, cmd.offset_m).0;
-        // Saturated: the torque the map gives for the (clipped, clamped) command falls short of `tau`.
-        let reached = [
-            self.map.yaw.torque_at(self.command.delta2_m),
-            self.map.pitch.torque_at(self.command.offset_m),
-        ];
+        // Saturated: the torque the map gives for the (clipped, clamped) command, cross-coupling
+        // included as the feedforward solved for it, falls short of `tau`. (The control coordinate
+        // is delta2 in both differential modes.) The tolerance covers the feedforward's fixed-point
+        // passes; real clipping falls short by far more.
+        let (yaw_reached, pitch_reached) = self
+            .map
+            .torques_at(self.command.delta2_m, self.command.offset_m);
+        let reached = [yaw_reached, pitch_reached];
         let sat = [0, 1].map(|k| {
-            let tol = 1e-9 * tau[k].abs().max(1e-12);
+            let tol = 1e-3 * tau[k].abs().max(1e-9);
             if tau[k] > reached[k] + tol {
                 Saturation::High
             } else if tau[k] < reached[k] - tol {
