@@ -61,7 +61,8 @@ fn assert_gapless(samples: &Probe<ActuatorSamples>) {
 
 /// Steps the yaw setpoint to +1 uN m, then -1 uN m, then the pitch setpoint likewise (the other
 /// axis at zero), and asserts for each step that the cycle-averaged torque of `/fly/stroke` on
-/// the stepped axis enters and stays within +-5% of the setpoint within
+/// the stepped axis (as two-stroke means: see the sampling note in the body) enters and stays
+/// within +-5% of the setpoint within
 /// `expect::settling(0.05).strokes` strokes of the first stroke that ends after the step,
 /// judged over that bound plus 20 more strokes. The bound is derived in [`expect::settling`]:
 /// the worst case of the controller's own loop model (`fly_controller::core::LoopModel`, PI
@@ -155,9 +156,21 @@ fn torque_steps_settle_within_the_derived_number_of_strokes() {
             invalid <= need / 10,
             "{invalid} of {need} strokes after step {step:?} flagged invalid"
         );
+        // Judged on the mean of each stroke and the one before it: at 80 Hz the 1 kHz sensor gives
+        // 12.5 samples per cycle, so a single cycle's average of the strong 2nd-harmonic pitch
+        // ripple carries a sampling error that alternates from one stroke to the next (period two
+        // strokes; the two-stroke mean cancels it).
+        let paired: Vec<(bool, f64, f64)> = got
+            .iter()
+            .enumerate()
+            .map(|(k, s)| match k.checked_sub(1).map(|j| got[j]) {
+                Some(p) => (s.0 && p.0, (s.1 + p.1) / 2.0, (s.2 + p.2) / 2.0),
+                None => *s,
+            })
+            .collect();
         let outside =
             |s: &(bool, f64, f64)| !s.0 || (value(s) - target).abs() > 0.05 * target.abs();
-        let settled_at = got.iter().rposition(outside).map_or(0, |k| k + 1);
+        let settled_at = paired.iter().rposition(outside).map_or(0, |k| k + 1);
         let series: Vec<String> = got
             .iter()
             .map(|s| format!("{:.3}", value(s) * 1e6))
