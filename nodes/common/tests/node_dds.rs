@@ -127,13 +127,20 @@ async fn sim_time_follows_rosgraph_clock() {
     assert!(!drive.clock().is_sim());
 }
 
+/// Starts the demo node. It dies with the test's thread (`PR_SET_PDEATHSIG`), so a failed
+/// assertion cannot leave it running.
 fn demo(args: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_fly_demo_node"))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn fly_demo_node")
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_fly_demo_node"));
+    cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+    // SAFETY: prctl is async-signal-safe; it runs in the child between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    cmd.spawn().expect("spawn fly_demo_node")
 }
 
 #[test]
