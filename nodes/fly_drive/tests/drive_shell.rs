@@ -12,7 +12,10 @@ use fly_msgs::{
     rosgraph_msgs::Clock,
     topics,
 };
-use support::{diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc, Peer};
+use support::{
+    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
+    Peer,
+};
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_drive");
 const T: Duration = Duration::from_secs(20);
@@ -202,31 +205,17 @@ fn nan_and_inf_commands_are_rejected_and_counted_while_the_drive_keeps_running()
 #[test]
 fn a_bad_parameter_stops_it_at_start_up_naming_parameter_value_and_range() {
     support::assert_private_netns();
-    let y = stand_yaml().display().to_string();
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "watchdog_timeout_s:=-1.0",
-        ],
+        &["-p", "watchdog_timeout_s:=-1.0"],
         13,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("watchdog_timeout_s") && log.contains("-1") && log.contains("[0.001, 3600]"),
-        "{log}"
+        &["watchdog_timeout_s", "-1", "[0.001, 3600]"],
     );
     // A cross-check of the core: the highest frequency needs 10 samples per cycle.
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
         &[
-            "--ros-args",
-            "--params-file",
-            &y,
             "-p",
             "sample_rate_hz:=1000.0",
             "-p",
@@ -234,29 +223,15 @@ fn a_bad_parameter_stops_it_at_start_up_naming_parameter_value_and_range() {
         ],
         13,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("frequency_max_hz") && log.contains("500"),
-        "{log}"
+        &["frequency_max_hz", "500"],
     );
     // Limits cannot be widened beyond Table I.
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "control_limit_m:=0.0002",
-        ],
+        &["-p", "control_limit_m:=0.0002"],
         13,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("control_limit_m") && log.contains("0.00011"),
-        "{log}"
+        &["control_limit_m", "0.00011"],
     );
 }
 

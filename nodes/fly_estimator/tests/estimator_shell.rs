@@ -18,7 +18,10 @@ use fly_msgs::{
     topics,
 };
 use fly_node::Pub;
-use support::{diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc, Peer};
+use support::{
+    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
+    Peer,
+};
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_estimator");
 const T: Duration = Duration::from_secs(30);
@@ -201,56 +204,26 @@ fn bad_and_unknown_parameters_stop_it_at_start_up() {
     support::assert_private_netns();
     let y = stand_yaml().display().to_string();
     // Cross-check of the core: at 2 kHz the highest frequency is 500 Hz.
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "frequency_max_hz:=900.0",
-        ],
+        &["-p", "frequency_max_hz:=900.0"],
         43,
         T,
+        &["frequency_max_hz", "900", "500]"],
     );
-    assert!(!st.success());
-    assert!(
-        log.contains("frequency_max_hz") && log.contains("900") && log.contains("500]"),
-        "{log}"
-    );
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "reorder_depth:=5000",
-        ],
+        &["-p", "reorder_depth:=5000"],
         43,
         T,
+        &["reorder_depth", "[0, 1000]"],
     );
-    assert!(!st.success());
-    assert!(
-        log.contains("reorder_depth") && log.contains("[0, 1000]"),
-        "{log}"
-    );
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "reference_wing:=middle",
-        ],
+        &["-p", "reference_wing:=middle"],
         43,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("reference_wing") && log.contains("middle"),
-        "{log}"
+        &["reference_wing", "middle"],
     );
     let dir = test_dir("estimator_unknown");
     let e = params_file(

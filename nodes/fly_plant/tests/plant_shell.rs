@@ -14,7 +14,10 @@ use fly_msgs::{
     topics,
 };
 use fly_node::Pub;
-use support::{diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc, Peer};
+use support::{
+    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
+    Peer,
+};
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_plant");
 const T: Duration = Duration::from_secs(30);
@@ -188,22 +191,12 @@ fn nan_blocks_are_rejected_and_counted_and_a_restarted_plant_resumes_from_the_st
 fn bad_and_unknown_parameters_stop_it_at_start_up() {
     support::assert_private_netns();
     let y = stand_yaml().display().to_string();
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "publish_rate_hz:=0.0",
-        ],
+        &["-p", "publish_rate_hz:=0.0"],
         23,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("publish_rate_hz") && log.contains("[1, 100000] Hz"),
-        "{log}"
+        &["publish_rate_hz", "[1, 100000] Hz"],
     );
     // The model's own check: L1 must be > 0.
     let (st, log) = run_to_exit(
@@ -214,22 +207,12 @@ fn bad_and_unknown_parameters_stop_it_at_start_up() {
     );
     assert!(!st.success());
     assert!(log.contains("l1_m") && log.contains("(0, 0.01]"), "{log}");
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "model_preset:=nope",
-        ],
+        &["-p", "model_preset:=nope"],
         23,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("model_preset") && log.contains("paper"),
-        "{log}"
+        &["model_preset", "paper"],
     );
     let dir = test_dir("plant_unknown");
     let e = params_file(

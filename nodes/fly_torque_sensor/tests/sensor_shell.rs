@@ -16,7 +16,10 @@ use fly_msgs::{
     topics,
 };
 use fly_node::Pub;
-use support::{diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc, Peer};
+use support::{
+    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
+    Peer,
+};
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_torque_sensor");
 const T: Duration = Duration::from_secs(30);
@@ -187,40 +190,20 @@ fn nan_and_inf_inputs_are_rejected_and_counted_while_it_keeps_measuring() {
 fn bad_and_unknown_parameters_stop_it_at_start_up() {
     support::assert_private_netns();
     let y = stand_yaml().display().to_string();
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "damping_ratio:=0.0",
-        ],
+        &["-p", "damping_ratio:=0.0"],
         33,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("damping_ratio") && log.contains("[0.05, 10]"),
-        "{log}"
+        &["damping_ratio", "[0.05, 10]"],
     );
     // Cross-check of the core: the resolution cannot exceed the range.
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &[
-            "--ros-args",
-            "--params-file",
-            &y,
-            "-p",
-            "torque_resolution_nm:=0.001",
-        ],
+        &["-p", "torque_resolution_nm:=0.001"],
         33,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("torque_resolution_nm") && log.contains("0.00013"),
-        "{log}"
+        &["torque_resolution_nm", "0.00013"],
     );
     let dir = test_dir("sensor_unknown");
     let e = params_file(

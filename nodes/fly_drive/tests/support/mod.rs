@@ -308,6 +308,32 @@ pub fn run_to_exit(
     (st, p.log())
 }
 
+/// Starts `exe` with the stand's parameter file and then `extra` ROS arguments, and asserts that it
+/// stops at start-up with a log that names every one of `needles`; returns the log.
+pub fn assert_stops_at_start_up(
+    exe: &str,
+    extra: &[&str],
+    domain: u16,
+    timeout: Duration,
+    needles: &[&str],
+) -> String {
+    let y = stand_yaml().display().to_string();
+    let mut args = vec!["--ros-args", "--params-file", y.as_str()];
+    args.extend_from_slice(extra);
+    let (st, log) = run_to_exit(exe, &args, domain, timeout);
+    assert!(
+        !st.success(),
+        "{exe} {args:?} did not stop at start-up: {log}"
+    );
+    for n in needles {
+        assert!(
+            log.contains(n),
+            "{exe} {args:?}: the log does not name {n:?}: {log}"
+        );
+    }
+    log
+}
+
 /// Writes a parameter file `name` in `dir` holding `text` (give it as a second `--params-file`:
 /// later files win).
 pub fn params_file(dir: &std::path::Path, name: &str, text: &str) -> PathBuf {
