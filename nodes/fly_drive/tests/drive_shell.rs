@@ -13,8 +13,8 @@ use fly_msgs::{
     topics,
 };
 use support::{
-    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
-    Peer,
+    assert_rejects_unknown_parameter, assert_stops_at_start_up, diag_value, stand_yaml, test_dir,
+    NodeProc, Peer,
 };
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_drive");
@@ -238,23 +238,11 @@ fn a_bad_parameter_stops_it_at_start_up_naming_parameter_value_and_range() {
 #[test]
 fn an_unknown_parameter_in_its_section_is_reported() {
     support::assert_private_netns();
-    let dir = test_dir("drive_unknown");
-    let extra = params_file(
-        &dir,
-        "typo.yaml",
-        "fly_drive:\n  ros__parameters:\n    watchdog_timout_s: 0.5\n",
-    );
-    let y = stand_yaml().display().to_string();
-    let e = extra.display().to_string();
-    let (st, log) = run_to_exit(
+    assert_rejects_unknown_parameter(
         EXE,
-        &["--ros-args", "--params-file", &y, "--params-file", &e],
+        "fly_drive:\n  ros__parameters:\n    watchdog_timout_s: 0.5\n",
         14,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("watchdog_timout_s") && log.contains("typo.yaml"),
-        "{log}"
+        "watchdog_timout_s",
     );
 }

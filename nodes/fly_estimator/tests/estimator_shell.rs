@@ -19,8 +19,8 @@ use fly_msgs::{
 };
 use fly_node::Pub;
 use support::{
-    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
-    Peer,
+    assert_rejects_unknown_parameter, assert_stops_at_start_up, diag_value, stand_yaml, test_dir,
+    NodeProc, Peer,
 };
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_estimator");
@@ -202,7 +202,6 @@ fn nan_and_inf_inputs_are_rejected_and_counted_while_it_keeps_estimating() {
 #[test]
 fn bad_and_unknown_parameters_stop_it_at_start_up() {
     support::assert_private_netns();
-    let y = stand_yaml().display().to_string();
     // Cross-check of the core: at 2 kHz the highest frequency is 500 Hz.
     assert_stops_at_start_up(
         EXE,
@@ -225,22 +224,11 @@ fn bad_and_unknown_parameters_stop_it_at_start_up() {
         T,
         &["reference_wing", "middle"],
     );
-    let dir = test_dir("estimator_unknown");
-    let e = params_file(
-        &dir,
-        "typo.yaml",
-        "fly_estimator:\n  ros__parameters:\n    hysteresis: 0.1\n",
-    );
-    let e = e.display().to_string();
-    let (st, log) = run_to_exit(
+    assert_rejects_unknown_parameter(
         EXE,
-        &["--ros-args", "--params-file", &y, "--params-file", &e],
+        "fly_estimator:\n  ros__parameters:\n    hysteresis: 0.1\n",
         43,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("hysteresis") && log.contains("typo.yaml"),
-        "{log}"
+        "hysteresis",
     );
 }

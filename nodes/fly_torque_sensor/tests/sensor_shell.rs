@@ -17,8 +17,8 @@ use fly_msgs::{
 };
 use fly_node::Pub;
 use support::{
-    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
-    Peer,
+    assert_rejects_unknown_parameter, assert_stops_at_start_up, diag_value, stand_yaml, test_dir,
+    NodeProc, Peer,
 };
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_torque_sensor");
@@ -189,7 +189,6 @@ fn nan_and_inf_inputs_are_rejected_and_counted_while_it_keeps_measuring() {
 #[test]
 fn bad_and_unknown_parameters_stop_it_at_start_up() {
     support::assert_private_netns();
-    let y = stand_yaml().display().to_string();
     assert_stops_at_start_up(
         EXE,
         &["-p", "damping_ratio:=0.0"],
@@ -205,22 +204,11 @@ fn bad_and_unknown_parameters_stop_it_at_start_up() {
         T,
         &["torque_resolution_nm", "0.00013"],
     );
-    let dir = test_dir("sensor_unknown");
-    let e = params_file(
-        &dir,
-        "typo.yaml",
-        "fly_torque_sensor:\n  ros__parameters:\n    sample_rate: 10.0\n",
-    );
-    let e = e.display().to_string();
-    let (st, log) = run_to_exit(
+    assert_rejects_unknown_parameter(
         EXE,
-        &["--ros-args", "--params-file", &y, "--params-file", &e],
+        "fly_torque_sensor:\n  ros__parameters:\n    sample_rate: 10.0\n",
         33,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("sample_rate") && log.contains("typo.yaml"),
-        "{log}"
+        "sample_rate",
     );
 }

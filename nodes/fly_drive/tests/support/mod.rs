@@ -334,6 +334,26 @@ pub fn assert_stops_at_start_up(
     log
 }
 
+/// Starts `exe` with stand.yaml plus a second parameter file `typo.yaml` holding `yaml` (a name
+/// the node does not declare) and checks that it stops, naming the name and the file.
+pub fn assert_rejects_unknown_parameter(
+    exe: &str,
+    yaml: &str,
+    domain: u16,
+    timeout: Duration,
+    name: &str,
+) -> String {
+    let dir = test_dir("unknown_parameter");
+    let typo = params_file(&dir, "typo.yaml", yaml).display().to_string();
+    assert_stops_at_start_up(
+        exe,
+        &["--params-file", &typo],
+        domain,
+        timeout,
+        &[name, "typo.yaml"],
+    )
+}
+
 /// Writes a parameter file `name` in `dir` holding `text` (give it as a second `--params-file`:
 /// later files win).
 pub fn params_file(dir: &std::path::Path, name: &str, text: &str) -> PathBuf {
