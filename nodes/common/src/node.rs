@@ -214,6 +214,22 @@ impl NodeBuilder {
         self
     }
 
+    /// [`configure`](Self::configure) on `args` (the process's own command line when `None`),
+    /// then the node's settings from the checked values; no DDS yet.
+    pub fn configure_with<S>(
+        self,
+        args: Option<Vec<String>>,
+        settings: impl FnOnce(&ParamValues) -> anyhow::Result<S>,
+    ) -> anyhow::Result<(NodeConfig, S)> {
+        let b = match args {
+            Some(a) => self.args(a),
+            None => self,
+        };
+        let config = b.configure()?;
+        let s = settings(&config.params)?;
+        Ok((config, s))
+    }
+
     /// Parse the command line, read parameter files and check every value; no DDS yet.
     pub fn configure(self) -> Result<NodeConfig, NodeError> {
         let argv = self
