@@ -1,5 +1,6 @@
 //! `/diagnostics` at 1 Hz: one `DiagnosticStatus` per node with its level, message and key/values
-//! (per-topic rates and rejected counts, plus whatever the node adds).
+//! (per-topic rates, totals published or received since start, rejected counts, plus whatever
+//! the node adds).
 
 use std::{
     collections::BTreeMap,
@@ -80,6 +81,11 @@ pub fn build_status(
         kv.push(KeyValue {
             key: format!("{topic} {dir} rate_hz"),
             value: format!("{rate:.1}"),
+        });
+        // The total since start (`<topic> published` is what the nothing-lost check compares).
+        kv.push(KeyValue {
+            key: format!("{topic} {dir}"),
+            value: now.count.to_string(),
         });
         if !outgoing {
             kv.push(KeyValue {
@@ -254,6 +260,8 @@ mod tests {
             get("/fly/wing_angle published rate_hz").as_deref(),
             Some("2000.0")
         );
+        assert_eq!(get("/fly/wing_angle published").as_deref(), Some("2100"));
+        assert_eq!(get("/fly/torque_setpoint received").as_deref(), Some("6"));
         assert_eq!(get("/fly/torque_setpoint rejected").as_deref(), Some("3"));
         assert_eq!(get("watchdog").as_deref(), Some("ok"));
         // No new rejections: the node's own level stands.

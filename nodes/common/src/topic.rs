@@ -167,6 +167,23 @@ impl<T: RosMessage> Pub<T> {
     }
 }
 
+/// At shutdown (when the node's publishers are dropped) each one logs its total, one line per
+/// topic: `published N on /fly/wing_angle` (what the nothing-lost check reads).
+impl<T: RosMessage> Drop for Pub<T> {
+    fn drop(&mut self) {
+        log::info!("{}", published_line(&self.stats));
+    }
+}
+
+/// The shutdown line of a publisher: `published N on TOPIC`.
+pub fn published_line(stats: &TopicStats) -> String {
+    format!(
+        "published {} on {}",
+        stats.count.load(Ordering::Relaxed),
+        stats.topic
+    )
+}
+
 /// A subscription to `T` that hands out only decoded, valid messages.
 pub struct Sub<T: RosMessage + Validate> {
     inner: ros2_client::Subscription<T>,
@@ -282,5 +299,12 @@ mod tests {
         assert_eq!(l.admit(t0 + Duration::from_millis(1000)), Some(2));
         assert_eq!(l.admit(t0 + Duration::from_millis(1500)), None);
         assert_eq!(l.admit(t0 + Duration::from_millis(2100)), Some(1));
+    }
+
+    #[test]
+    fn published_line_names_the_total_and_the_topic() {
+        let s = TopicStats::new("/fly/wing_angle", true);
+        s.count.store(12345, Ordering::Relaxed);
+        assert_eq!(published_line(&s), "published 12345 on /fly/wing_angle");
     }
 }

@@ -53,6 +53,13 @@ pub struct PlayArgs {
     /// Seconds to wait after creating the publishers (discovery) before playing.
     #[arg(long, default_value_t = 0.5)]
     pub delay: f64,
+    /// Before playing, wait until every played topic has N matched readers (`N`), or one topic
+    /// has (`TOPIC=N`, the resolved name as in the bag); repeatable. Then --delay still applies.
+    #[arg(long, value_name = "N|TOPIC=N", num_args = 1..)]
+    pub wait_for_subscribers: Vec<dds::SubscriberWait>,
+    /// Give up waiting for subscribers after this many seconds (an error naming the topics).
+    #[arg(long, value_name = "SECS", default_value_t = 30.0)]
+    pub wait_timeout: f64,
     /// Do not read the space key even when stdin is a terminal.
     #[arg(long)]
     pub disable_keyboard_controls: bool,
@@ -140,8 +147,15 @@ pub fn run_play(a: PlayArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         start_offset_s: a.start_offset,
         clock_hz: a.clock,
         delay_s: a.delay.max(0.0),
+        wait_for_subscribers: a.wait_for_subscribers,
+        wait_timeout_s: a.wait_timeout,
         keyboard: !a.disable_keyboard_controls,
     };
+    anyhow::ensure!(
+        cfg.wait_timeout_s.is_finite() && cfg.wait_timeout_s >= 0.0,
+        "--wait-timeout {} is out of range (seconds >= 0)",
+        cfg.wait_timeout_s
+    );
     let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
     let published = rt.block_on(async {
         let node = fly_node::NodeBuilder::new("fly_player")

@@ -113,6 +113,22 @@ fn table_qos(spec: &TopicSpec) -> Qos {
     }
 }
 
+/// Keep-last depth of the recorder's readers at least: a burst (a 10 kHz topic while the
+/// writer thread is busy) must not push samples out of the reader's cache before the pump takes
+/// them. History is not a matching policy, so the publishers' QoS still matches.
+pub const RECORDER_MIN_DEPTH: u32 = 2000;
+
+/// The recorder's reader QoS for a topic published with `q`.
+pub fn reader_qos(q: &Qos) -> Qos {
+    match q.history {
+        History::KeepLast(d) => Qos {
+            history: History::KeepLast(d.max(RECORDER_MIN_DEPTH)),
+            ..*q
+        },
+        History::KeepAll | History::Unknown => *q,
+    }
+}
+
 /// A recorded QoS profile as a topic-table QoS (deadline, lifespan, lease infinite).
 pub fn from_recorded(p: &qos::QosProfile) -> Qos {
     let base = Qos::reliable(p.depth.max(1));
@@ -166,7 +182,7 @@ pub async fn record(
     let participant = node.context().domain_participant();
     let mut tasks = Vec::new();
     for (spec, sink) in specs.iter().zip(sinks) {
-        let q = policies(&table_qos(spec));
+        let q = policies(&reader_qos(&table_qos(spec)));
         let dds_type = fly_msgs::lookup(&spec.type_name)
             .map(|t| t.dds_type_name.to_string())
             .or_else(|| dds_type_name(&spec.type_name))
@@ -255,9 +271,175 @@ pub struct PlayConfig {
     pub clock_hz: Option<f64>,
     /// Wait this long after creating the publishers (discovery) before the first message.
     pub delay_s: f64,
+    /// Before the first message, wait until these played topics have matched readers.
+    pub wait_for_subscribers: Vec<SubscriberWait>,
+    /// Give up (an error naming the topics short of readers) after this long, s.
+    pub wait_timeout_s: f64,
     /// Read the space key from the terminal to pause and resume.
     pub keyboard: bool,
 }
+
+impl Default for PlayConfig {
+    fn default() -> Self {
+        PlayConfig {
+            bag: PathBuf::new(),
+            rate: 1.0,
+            looped: false,
+            topics: Vec::new(),
+            start_offset_s: 0.0,
+            clock_hz: None,
+            delay_s: 0.0,
+            wait_for_subscribers: Vec::new(),
+            wait_timeout_s: 30.0,
+            keyboard: false,
+        }
+    }
+}
+
+/// `--wait-for-subscribers`: `N` (every played topic needs N matched readers) or `TOPIC=N`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SubscriberWait {
+    /// The topic (resolved name as in the bag); `None` for every played topic.
+    pub topic: Option<String>,
+    /// Readers that must be matched.
+    pub readers: usize,
+}
+
+impl std::str::FromStr for SubscriberWait {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (topic, n) = match s.rsplit_once('=') {
+            Some((t, n)) if !t.is_empty() => (Some(t.to_string()), n),
+            Some(_) => return Err(format!("{s:?}: expected N or TOPIC=N")),
+            None => (None, s),
+        };
+        let readers = n
+            .parse::<usize>()
+            .map_err(|_| format!("{s:?}: reader count {n:?} is not a whole number >= 0"))?;
+        Ok(SubscriberWait { topic, readers })
+    }
+}
+
+/// Readers each writer must have before playing, from the `--wait-for-subscribers` specs
+/// (a topic's own spec wins over a bare `N`). Errors name a topic that is not played.
+pub fn readers_needed(
+    specs: &[SubscriberWait],
+    played: &[String],
+) -> Result<BTreeMap<String, usize>, String> {
+    let mut out = BTreeMap::new();
+    for s in specs.iter().filter(|s| s.topic.is_none()) {
+        for t in played {
+            out.insert(t.clone(), s.readers);
+        }
+    }
+    for s in specs {
+        if let Some(t) = &s.topic {
+            if !played.contains(t) {
+                return Err(format!(
+                    "--wait-for-subscribers {t}={}: {t} is not played; played: {}",
+                    s.readers,
+                    played.join(", ")
+                ));
+            }
+            out.insert(t.clone(), s.readers);
+        }
+    }
+    Ok(out)
+}
+
+/// A raw writer that also tracks how many readers it is matched with.
+struct PlayWriter {
+    inner: rustdds::no_key::DataWriter<RawSample, RawAdapter>,
+    matched: std::sync::atomic::AtomicI32,
+}
+
+impl PlayWriter {
+    fn new(
+        participant: &rustdds::DomainParticipant,
+        topic: &rustdds::Topic,
+        q: &QosPolicies,
+    ) -> anyhow::Result<PlayWriter> {
+        use rustdds::TopicDescription;
+        let publisher = participant
+            .create_publisher(q)
+            .map_err(|e| anyhow::anyhow!("publisher for {}: {e}", topic.name()))?;
+        let inner = publisher
+            .create_datawriter_no_key::<RawSample, RawAdapter>(topic, Some(q.clone()))
+            .map_err(|e| anyhow::anyhow!("writer for {}: {e}", topic.name()))?;
+        Ok(PlayWriter {
+            inner,
+            matched: std::sync::atomic::AtomicI32::new(0),
+        })
+    }
+
+    /// Readers matched now (drains the writer's status events).
+    fn matched(&self) -> usize {
+        use rustdds::{DataWriterStatus, StatusEvented};
+        while let Some(st) = self.inner.try_recv_status() {
+            if let DataWriterStatus::PublicationMatched { current, .. } = st {
+                self.matched.store(current.count(), Ordering::Relaxed);
+            }
+        }
+        self.matched.load(Ordering::Relaxed).max(0) as usize
+    }
+
+    fn write(&self, bytes: Vec<u8>) -> anyhow::Result<()> {
+        self.inner
+            .write(
+                RawSample {
+                    bytes,
+                    source_ns: None,
+                },
+                Some(rustdds::Timestamp::now()),
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
+/// Waits until every writer has the readers `needed` asks for, or `timeout`.
+async fn wait_for_readers(
+    writers: &HashMap<String, PlayWriter>,
+    needed: &BTreeMap<String, usize>,
+    timeout: Duration,
+    shutdown: &Shutdown,
+) -> anyhow::Result<()> {
+    let start = std::time::Instant::now();
+    loop {
+        let short: Vec<String> = needed
+            .iter()
+            .filter_map(|(t, &n)| {
+                let have = writers.get(t).map_or(0, PlayWriter::matched);
+                (have < n).then(|| format!("{t} ({have} of {n})"))
+            })
+            .collect();
+        if short.is_empty() {
+            if !needed.is_empty() {
+                log::info!(
+                    "subscribers matched after {:.2} s",
+                    start.elapsed().as_secs_f64()
+                );
+            }
+            return Ok(());
+        }
+        if shutdown.is_triggered() {
+            bail!(
+                "stopped while waiting for subscribers: {}",
+                short.join(", ")
+            );
+        }
+        if start.elapsed() > timeout {
+            bail!(
+                "--wait-for-subscribers: after {:.1} s these topics still lack matched readers: {}",
+                timeout.as_secs_f64(),
+                short.join(", ")
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+/// How long the player waits at the end for reliable readers to acknowledge.
+const ACK_WAIT: Duration = Duration::from_secs(5);
 
 /// Messages published per topic.
 pub type PlayOutcome = BTreeMap<String, u64>;
@@ -284,7 +466,7 @@ pub async fn play(
         .map(|hz| pacing::clock_period_bag_ns(hz, 1.0))
         .transpose()?;
     let participant = node.context().domain_participant();
-    let mut writers: HashMap<String, RawWriter> = HashMap::new();
+    let mut writers: HashMap<String, PlayWriter> = HashMap::new();
     for t in reader.topics() {
         if !cfg.topics.is_empty() && !cfg.topics.iter().any(|n| n == &t.name) {
             continue;
@@ -299,7 +481,7 @@ pub async fn play(
         let dds_type = dds_type_name(&t.type_name)
             .with_context(|| format!("topic {}: bad type name {:?}", t.name, t.type_name))?;
         let topic = fly_node::raw::topic(&participant, &t.name, &dds_type, &q)?;
-        writers.insert(t.name.clone(), RawWriter::new(&participant, &topic, &q)?);
+        writers.insert(t.name.clone(), PlayWriter::new(&participant, &topic, &q)?);
     }
     for n in &cfg.topics {
         if !writers.contains_key(n) {
@@ -327,6 +509,16 @@ pub async fn play(
         }
         None => None,
     };
+    let mut played: Vec<String> = writers.keys().cloned().collect();
+    played.sort();
+    let needed = readers_needed(&cfg.wait_for_subscribers, &played).map_err(anyhow::Error::msg)?;
+    wait_for_readers(
+        &writers,
+        &needed,
+        Duration::from_secs_f64(cfg.wait_timeout_s.max(0.0)),
+        &shutdown,
+    )
+    .await?;
     if cfg.delay_s > 0.0 {
         tokio::time::sleep(Duration::from_secs_f64(cfg.delay_s)).await;
     }
@@ -396,6 +588,15 @@ pub async fn play(
         }
         if !cfg.looped {
             break;
+        }
+    }
+    // Reliable readers get everything before the player exits (its writers die with it).
+    for (name, w) in &writers {
+        if !w.inner.wait_for_acknowledgments(ACK_WAIT).unwrap_or(false) {
+            log::warn!(
+                "{name}: not every reader acknowledged the last samples within {:.0} s",
+                ACK_WAIT.as_secs_f64()
+            );
         }
     }
     Ok(published
@@ -503,6 +704,47 @@ mod tests {
             default_bag_name(1_797_155_383_500_000_000),
             "rosbag2_2026_12_13-09_49_43"
         );
+    }
+
+    #[test]
+    fn subscriber_waits_parse_and_resolve_per_topic() {
+        let specs: Vec<SubscriberWait> = ["1", "/fly/drive/samples=2"]
+            .iter()
+            .map(|s| s.parse().unwrap())
+            .collect();
+        assert_eq!(
+            specs[1],
+            SubscriberWait {
+                topic: Some("/fly/drive/samples".into()),
+                readers: 2
+            }
+        );
+        let played = vec!["/fly/drive/samples".to_string(), "/fly/drive/state".into()];
+        let n = readers_needed(&specs, &played).unwrap();
+        assert_eq!(n["/fly/drive/samples"], 2, "the topic's own spec wins");
+        assert_eq!(n["/fly/drive/state"], 1);
+        let e = readers_needed(&["/fly/x=1".parse().unwrap()], &played).unwrap_err();
+        assert!(e.contains("/fly/x") && e.contains("not played"), "{e}");
+        for bad in ["", "x", "=3", "/fly/a=-1", "/fly/a="] {
+            let e = bad.parse::<SubscriberWait>().unwrap_err();
+            assert!(
+                e.contains("N or TOPIC=N") || e.contains("whole number"),
+                "{bad}: {e}"
+            );
+        }
+        assert!(readers_needed(&[], &played).unwrap().is_empty());
+    }
+
+    #[test]
+    fn recorder_readers_are_deeper_but_otherwise_the_publishers_qos() {
+        let q = reader_qos(&Qos::reliable(200));
+        assert_eq!(q.history, History::KeepLast(RECORDER_MIN_DEPTH));
+        assert_eq!(q.reliability, Reliability::Reliable);
+        let c = reader_qos(&Qos::clock());
+        assert_eq!(c.reliability, Reliability::BestEffort);
+        assert_eq!(c.durability, Qos::clock().durability);
+        let latched = Qos::latched(5000);
+        assert_eq!(reader_qos(&latched), latched, "deeper ones stay");
     }
 
     #[test]

@@ -30,6 +30,24 @@ pub struct BagInfo {
     pub damage: Vec<Damage>,
     /// Differences between metadata.yaml and the files (a killed recorder's stale counts).
     pub warnings: Vec<String>,
+    /// Messages the recorder knew were lost before it (sequence gaps), per topic, from the
+    /// bag's `custom_data` (`dropped <topic>`); only non-zero ones.
+    pub lost: Vec<(String, u64)>,
+}
+
+/// The non-zero `dropped <topic>` entries of a bag's custom_data.
+pub fn lost_counts(
+    custom: Option<&std::collections::BTreeMap<String, String>>,
+) -> Vec<(String, u64)> {
+    custom
+        .into_iter()
+        .flatten()
+        .filter_map(|(k, v)| {
+            let topic = k.strip_prefix("dropped ")?;
+            let n = v.parse::<u64>().ok()?;
+            (n > 0).then(|| (topic.to_string(), n))
+        })
+        .collect()
 }
 
 impl BagInfo {
@@ -77,6 +95,7 @@ impl BagInfo {
                 .collect(),
             damage: reader.damage().to_vec(),
             warnings,
+            lost: lost_counts(reader.metadata().and_then(|m| m.custom_data.as_ref())),
         }
     }
 
@@ -180,6 +199,13 @@ impl fmt::Display for BagInfo {
         if self.topics.is_empty() {
             writeln!(f, "{:W$}", "Topic information:")?;
         }
+        for (topic, n) in &self.lost {
+            writeln!(
+                f,
+                "{:W$}{topic}: {n} message(s) never reached the recorder (sequence gaps)",
+                "Lost:"
+            )?;
+        }
         for d in &self.damage {
             writeln!(f, "{:W$}{d}", "Damaged:")?;
         }
@@ -214,6 +240,16 @@ mod tests {
             format_utc(951_782_400_000_000_000),
             "Feb 29 2000 00:00:00.000000000 UTC"
         );
+    }
+
+    #[test]
+    fn lost_counts_come_from_the_dropped_entries() {
+        let mut c = std::collections::BTreeMap::new();
+        c.insert("dropped /clock".to_string(), "7".to_string());
+        c.insert("dropped /fly/wing_angle".to_string(), "0".to_string());
+        c.insert("received /clock".to_string(), "93".to_string());
+        assert_eq!(lost_counts(Some(&c)), vec![("/clock".to_string(), 7)]);
+        assert!(lost_counts(None).is_empty());
     }
 
     #[test]

@@ -123,8 +123,9 @@ async fn records_every_reliable_message_then_plays_them_back_with_clock() {
         topics: vec![],
         start_offset_s: 0.0,
         clock_hz: Some(50.0),
-        delay_s: 1.0,
-        keyboard: false,
+        delay_s: 0.0,
+        wait_for_subscribers: vec!["1".parse().unwrap()],
+        ..Default::default()
     };
     let sd = Shutdown::new();
     let player = tokio::spawn(async move { dds::play(&play_node, play_cfg, sd).await });
