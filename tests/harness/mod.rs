@@ -18,7 +18,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 pub mod expect;
+pub mod graph;
 pub mod probe;
+pub mod replay;
 pub mod stand_set;
 pub use probe::Probe;
 

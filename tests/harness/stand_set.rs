@@ -447,3 +447,54 @@ pub fn proc_sample(pid: u32) -> Option<ProcSample> {
         rss_bytes: rss_kb * 1024,
     })
 }
+
+/// Starts `fly_recorder` as child `fly_recorder`, recording `topics` (every topic of the table
+/// when empty) into `bag`, in [`NS`]; waits until its subscriptions exist (its "recording" line).
+pub fn spawn_recorder<'a>(
+    stand: &'a mut Stand,
+    bag: &std::path::Path,
+    topics: &[&str],
+) -> &'a mut Proc {
+    let mut args: Vec<String> = vec!["-o".into(), bag.display().to_string()];
+    if topics.is_empty() {
+        args.push("-a".into());
+    } else {
+        args.extend(topics.iter().map(|t| t.to_string()));
+    }
+    args.extend(node_args(&[]));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let p = stand.spawn("fly_recorder", bin_path("fly_recorder"), &refs);
+    p.wait_log(Duration::from_secs(30), "recording ")
+        .unwrap_or_else(|e| panic!("{e}\n{}", p.log()));
+    p
+}
+
+/// Per-topic totals of the `published N on TOPIC` lines a node logs at shutdown (summed over
+/// the lines, so several logs can be concatenated).
+pub fn published_counts(log: &str) -> BTreeMap<String, u64> {
+    let mut out = BTreeMap::new();
+    for line in log.lines() {
+        let Some(rest) = line.split("]: published ").nth(1) else {
+            continue;
+        };
+        if let Some((n, topic)) = rest.split_once(" on ") {
+            if let Ok(n) = n.trim().parse::<u64>() {
+                *out.entry(topic.trim().to_string()).or_insert(0) += n;
+            }
+        }
+    }
+    out
+}
+
+/// Message count per topic listed in a bag's metadata.yaml (rewritten while recording).
+pub fn listed_counts(bag: &std::path::Path) -> BTreeMap<String, u64> {
+    fly_recorder::BagMetadata::read_dir(bag).map_or_else(
+        |_| BTreeMap::new(),
+        |m| {
+            m.topics_with_message_count
+                .iter()
+                .map(|t| (t.topic_metadata.name.clone(), t.message_count))
+                .collect()
+        },
+    )
+}

@@ -124,14 +124,16 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         dds::record(&node, cfg, shutdown).await
     })?;
     println!("bag {}", outcome.dir.display());
+    // dropped: sequence gaps (lost on the way); before match: published before the recorder
+    // was matched with the writer (volatile late join).
     println!(
-        "{:40} {:>10} {:>10} {:>8}",
-        "topic", "received", "written", "dropped"
+        "{:40} {:>10} {:>10} {:>8} {:>12}",
+        "topic", "received", "written", "dropped", "before match"
     );
     for t in &outcome.topics {
         println!(
-            "{:40} {:>10} {:>10} {:>8}",
-            t.topic, t.received, t.written, t.dropped
+            "{:40} {:>10} {:>10} {:>8} {:>12}",
+            t.topic, t.received, t.written, t.dropped, t.before_match
         );
     }
     Ok(())

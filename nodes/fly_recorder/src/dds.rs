@@ -52,12 +52,35 @@ impl<K> Default for GapCounter<K> {
     }
 }
 
+/// What one sample's sequence number says about the samples before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SeqNews {
+    /// Samples skipped since this writer's previous one (lost on the way).
+    pub gap: u64,
+    /// For a writer's first sample: how many it wrote before it (sequence numbers start at 1),
+    /// i.e. before this reader was matched (volatile late join).
+    pub before_first: u64,
+}
+
 impl<K: std::hash::Hash + Eq> GapCounter<K> {
     /// Notes sample `seq` of `writer`; returns how many earlier ones were skipped.
     pub fn observe(&mut self, writer: K, seq: i64) -> u64 {
+        self.observe_sample(writer, seq).gap
+    }
+
+    /// Notes sample `seq` of `writer`: the gap since its previous sample, or for its first
+    /// sample the samples it wrote before.
+    pub fn observe_sample(&mut self, writer: K, seq: i64) -> SeqNews {
         match self.last.insert(writer, seq) {
-            Some(prev) if seq > prev + 1 => (seq - prev - 1) as u64,
-            _ => 0,
+            Some(prev) if seq > prev + 1 => SeqNews {
+                gap: (seq - prev - 1) as u64,
+                before_first: 0,
+            },
+            Some(_) => SeqNews::default(),
+            None => SeqNews {
+                gap: 0,
+                before_first: (seq - 1).max(0) as u64,
+            },
         }
     }
 }
@@ -198,12 +221,18 @@ pub async fn record(
     }
     log::info!("recording {} topic(s) to {}", specs.len(), dir.display());
     let mut tick = tokio::time::interval(Duration::from_millis(100));
+    let mut ticks = 0u64;
     loop {
         tokio::select! {
             _ = shutdown.wait() => break,
             _ = tick.tick() => {
                 if recorder.has_failed() {
                     break;
+                }
+                ticks += 1;
+                // Live counts in metadata.yaml's custom_data, once a second.
+                if ticks.is_multiple_of(10) {
+                    recorder.update_counts();
                 }
             }
         }
@@ -228,6 +257,13 @@ pub async fn record(
     if dropped > 0 {
         log::warn!("{dropped} message(s) lost in total (sequence gaps)");
     }
+    for t in topics.iter().filter(|t| t.before_match > 0) {
+        log::info!(
+            "{}: {} message(s) published before the recorder was matched (not in the bag)",
+            t.topic,
+            t.before_match
+        );
+    }
     Ok(RecordOutcome {
         dir: summary.dir,
         topics,
@@ -245,9 +281,12 @@ async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, 
                     .write_options
                     .source_timestamp()
                     .map_or(log_ns, |t| rtps_ticks_to_ns(t.to_ticks()));
-                let lost = gaps.observe(dcc.writer_guid, i64::from(dcc.sequence_number));
-                if lost > 0 {
-                    sink.count_dropped(lost);
+                let news = gaps.observe_sample(dcc.writer_guid, i64::from(dcc.sequence_number));
+                if news.gap > 0 {
+                    sink.count_dropped(news.gap);
+                }
+                if news.before_first > 0 {
+                    sink.count_before_match(news.before_first);
                 }
                 if sink.record(log_ns, publish_ns, dcc.sample.bytes).is_err() {
                     return;
@@ -691,6 +730,18 @@ mod tests {
         assert_eq!(g.observe([2; 16], 7), 0, "first sample of a writer");
         assert_eq!(g.observe([1; 16], 6), 3);
         assert_eq!(g.observe([2; 16], 8), 0);
+        let mut g = GapCounter::default();
+        assert_eq!(
+            g.observe_sample(1, 4),
+            SeqNews {
+                gap: 0,
+                before_first: 3
+            },
+            "a late joiner's first sample: three written before"
+        );
+        assert_eq!(g.observe_sample(1, 5), SeqNews::default());
+        assert_eq!(g.observe_sample(2, 1), SeqNews::default());
+        assert_eq!(g.observe_sample(1, 9).gap, 3);
     }
 
     #[test]

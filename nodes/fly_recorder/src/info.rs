@@ -33,17 +33,28 @@ pub struct BagInfo {
     /// Messages the recorder knew were lost before it (sequence gaps), per topic, from the
     /// bag's `custom_data` (`dropped <topic>`); only non-zero ones.
     pub lost: Vec<(String, u64)>,
+    /// Messages published before the recorder was matched with their writer
+    /// (`before_match <topic>`); only non-zero ones.
+    pub before_match: Vec<(String, u64)>,
 }
 
 /// The non-zero `dropped <topic>` entries of a bag's custom_data.
 pub fn lost_counts(
     custom: Option<&std::collections::BTreeMap<String, String>>,
 ) -> Vec<(String, u64)> {
+    prefixed_counts(custom, "dropped ")
+}
+
+/// The non-zero `<prefix><topic>` counts of a bag's custom_data.
+pub fn prefixed_counts(
+    custom: Option<&std::collections::BTreeMap<String, String>>,
+    prefix: &str,
+) -> Vec<(String, u64)> {
     custom
         .into_iter()
         .flatten()
         .filter_map(|(k, v)| {
-            let topic = k.strip_prefix("dropped ")?;
+            let topic = k.strip_prefix(prefix)?;
             let n = v.parse::<u64>().ok()?;
             (n > 0).then(|| (topic.to_string(), n))
         })
@@ -96,6 +107,10 @@ impl BagInfo {
             damage: reader.damage().to_vec(),
             warnings,
             lost: lost_counts(reader.metadata().and_then(|m| m.custom_data.as_ref())),
+            before_match: prefixed_counts(
+                reader.metadata().and_then(|m| m.custom_data.as_ref()),
+                "before_match ",
+            ),
         }
     }
 
@@ -206,6 +221,13 @@ impl fmt::Display for BagInfo {
                 "Lost:"
             )?;
         }
+        for (topic, n) in &self.before_match {
+            writeln!(
+                f,
+                "{:W$}{topic}: {n} message(s) published before the recorder was matched",
+                "Not recorded:"
+            )?;
+        }
         for d in &self.damage {
             writeln!(f, "{:W$}{d}", "Damaged:")?;
         }
@@ -250,6 +272,11 @@ mod tests {
         c.insert("received /clock".to_string(), "93".to_string());
         assert_eq!(lost_counts(Some(&c)), vec![("/clock".to_string(), 7)]);
         assert!(lost_counts(None).is_empty());
+        c.insert("before_match /diagnostics".to_string(), "5".to_string());
+        assert_eq!(
+            prefixed_counts(Some(&c), "before_match "),
+            vec![("/diagnostics".to_string(), 5)]
+        );
     }
 
     #[test]

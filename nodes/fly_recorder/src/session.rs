@@ -42,6 +42,9 @@ pub struct TopicCounters {
     pub received: AtomicU64,
     /// Messages known lost before they reached the recorder (sequence gaps).
     pub dropped: AtomicU64,
+    /// Messages a writer published before this recorder was matched with it (its first
+    /// received sequence number minus one): a volatile late join, not in the bag.
+    pub before_match: AtomicU64,
 }
 
 /// Where a subscription hands its samples.
@@ -82,6 +85,11 @@ impl TopicSink {
         self.counters.dropped.fetch_add(n, Ordering::Relaxed);
     }
 
+    /// Counts `n` samples a writer published before the recorder was matched with it.
+    pub fn count_before_match(&self, n: u64) {
+        self.counters.before_match.fetch_add(n, Ordering::Relaxed);
+    }
+
     /// This topic's counters.
     pub fn counters(&self) -> &TopicCounters {
         &self.counters
@@ -109,6 +117,8 @@ pub struct TopicReport {
     pub topic: String,
     pub received: u64,
     pub dropped: u64,
+    /// Published before the recorder was matched with the writer (see [`TopicCounters`]).
+    pub before_match: u64,
     pub written: u64,
 }
 
@@ -194,15 +204,16 @@ impl Recorder {
                 topic: name.clone(),
                 received: c.received.load(Ordering::Relaxed),
                 dropped: c.dropped.load(Ordering::Relaxed),
+                before_match: c.before_match.load(Ordering::Relaxed),
                 written: 0,
             })
             .collect()
     }
 
-    /// Writes everything queued, finishes the bag and returns it with per-topic figures.
-    /// The per-topic counts go into the bag's `custom_data` (`received <topic>`,
-    /// `dropped <topic>`), then the bag is finished.
-    pub fn stop(mut self) -> BagResult<(BagSummary, Vec<TopicReport>)> {
+    /// Hands the per-topic counts so far to the writer: they go into `custom_data`
+    /// (`received <topic>`, `dropped <topic>`, `before_match <topic>`) and reach metadata.yaml
+    /// with its next rewrite (at least every flush interval while messages arrive).
+    pub fn update_counts(&self) {
         let counts = self
             .counts()
             .into_iter()
@@ -210,10 +221,21 @@ impl Recorder {
                 [
                     (format!("received {}", c.topic), c.received.to_string()),
                     (format!("dropped {}", c.topic), c.dropped.to_string()),
+                    (
+                        format!("before_match {}", c.topic),
+                        c.before_match.to_string(),
+                    ),
                 ]
             })
             .collect();
         let _ = self.tx.send(Cmd::Custom(counts));
+    }
+
+    /// Writes everything queued, finishes the bag and returns it with per-topic figures.
+    /// The per-topic counts go into the bag's `custom_data` (`received <topic>`,
+    /// `dropped <topic>`, `before_match <topic>`), then the bag is finished.
+    pub fn stop(mut self) -> BagResult<(BagSummary, Vec<TopicReport>)> {
+        self.update_counts();
         let _ = self.tx.send(Cmd::Stop);
         let summary = match self.thread.take().map(JoinHandle::join) {
             Some(Ok(r)) => r?,
