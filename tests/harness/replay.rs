@@ -27,6 +27,12 @@ pub struct Tolerance {
     pub unpaired: usize,
     /// Fields not compared (path prefixes), each for a stated reason.
     pub skip: &'static [&'static str],
+    /// Absolute tolerances of particular fields (path prefix, abs), overriding `abs`.
+    pub fields: &'static [(&'static str, f64)],
+    /// Fields (path prefixes) that a stated wall-clock race lets differ in a few messages:
+    /// pairs differing only there count as `racy`, allowed up to `racy_fraction` of the pairs.
+    pub racy: &'static [&'static str],
+    pub racy_fraction: f64,
 }
 
 /// First mismatch of a topic.
@@ -50,6 +56,12 @@ pub struct TopicCheck {
     pub paired: usize,
     /// Pairs with a field beyond the tolerance.
     pub differing: usize,
+    /// Pairs differing only in the tolerance's racy fields.
+    pub racy: usize,
+    /// Allowed racy pairs.
+    pub racy_allowed: usize,
+    /// The first racy difference.
+    pub first_racy: Option<Mismatch>,
     /// Largest |golden - replayed| over every compared numeric field.
     pub max_abs_diff: f64,
     /// Where the largest difference is.
@@ -57,12 +69,17 @@ pub struct TopicCheck {
     pub first: Option<Mismatch>,
     /// Golden messages beyond the allowed unpaired count.
     pub excess_unpaired: usize,
+    /// Largest |golden - replayed| per numeric field path.
+    pub field_max: BTreeMap<String, f64>,
 }
 
 impl TopicCheck {
     /// Whether the topic passes.
     pub fn passed(&self) -> bool {
-        self.differing == 0 && self.excess_unpaired == 0 && self.paired > 0
+        self.differing == 0
+            && self.excess_unpaired == 0
+            && self.paired > 0
+            && self.racy <= self.racy_allowed
     }
 }
 
@@ -91,6 +108,13 @@ impl fmt::Display for TopicCheck {
                 f,
                 "; first difference: field {} at t={:.6} s: golden {} replayed {}",
                 m.field, m.time_s, m.golden, m.replayed
+            )?;
+        }
+        if let Some(m) = &self.first_racy {
+            write!(
+                f,
+                "; {} racy pair(s) (allowed {}), first: field {} at t={:.6} s: golden {} replayed {}",
+                self.racy, self.racy_allowed, m.field, m.time_s, m.golden, m.replayed
             )?;
         }
         Ok(())
@@ -175,6 +199,7 @@ fn compare_pair(tol: &Tolerance, g: &Decoded, r: &Decoded, start_ns: u64, check:
     leaves(&r.value, String::new(), &mut rl);
     let time_s = g.log_ns.saturating_sub(start_ns) as f64 * 1e-9;
     let mut bad: Option<Mismatch> = None;
+    let mut racy: Option<Mismatch> = None;
     for i in 0..gl.len().max(rl.len()) {
         let (gp, gv) = gl
             .get(i)
@@ -202,12 +227,20 @@ fn compare_pair(tol: &Tolerance, g: &Decoded, r: &Decoded, start_ns: u64, check:
             )),
             (Some(a), Some(b)) => match (a.as_f64(), b.as_f64()) {
                 (Some(x), Some(y)) => {
-                    let d = (x - y).abs();
+                    let both_nan = x.is_nan() && y.is_nan();
+                    let d = if both_nan { 0.0 } else { (x - y).abs() };
+                    let e = check.field_max.entry(gp.to_string()).or_insert(0.0);
+                    *e = e.max(if d.is_nan() { f64::INFINITY } else { d });
                     if d > check.max_abs_diff || (x.is_nan() != y.is_nan()) {
                         check.max_abs_diff = if d.is_nan() { f64::INFINITY } else { d };
                         check.max_at = Some(mismatch(text(a), text(b)));
                     }
-                    let ok = x == y || d <= tol.abs + tol.rel * x.abs();
+                    let abs = tol
+                        .fields
+                        .iter()
+                        .find(|(p, _)| gp.starts_with(p))
+                        .map_or(tol.abs, |(_, a)| *a);
+                    let ok = both_nan || x == y || d <= abs + tol.rel * x.abs();
                     (!ok).then(|| mismatch(text(a), text(b)))
                 }
                 _ => (a != b).then(|| mismatch(text(a), text(b))),
@@ -217,14 +250,24 @@ fn compare_pair(tol: &Tolerance, g: &Decoded, r: &Decoded, start_ns: u64, check:
                 rv.map_or("(none)".into(), text),
             )),
         };
-        if bad.is_none() {
-            bad = m;
+        let is_racy = tol.racy.iter().any(|s| gp.starts_with(s));
+        match m {
+            Some(m) if is_racy => {
+                racy.get_or_insert(m);
+            }
+            Some(m) => {
+                bad.get_or_insert(m);
+            }
+            None => {}
         }
     }
     check.paired += 1;
     if let Some(m) = bad {
         check.differing += 1;
         check.first.get_or_insert(m);
+    } else if let Some(m) = racy {
+        check.racy += 1;
+        check.first_racy.get_or_insert(m);
     }
 }
 
@@ -276,6 +319,7 @@ pub fn compare(
             unpaired = g.len().saturating_sub(r.len());
         }
         check.excess_unpaired = unpaired.saturating_sub(tol.unpaired);
+        check.racy_allowed = (tol.racy_fraction * check.paired as f64).floor() as usize;
         out.push(check);
     }
     Ok(out)

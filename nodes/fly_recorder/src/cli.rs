@@ -54,12 +54,17 @@ pub struct PlayArgs {
     #[arg(long, default_value_t = 0.5)]
     pub delay: f64,
     /// Before playing, wait until every played topic has N matched readers (`N`), or one topic
-    /// has (`TOPIC=N`, the resolved name as in the bag); repeatable. Then --delay still applies.
+    /// has (`TOPIC=N`, the resolved name as in the bag); repeatable. The first sample of each
+    /// such topic is then acknowledged by its readers before the next is sent, so a late-joining
+    /// reader loses nothing. Then --delay still applies.
     #[arg(long, value_name = "N|TOPIC=N", num_args = 1..)]
     pub wait_for_subscribers: Vec<dds::SubscriberWait>,
     /// Give up waiting for subscribers after this many seconds (an error naming the topics).
     #[arg(long, value_name = "SECS", default_value_t = 30.0)]
     pub wait_timeout: f64,
+    /// Play by receive time (the bag's order) or by send time (each writer's own order).
+    #[arg(long, value_enum, default_value_t = dds::MessageOrder::Received)]
+    pub message_order: dds::MessageOrder,
     /// Do not read the space key even when stdin is a terminal.
     #[arg(long)]
     pub disable_keyboard_controls: bool,
@@ -151,6 +156,7 @@ pub fn run_play(a: PlayArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         delay_s: a.delay.max(0.0),
         wait_for_subscribers: a.wait_for_subscribers,
         wait_timeout_s: a.wait_timeout,
+        order: a.message_order,
         keyboard: !a.disable_keyboard_controls,
     };
     anyhow::ensure!(

@@ -310,10 +310,13 @@ pub struct PlayConfig {
     pub clock_hz: Option<f64>,
     /// Wait this long after creating the publishers (discovery) before the first message.
     pub delay_s: f64,
-    /// Before the first message, wait until these played topics have matched readers.
+    /// Before the first message, wait until these played topics have matched readers; each
+    /// one's first sample must then be acknowledged by them before the next is sent.
     pub wait_for_subscribers: Vec<SubscriberWait>,
     /// Give up (an error naming the topics short of readers) after this long, s.
     pub wait_timeout_s: f64,
+    /// Order and timing of the messages: by receive (log) time or by send (publish) time.
+    pub order: MessageOrder,
     /// Read the space key from the terminal to pause and resume.
     pub keyboard: bool,
 }
@@ -330,9 +333,23 @@ impl Default for PlayConfig {
             delay_s: 0.0,
             wait_for_subscribers: Vec::new(),
             wait_timeout_s: 30.0,
+            order: MessageOrder::Received,
             keyboard: false,
         }
     }
+}
+
+/// `--message-order` (as rosbag2's): play by receive time (the bag's order) or by send time.
+/// A recorder that joined late receives a writer's first samples by a repair after newer ones,
+/// so its bag holds them out of send order; `sent` plays them as the writer sent them (the
+/// messages are then sorted in memory).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum MessageOrder {
+    /// Log time, the bag's order.
+    #[default]
+    Received,
+    /// Publish time.
+    Sent,
 }
 
 /// `--wait-for-subscribers`: `N` (every played topic needs N matched readers) or `TOPIC=N`.
@@ -575,10 +592,43 @@ pub async fn play(
         start_ns: Some(first),
         end_ns: None,
     };
+    let wait = Duration::from_secs_f64(cfg.wait_timeout_s.max(0.0));
+    // Topics whose first sample is still to be acknowledged (see below).
+    let mut unprimed: std::collections::HashSet<String> = needed
+        .iter()
+        .filter(|(_, &n)| n > 0)
+        .map(|(t, _)| t.clone())
+        .collect();
+    // In send order the timeline is the publish time, and the messages are sorted by it.
+    let sent = cfg.order == MessageOrder::Sent;
+    let at = |m: &crate::reader::BagMessage| {
+        if sent {
+            m.publish_time_ns
+        } else {
+            m.log_time_ns
+        }
+    };
+    let by_send_time = if sent {
+        let mut v = reader.messages(&filter)?.collect::<Result<Vec<_>, _>>()?;
+        v.sort_by_key(|m| m.publish_time_ns);
+        Some(v)
+    } else {
+        None
+    };
+    let first = match &by_send_time {
+        Some(v) => v.first().map_or(first, |m| m.publish_time_ns),
+        None => first,
+    };
     'outer: loop {
         let mut clock = PlayerClock::new(first, now_ns(), cfg.rate)?;
         let mut next_tick = first;
-        for m in reader.messages(&filter)? {
+        let messages: Box<
+            dyn Iterator<Item = crate::error::BagResult<crate::reader::BagMessage>> + Send + '_,
+        > = match &by_send_time {
+            Some(v) => Box::new(v.clone().into_iter().map(Ok)),
+            None => Box::new(reader.messages(&filter)?),
+        };
+        for m in messages {
             let m = m?;
             loop {
                 if shutdown.is_triggered() {
@@ -605,7 +655,7 @@ pub async fn play(
                         next_tick = bag_now + p;
                     }
                 }
-                match clock.wait_ns(m.log_time_ns, now) {
+                match clock.wait_ns(at(&m), now) {
                     Some(0) => break,
                     Some(d) => {
                         let d = d.min(20_000_000);
@@ -615,6 +665,7 @@ pub async fn play(
                 }
             }
             if let Some(w) = writers.get(&*m.topic) {
+                let m_at = at(&m);
                 match w.write(m.data) {
                     Ok(()) => {
                         if let Some(c) = published.get(&*m.topic) {
@@ -622,6 +673,28 @@ pub async fn play(
                         }
                     }
                     Err(e) => log::warn!("{}: publish failed: {e}", m.topic),
+                }
+                if unprimed.remove(&*m.topic) {
+                    // A reader matches our writer a little after we match it and drops what we
+                    // send until then, recovering it later by a repair that can arrive after
+                    // newer samples (a plant would then start mid-stream). So the first sample
+                    // of a waited-for topic must be acknowledged by every matched reader before
+                    // the next is sent; the bag clock resumes from it.
+                    let t0 = std::time::Instant::now();
+                    if !w.inner.wait_for_acknowledgments(wait).unwrap_or(false) {
+                        bail!(
+                            "{}: the matched readers did not acknowledge the first sample within \
+                             {:.1} s (--wait-timeout)",
+                            m.topic,
+                            wait.as_secs_f64()
+                        );
+                    }
+                    log::info!(
+                        "{}: first sample acknowledged by its readers after {:.3} s",
+                        m.topic,
+                        t0.elapsed().as_secs_f64()
+                    );
+                    clock = PlayerClock::new(m_at, now_ns(), cfg.rate)?;
                 }
             }
         }
