@@ -367,3 +367,69 @@ fn yaw_step_closed_loop_replays_over_dds() {
     let _one = ONE_STAND.lock().unwrap_or_else(|e| e.into_inner());
     check("yaw_step_closed_loop");
 }
+
+/// Writes a bag with one body_torque message per `yaw` value (stamps 1 ms apart).
+fn torque_bag(dir: &Path, yaw: &[f64]) {
+    use fly_msgs::geometry_msgs::{Vector3, Wrench, WrenchStamped};
+    let spec = fly_recorder::topics::select(&["body_torque".into()], stand_set::NS)
+        .expect("table topic")
+        .remove(0);
+    let mut w = fly_recorder::BagWriter::create(dir, fly_recorder::WriterOptions::default())
+        .expect("create bag");
+    let id = w.add_topic(spec).expect("topic");
+    for (i, z) in yaw.iter().enumerate() {
+        let m = WrenchStamped {
+            header: fly_msgs::std_msgs::Header {
+                stamp: fly_msgs::builtin_interfaces::Time::from_secs_f64(i as f64 * 1e-3),
+                frame_id: "body".into(),
+            },
+            wrench: Wrench {
+                force: Vector3::default(),
+                torque: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: *z,
+                },
+            },
+        };
+        let t = 1_000_000_000 + i as u64 * 1_000_000;
+        w.write(id, t, t, &fly_msgs::cdr::encode(&m).expect("encode"))
+            .expect("write");
+    }
+    w.finish().expect("finish");
+}
+
+#[test]
+fn a_difference_beyond_the_tolerance_names_topic_field_time_and_both_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (g, r) = (tmp.path().join("golden"), tmp.path().join("replayed"));
+    torque_bag(&g, &[1e-6, 2e-6, 3e-6]);
+    // Within the tare bound on message 0, beyond it on message 2; message 1 equal.
+    torque_bag(
+        &r,
+        &[
+            1e-6 + 0.5 * TARE_TORQUE_NM,
+            2e-6,
+            3e-6 + 3.0 * TARE_TORQUE_NM,
+        ],
+    );
+    let checks = compare(&g, &r, &TOLERANCES[2..3]).unwrap();
+    let c = &checks[0];
+    assert!(!c.passed(), "{c}");
+    assert_eq!((c.paired, c.differing), (3, 1), "{c}");
+    let text = c.to_string();
+    for part in [
+        "/fly/body_torque",
+        "wrench.torque.z",
+        "t=0.002000 s",
+        "golden 3e-6",
+        "replayed 3.03",
+    ] {
+        assert!(text.contains(part), "{part:?} missing from: {text}");
+    }
+    // The same bag passes, and a message missing from the replay is counted.
+    torque_bag(&tmp.path().join("short"), &[1e-6, 2e-6]);
+    assert!(compare(&g, &g, &TOLERANCES[2..3]).unwrap()[0].passed());
+    let short = compare(&g, &tmp.path().join("short"), &TOLERANCES[2..3]).unwrap();
+    assert_eq!(short[0].excess_unpaired, 1, "{}", short[0]);
+}
