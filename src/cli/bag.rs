@@ -1,10 +1,15 @@
-//! `flystand bag`: record, info, play, reindex and bless rosbag2 MCAP bags (logic: the
-//! `fly_recorder` crate).
+//! `flystand bag`: record, info, play, reindex, check and bless rosbag2 MCAP bags (logic: the
+//! `fly_recorder` crate; the replay through the cores: `flystand::replay`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use anyhow::{bail, Context};
 use clap::Subcommand;
 use fly_recorder::{cli as rec, reindex::ReindexOptions, BagInfo, BagReader};
+use flystand::replay::{self, Manifest, Overrides, Setup};
+
+/// The golden bags together stay below this size [bytes] (issue #6).
+pub const GOLDEN_BUDGET_BYTES: u64 = 5_000_000;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -49,15 +54,42 @@ enum Cmd {
         #[arg(long)]
         force: bool,
     },
-    /// Compare a new recording with a golden bag, print what changed, and replace the golden.
+    /// Replay a bag's recorded inputs through the pure cores and compare their outputs with the
+    /// recorded ones (per node and topic: messages compared, identical, max |diff|).
+    Check {
+        /// A golden bag's name (bags/golden.yaml) or a bag directory.
+        bag: String,
+        /// Parameter file the recording used (default: the manifest's).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+        /// Namespace of the stand (default: the manifest's).
+        #[arg(long)]
+        namespace: Option<String>,
+        /// Replay with a changed parameter, `NODE:NAME:=VALUE` (e.g.
+        /// `fly_controller:kp_yaw:=0.3`); repeatable.
+        #[arg(short = 'p', long = "param", value_name = "NODE:NAME:=VALUE")]
+        params: Vec<String>,
+        /// Repository root (holding bags/golden.yaml).
+        #[arg(long, default_value = ".")]
+        root: PathBuf,
+    },
+    /// Re-record golden bags (bags/golden.yaml) on the node set, print what changed, and
+    /// replace them. Opens DDS: run inside `unshare -n sh -c 'ip link set lo up && ...'`.
     Bless {
-        /// The new recording.
-        recorded: PathBuf,
-        /// The golden bag to replace (e.g. bags/nominal_80hz).
-        golden: PathBuf,
-        /// Only print the differences.
+        /// Golden bags to re-record (default: all of the manifest).
+        names: Vec<String>,
+        /// Only print what changed; leave the golden bags as they are.
         #[arg(long)]
         dry_run: bool,
+        /// Bless this existing recording instead of re-recording (one NAME; no DDS).
+        #[arg(long, value_name = "RECORDED")]
+        from: Option<PathBuf>,
+        /// Repository root (holding bags/golden.yaml).
+        #[arg(long, default_value = ".")]
+        root: PathBuf,
+        /// Folder of the node executables (default: beside this executable).
+        #[arg(long)]
+        exe_dir: Option<PathBuf>,
     },
 }
 
@@ -97,18 +129,216 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             print!("{report}");
             Ok(())
         }
-        Cmd::Bless {
-            recorded,
-            golden,
-            dry_run,
+        Cmd::Check {
+            bag,
+            params_file,
+            namespace,
+            params,
+            root,
         } => {
-            let diff = fly_recorder::bless::diff(&golden, &recorded)?;
-            print!("{diff}");
-            if !dry_run {
-                fly_recorder::bless::replace(&recorded, &golden)?;
-                println!("blessed {} as {}", recorded.display(), golden.display());
+            let overrides = parse_overrides(&params)?;
+            let report = check(&root, &bag, params_file, namespace, &overrides)?;
+            print!("{report}");
+            if !report.passed() {
+                bail!("the replay of {bag} does not reproduce its recorded outputs");
             }
             Ok(())
         }
+        Cmd::Bless {
+            names,
+            dry_run,
+            from,
+            root,
+            exe_dir,
+        } => bless(&root, names, dry_run, from, exe_dir),
     }
+}
+
+/// `NODE:NAME:=VALUE` arguments.
+fn parse_overrides(params: &[String]) -> anyhow::Result<Overrides> {
+    let mut o = Overrides::default();
+    for p in params {
+        let Some((node, rest)) = p.split_once(':') else {
+            bail!("-p {p:?}: expected NODE:NAME:=VALUE (e.g. fly_controller:kp_yaw:=0.3)");
+        };
+        if !rest.contains(":=") || node.is_empty() {
+            bail!("-p {p:?}: expected NODE:NAME:=VALUE (e.g. fly_controller:kp_yaw:=0.3)");
+        }
+        o.params.push((node.to_string(), rest.to_string()));
+    }
+    Ok(o)
+}
+
+fn check(
+    root: &Path,
+    bag: &str,
+    params_file: Option<PathBuf>,
+    namespace: Option<String>,
+    overrides: &Overrides,
+) -> anyhow::Result<replay::Report> {
+    let manifest = Manifest::read(root).ok();
+    let golden = manifest.as_ref().and_then(|m| m.get(bag).ok());
+    let dir = match golden {
+        Some(g) => root.join(manifest.as_ref().map(|m| m.bag_dir(g)).unwrap_or_default()),
+        None => PathBuf::from(bag),
+    };
+    let params_file = params_file
+        .or_else(|| manifest.as_ref().map(|m| m.params_file.clone()))
+        .unwrap_or_else(|| PathBuf::from("config/stand.yaml"));
+    let namespace = namespace
+        .or_else(|| manifest.as_ref().map(|m| m.namespace.clone()))
+        .unwrap_or_else(|| "/fly".into());
+    let setup = Setup::new(root, &params_file, &namespace)?;
+    Ok(replay::check(&dir, &setup, overrides)?)
+}
+
+/// Refuses to run the stand outside a private network namespace (only `lo`).
+fn require_private_netns() -> anyhow::Result<()> {
+    let ifs = fly_node::testing::interfaces();
+    if ifs != ["lo"] {
+        bail!(
+            "refusing to run the stand for `bag bless`: network interfaces are {ifs:?}, expected only [\"lo\"]. \
+             Run inside a private network namespace: unshare -n sh -c 'ip link set lo up && flystand bag bless ...'"
+        );
+    }
+    Ok(())
+}
+
+/// Runs a golden bag's plan with `flystand experiment` into `out`; returns the bag.
+fn record(
+    root: &Path,
+    manifest: &Manifest,
+    g: &replay::GoldenBag,
+    out: &Path,
+    exe_dir: Option<&Path>,
+) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the flystand executable")?;
+    let mut cmd = std::process::Command::new(&exe);
+    cmd.current_dir(root)
+        .arg("experiment")
+        .arg(&g.plan)
+        .arg("--out")
+        .arg(out)
+        .arg("--params-file")
+        .arg(&manifest.params_file)
+        .arg("--namespace")
+        .arg(&manifest.namespace);
+    if let Some(d) = exe_dir {
+        cmd.arg("--exe-dir").arg(d);
+    }
+    println!(
+        "{}: recording with `flystand experiment {} --params-file {}`",
+        g.name,
+        g.plan.display(),
+        manifest.params_file.display()
+    );
+    let result = cmd
+        .stdin(std::process::Stdio::null())
+        .output()
+        .with_context(|| format!("running {}", exe.display()))?;
+    if !result.status.success() {
+        bail!(
+            "recording {} failed ({}):\n{}{}",
+            g.name,
+            result.status,
+            String::from_utf8_lossy(&result.stdout),
+            String::from_utf8_lossy(&result.stderr)
+        );
+    }
+    Ok(out.join("bag"))
+}
+
+/// Total size of the files under `dir` [bytes].
+fn tree_bytes(dir: &Path) -> u64 {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    rd.flatten()
+        .map(|e| match e.file_type() {
+            Ok(t) if t.is_dir() => tree_bytes(&e.path()),
+            _ => e.metadata().map_or(0, |m| m.len()),
+        })
+        .sum()
+}
+
+fn bless(
+    root: &Path,
+    names: Vec<String>,
+    dry_run: bool,
+    from: Option<PathBuf>,
+    exe_dir: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let manifest = Manifest::read(root)?;
+    let names = if names.is_empty() {
+        manifest.names()
+    } else {
+        names
+    };
+    if from.is_some() && names.len() != 1 {
+        bail!(
+            "--from blesses one recording: name exactly one golden bag (got {})",
+            names.len()
+        );
+    }
+    let entries = names
+        .iter()
+        .map(|n| manifest.get(n))
+        .collect::<Result<Vec<_>, _>>()?;
+    if from.is_none() {
+        require_private_netns()?;
+    }
+    let setup = Setup::new(root, &manifest.params_file, &manifest.namespace)?;
+    let scratch = std::env::temp_dir().join(format!("flystand-bless-{}", std::process::id()));
+    let result = (|| -> anyhow::Result<()> {
+        for g in entries {
+            let golden = root.join(manifest.bag_dir(g));
+            let recorded = match &from {
+                Some(r) => r.clone(),
+                None => record(
+                    root,
+                    &manifest,
+                    g,
+                    &scratch.join(&g.name),
+                    exe_dir.as_deref(),
+                )?,
+            };
+            // The new recording must replay through the current cores, or it is no golden bag.
+            let fresh = replay::check(&recorded, &setup, &Overrides::default())?;
+            if !fresh.passed() {
+                print!("{fresh}");
+                bail!(
+                    "{}: the new recording does not replay through the current cores; not blessed",
+                    g.name
+                );
+            }
+            if golden.join("metadata.yaml").is_file() {
+                // What the code change did: the current golden's inputs through the new cores.
+                let old = replay::check(&golden, &setup, &Overrides::default())?;
+                println!(
+                    "{}: the current golden replayed through the current cores:",
+                    g.name
+                );
+                print!("{old}");
+                println!("{}: message by message against the current golden:", g.name);
+                print!("{}", fly_recorder::bless::diff(&golden, &recorded)?);
+            } else {
+                println!("{}: no golden bag yet", g.name);
+            }
+            if dry_run {
+                println!("{}: dry run, {} left as it is", g.name, golden.display());
+            } else {
+                fly_recorder::bless::replace(&recorded, &golden)?;
+                println!("blessed {} as {}", recorded.display(), golden.display());
+            }
+        }
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&scratch);
+    result?;
+    let total = tree_bytes(&root.join("bags"));
+    println!("bags/ holds {total} bytes (budget {GOLDEN_BUDGET_BYTES})");
+    if total > GOLDEN_BUDGET_BYTES {
+        eprintln!("warning: the golden bags exceed {GOLDEN_BUDGET_BYTES} bytes together");
+    }
+    Ok(())
 }

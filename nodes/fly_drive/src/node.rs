@@ -262,6 +262,20 @@ impl Settings {
     }
 }
 
+/// Start-up power values other than the idle ones: a first operator command at t = 0.
+pub fn startup_command(s: &Settings) -> Option<DriveCommand> {
+    let mut c = DriveCommand::default();
+    if s.power_amplitude_m != 0.0 {
+        c.fields |= DriveCommand::SET_AMPLITUDE;
+        c.power_amplitude_m = s.power_amplitude_m;
+    }
+    if s.power_offset_m != 0.0 {
+        c.fields |= DriveCommand::SET_OFFSET;
+        c.power_offset_m = s.power_offset_m;
+    }
+    (c.fields != 0).then_some(c)
+}
+
 /// Stand time of sample `index` at `rate_hz` as a message stamp.
 pub fn stand_time(index: u64, rate_hz: f64) -> Time {
     Time::from_secs_f64(index as f64 / rate_hz)
@@ -279,8 +293,9 @@ pub fn command_from_msg(m: &DriveCommandMsg) -> DriveCommand {
     }
 }
 
-/// `drive/samples` message of a block.
-pub fn samples_msg(b: &SampleBlock) -> ActuatorSamples {
+/// `drive/samples` message of a block; `commands_received` counts the drive/command messages
+/// handled (accepted + rejected) before the block's first sample.
+pub fn samples_msg(b: &SampleBlock, commands_received: u64) -> ActuatorSamples {
     ActuatorSamples {
         header: Header {
             stamp: stand_time(b.first_index, b.sample_rate_hz),
@@ -288,6 +303,7 @@ pub fn samples_msg(b: &SampleBlock) -> ActuatorSamples {
         },
         sample_rate_hz: b.sample_rate_hz,
         first_index: b.first_index,
+        commands_received,
         delta1_m: b.delta1_m.clone(),
         delta2_m: b.delta2_m.clone(),
         delta3_m: b.delta3_m.clone(),
@@ -368,17 +384,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut updates = node.param_updates();
     let mut params = node.params();
 
-    // Start-up power values other than the idle ones are a first operator command at t = 0.
-    let mut startup = DriveCommand::default();
-    if settings.power_amplitude_m != 0.0 {
-        startup.fields |= DriveCommand::SET_AMPLITUDE;
-        startup.power_amplitude_m = settings.power_amplitude_m;
-    }
-    if settings.power_offset_m != 0.0 {
-        startup.fields |= DriveCommand::SET_OFFSET;
-        startup.power_offset_m = settings.power_offset_m;
-    }
-    if startup.fields != 0 {
+    if let Some(startup) = startup_command(&settings) {
         let o = drive.apply_command(0.0, &startup)?;
         log::info!("start-up power command applied (limited: {})", o.limited);
     }
@@ -398,6 +404,8 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut counts = ShellCounts::default();
     let mut block = SampleBlock::default();
     let mut block_k: u64 = 0;
+    // drive/command messages handled so far (what each block's `commands_received` carries).
+    let mut commands_received: u64 = 0;
     let mut wall_rate_mark = (Instant::now(), 0u64);
     log::info!(
         "drive at {fs} Hz, {n} samples per block, real-time factor {}, watchdog {} s",
@@ -431,6 +439,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             _ = shutdown.wait() => break,
             r = commands.recv() => {
                 let (msg, _) = r.context("drive/command subscription closed")?;
+                commands_received += 1;
                 let now_s = drive.next_index() as f64 / fs;
                 match drive.apply_command(now_s, &command_from_msg(&msg)) {
                     Ok(o) if o.limited => log::debug!("command clamped to the limits"),
@@ -448,7 +457,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 drive.step_block_into(t0 as f64 / fs, n, fs, &mut block)?;
                 block_k += 1;
                 counts.blocks += 1;
-                if let Err(e) = samples_pub.publish(samples_msg(&block)) {
+                if let Err(e) = samples_pub.publish(samples_msg(&block, commands_received)) {
                     counts.publish_errors += 1;
                     log::warn!("{e}");
                 }

@@ -101,6 +101,22 @@ fn close(a: &str, b: &str, tol: f64) -> bool {
     }
 }
 
+/// How one payload compares with the golden one, field by field.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PayloadComparison {
+    /// First field beyond the tolerance: (field path, golden value, recorded value).
+    pub first: Option<(String, String, String)>,
+    /// Largest |golden - recorded| over the numeric fields compared (0 when identical).
+    pub max_abs_diff: f64,
+}
+
+impl PayloadComparison {
+    /// No field differs beyond the tolerance.
+    pub fn matches(&self) -> bool {
+        self.first.is_none()
+    }
+}
+
 /// First field of `recorded` that differs from `golden` beyond `tol` (relative, at least
 /// absolute for magnitudes below 1).
 pub fn compare_payloads(
@@ -109,8 +125,22 @@ pub fn compare_payloads(
     recorded: &[u8],
     tol: f64,
 ) -> Option<(String, String, String)> {
+    compare_fields(type_name, golden, recorded, tol, &[]).first
+}
+
+/// Compares two payloads of `type_name` field by field within `tol` (as [`compare_payloads`]),
+/// skipping fields whose path starts with one of `skip` (e.g. `header.stamp` of a wall-clock
+/// stamp), and measures the largest numeric difference.
+pub fn compare_fields(
+    type_name: &str,
+    golden: &[u8],
+    recorded: &[u8],
+    tol: f64,
+    skip: &[&str],
+) -> PayloadComparison {
+    let mut out = PayloadComparison::default();
     if golden == recorded {
-        return None;
+        return out;
     }
     match (
         fly_msgs::dynamic::decode(type_name, golden),
@@ -125,12 +155,20 @@ pub fn compare_payloads(
                 let (rp, rv) = r
                     .get(i)
                     .map_or(("", "(none)"), |(p, v)| (p.as_str(), v.as_str()));
-                if gp != rp || !close(gv, rv, tol) {
-                    let path = if gp.is_empty() { rp } else { gp };
-                    return Some((path.to_string(), gv.to_string(), rv.to_string()));
+                let path = if gp.is_empty() { rp } else { gp };
+                if gp == rp && skip.iter().any(|s| path.starts_with(s)) {
+                    continue;
+                }
+                if let (Ok(x), Ok(y)) = (gv.parse::<f64>(), rv.parse::<f64>()) {
+                    let d = (x - y).abs();
+                    if d > out.max_abs_diff {
+                        out.max_abs_diff = d;
+                    }
+                }
+                if out.first.is_none() && (gp != rp || !close(gv, rv, tol)) {
+                    out.first = Some((path.to_string(), gv.to_string(), rv.to_string()));
                 }
             }
-            None
         }
         _ => {
             let at = golden
@@ -138,13 +176,14 @@ pub fn compare_payloads(
                 .zip(recorded)
                 .position(|(a, b)| a != b)
                 .unwrap_or(golden.len().min(recorded.len()));
-            Some((
+            out.first = Some((
                 format!("(bytes, offset {at})"),
                 format!("{} bytes", golden.len()),
                 format!("{} bytes", recorded.len()),
-            ))
+            ));
         }
     }
+    out
 }
 
 /// Compares every message of `recorded` with `golden` (exact).

@@ -66,3 +66,37 @@ fn a_changed_field_is_named_with_topic_time_and_both_values() {
     );
     assert_eq!(diff(&g, &r).unwrap().to_string(), "no change\n");
 }
+
+/// Issue #6, item 5: every golden bag under `bags/` is opened and every message decoded by the
+/// independent readers (rosbags directory reader and AnyReader, mcap + mcap-ros2-support), and
+/// their counts match metadata.yaml.
+#[test]
+fn the_golden_bags_are_read_in_full_by_the_independent_readers() {
+    let bags = repo_root().join("bags");
+    let mut dirs: Vec<_> = std::fs::read_dir(&bags)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("metadata.yaml").is_file())
+        .collect();
+    dirs.sort();
+    let names: Vec<String> = dirs
+        .iter()
+        .map(|d| d.file_name().unwrap().to_string_lossy().to_string())
+        .collect();
+    for fixed in ["delta2_sweep", "nominal_80hz", "yaw_step_closed_loop"] {
+        assert!(
+            names.iter().any(|n| n == fixed),
+            "bags/{fixed} missing: {names:?}"
+        );
+    }
+    for d in &dirs {
+        let m = fly_recorder::BagMetadata::read_dir(d).unwrap();
+        let expected: Vec<(&str, u64)> = m
+            .topics_with_message_count
+            .iter()
+            .map(|t| (t.topic_metadata.name.as_str(), t.message_count))
+            .collect();
+        assert!(m.message_count > 0, "{}: empty", d.display());
+        assert_python_reads_all(d, &expected);
+    }
+}
