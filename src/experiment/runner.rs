@@ -223,6 +223,8 @@ struct Io {
     drive: Sub<DriveState>,
     sensor: Sub<TorqueSensorStatus>,
     last_drive: Option<DriveState>,
+    /// The latest drive states, oldest first.
+    drive_log: std::collections::VecDeque<DriveState>,
     plan_name: String,
 }
 
@@ -274,28 +276,23 @@ impl Io {
 
     fn drain_drive(&mut self) {
         while let Ok(Some((s, _))) = self.drive.try_recv() {
+            if self.drive_log.len() >= DRIVE_LOG_MAX {
+                self.drive_log.pop_front();
+            }
+            self.drive_log.push_back(s.clone());
             self.last_drive = Some(s);
         }
     }
 
     /// The drive reports the point's values as its targets and has ramped to them.
     fn drive_at(&self, p: &Point) -> bool {
-        let Some(d) = &self.last_drive else {
-            return false;
-        };
-        let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol;
-        let m = 1e-9;
-        d.state == DriveState::STATE_RUNNING
-            && close(d.target_power_frequency_hz, p.frequency_hz, 1e-6)
-            && close(d.target_power_amplitude_m, p.amplitude_m, m)
-            && close(d.target_power_offset_m, p.offset_m, m)
-            && close(d.target_delta2_m, p.delta2_m, m)
-            && close(d.target_delta3_m, p.delta3_m, m)
-            && close(d.power_frequency_hz, d.target_power_frequency_hz, 1e-6)
-            && close(d.power_amplitude_m, d.target_power_amplitude_m, m)
-            && close(d.power_offset_m, d.target_power_offset_m, m)
-            && close(d.delta2_m, d.target_delta2_m, m)
-            && close(d.delta3_m, d.target_delta3_m, m)
+        self.last_drive.as_ref().is_some_and(|d| state_at(d, p))
+    }
+
+    /// Stand time [s] since which the drive has been at `p` without interruption (the stamp of
+    /// the first drive state of the trailing run at the point), if it is there now.
+    fn at_point_since_s(&self, p: &Point) -> Option<f64> {
+        at_point_since_s(&self.drive_log, p)
     }
 
     fn send_actuators(&self, p: &Point) -> Result<(), Stop> {
@@ -387,6 +384,45 @@ impl Settler {
         self.values.clear();
     }
 }
+
+/// A drive state at point `p`: its targets are the point's and the ramps have finished.
+fn state_at(d: &DriveState, p: &Point) -> bool {
+    let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol;
+    let m = 1e-9;
+    d.state == DriveState::STATE_RUNNING
+        && close(d.target_power_frequency_hz, p.frequency_hz, 1e-6)
+        && close(d.target_power_amplitude_m, p.amplitude_m, m)
+        && close(d.target_power_offset_m, p.offset_m, m)
+        && close(d.target_delta2_m, p.delta2_m, m)
+        && close(d.target_delta3_m, p.delta3_m, m)
+        && close(d.power_frequency_hz, d.target_power_frequency_hz, 1e-6)
+        && close(d.power_amplitude_m, d.target_power_amplitude_m, m)
+        && close(d.power_offset_m, d.target_power_offset_m, m)
+        && close(d.delta2_m, d.target_delta2_m, m)
+        && close(d.delta3_m, d.target_delta3_m, m)
+}
+
+/// Stand time [s] of the first of the trailing drive states (oldest first) that are all at `p`;
+/// None if the latest is not.
+pub fn at_point_since_s<'a>(
+    log: impl IntoIterator<Item = &'a DriveState, IntoIter: DoubleEndedIterator>,
+    p: &Point,
+) -> Option<f64> {
+    let mut since = None;
+    for d in log.into_iter().rev() {
+        if !state_at(d, p) {
+            break;
+        }
+        since = Some(d.header.stamp.to_secs_f64());
+    }
+    since
+}
+
+/// Drive states kept for [`Io::at_point_since_s`] (at 20 Hz: 50 s).
+const DRIVE_LOG_MAX: usize = 1000;
+
+/// Open loop: strokes allowed for the drive's ramps to a point, per `max_strokes` of its settle.
+const RAMP_STROKES_PER_MAX: usize = 10;
 
 struct Runner<'a> {
     plan: &'a Plan,
@@ -538,7 +574,8 @@ impl Runner<'_> {
             }
             let period = 1.0 / p.frequency_hz;
             let mut settler = Settler::new(settle);
-            let mut n = 0usize;
+            // Strokes at the point (n) and, open loop, before the drive got there (ramping).
+            let (mut n, mut ramping) = (0usize, 0usize);
             let mut hold_first = None;
             let mut settled = false;
             let max = settle.max_strokes.0 as usize;
@@ -546,14 +583,28 @@ impl Runner<'_> {
             // Settling (open loop) or the first part of the hold (closed loop).
             loop {
                 let st = self.stroke(period, open.then_some(p)).await?;
-                n += 1;
                 hold_first.get_or_insert(st.cycle);
-                if open && !self.io.drive_at(p) {
+                // A stroke is the point's only if it began after the drive got there (in stand
+                // time: strokes of a ramp may still be queued when the drive state says "there").
+                let began = st.cycle_start.to_secs_f64();
+                let at_point = self.io.at_point_since_s(p).is_some_and(|t| began >= t);
+                if open && !at_point {
+                    // Strokes during the drive's ramps are not the point's: they neither count
+                    // toward max_strokes nor get measured (a 140 -> 1 Hz ramp alone is ~50 strokes).
+                    ramping += 1;
                     settler.clear();
-                    if n.is_multiple_of(20) {
+                    if ramping.is_multiple_of(20) {
                         self.io.send_actuators(p)?; // the controller may have missed it
                     }
-                } else if settler.push(&st) && !settled {
+                    if ramping > RAMP_STROKES_PER_MAX * max {
+                        return Err(Stop::Failed(format!(
+                            "{label}: the drive did not reach the point within {ramping} strokes"
+                        )));
+                    }
+                    continue;
+                }
+                n += 1;
+                if settler.push(&st) && !settled {
                     settled = true;
                 }
                 self.bar
@@ -566,7 +617,7 @@ impl Runner<'_> {
                     break;
                 }
             }
-            let settle_strokes = n as u64;
+            let settle_strokes = (n + ramping) as u64;
             self.io.event(
                 ExperimentEvent::KIND_POINT_SETTLED,
                 &s.name,
@@ -631,6 +682,7 @@ impl Runner<'_> {
             .map_err(|e| Stop::Failed(format!("starting fly_controller: {e:#}")))?;
         if restart {
             self.io.last_drive = None;
+            self.io.drive_log.clear();
             let deadline = Instant::now() + Duration::from_secs_f64(self.opts.startup_timeout_s);
             loop {
                 let (at, tt) = (
@@ -742,6 +794,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         sensor: node.subscription(&topics::TORQUE_SENSOR_STATUS)?,
         node,
         last_drive: None,
+        drive_log: Default::default(),
         plan_name: plan.name.clone(),
     };
     let bar = ProgressBar::new(plan.point_count() as u64);
@@ -864,4 +917,61 @@ async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
         r.section(s).await?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fly_msgs::builtin_interfaces::Time;
+
+    fn state(t_s: f64, frequency_hz: f64, target_hz: f64, delta2_m: f64) -> DriveState {
+        DriveState {
+            header: Header {
+                stamp: Time::from_secs_f64(t_s),
+                ..Header::default()
+            },
+            state: DriveState::STATE_RUNNING,
+            power_frequency_hz: frequency_hz,
+            power_amplitude_m: 300e-6,
+            delta2_m,
+            target_power_frequency_hz: target_hz,
+            target_power_amplitude_m: 300e-6,
+            target_delta2_m: delta2_m,
+            ..DriveState::default()
+        }
+    }
+
+    fn point(frequency_hz: f64, delta2_m: f64) -> Point {
+        Point {
+            frequency_hz,
+            amplitude_m: 300e-6,
+            offset_m: 0.0,
+            delta2_m,
+            delta3_m: 0.0,
+            setpoint_yaw_nm: f64::NAN,
+            setpoint_pitch_nm: f64::NAN,
+        }
+    }
+
+    #[test]
+    fn a_point_starts_when_the_drive_has_finished_its_ramp() {
+        let p = point(1.0, 100e-6);
+        // 140 -> 1 Hz at 200 Hz/s: still ramping at 0.0 .. 0.6 s, there from 0.7 s on.
+        let log: Vec<DriveState> = (0..16)
+            .map(|k| {
+                let t = 0.05 * k as f64 + 0.05;
+                state(t, (140.0 - 200.0 * t).max(1.0), 1.0, 100e-6)
+            })
+            .collect();
+        let since = at_point_since_s(&log, &p).expect("at the point at the end");
+        assert!((since - 0.7).abs() < 1e-9, "{since}");
+        // Not there while ramping, nor at another point's targets.
+        assert_eq!(at_point_since_s(&log[..13], &p), None);
+        assert_eq!(at_point_since_s(&log, &point(1.0, -100e-6)), None);
+        // Leaving the point and coming back restarts the run.
+        let mut again = log.clone();
+        again.push(state(0.85, 1.0, 1.0, 50e-6));
+        again.push(state(0.9, 1.0, 1.0, 100e-6));
+        assert_eq!(at_point_since_s(&again, &p), Some(0.9));
+    }
 }

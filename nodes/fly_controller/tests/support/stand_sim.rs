@@ -1,0 +1,215 @@
+//! The stand's pure cores chained without DDS: fly_drive -> fly_plant -> fly_torque_sensor ->
+//! fly_estimator -> fly_controller, on the drive's sample clock (one drive block per step, the
+//! command applied at the next block, as the nodes do over a loop-back link). Deterministic:
+//! seeded sensor noise, time is the sample index.
+
+#![allow(dead_code)]
+
+use fly_controller::core::{Command, Controller, Measurement, Setpoint};
+use fly_drive::core::{Drive, DriveCommand, SampleBlock};
+use fly_estimator::core::{Estimator, StrokeEstimate, TorqueSample, WingSample};
+use fly_model::FlyParams;
+use fly_plant::core::{Plant, PlantConfig, PlantSample};
+use fly_torque_sensor::core::{Reading, Sensor, WrenchSample};
+
+/// The cores at the stand's defaults (`config/stand.yaml`).
+pub struct StandSim {
+    pub drive: Drive,
+    pub plant: Plant,
+    pub sensor: Sensor,
+    pub estimator: Estimator,
+    block: SampleBlock,
+    plant_out: Vec<PlantSample>,
+    readings: Vec<Reading>,
+    strokes: Vec<StrokeEstimate>,
+}
+
+impl StandSim {
+    /// A stand whose fly is `params`, sensor seed `seed`; the sensor is tared at rest.
+    pub fn new(params: FlyParams, seed: u64) -> Self {
+        Self::with_estimator(params, seed, Default::default())
+    }
+
+    /// Like [`StandSim::new`] with the estimator's configuration given.
+    pub fn with_estimator(
+        params: FlyParams,
+        seed: u64,
+        estimator: fly_estimator::core::Config,
+    ) -> Self {
+        let drive = Drive::new(fly_drive::core::Config {
+            watchdog_timeout_s: 0.25,
+            ..Default::default()
+        })
+        .expect("drive config");
+        let plant = Plant::new(params, PlantConfig::default()).expect("plant");
+        let sensor = Sensor::new(fly_torque_sensor::core::Config {
+            seed,
+            ..Default::default()
+        })
+        .expect("sensor");
+        let estimator = Estimator::new(estimator).expect("estimator");
+        let mut sim = StandSim {
+            drive,
+            plant,
+            sensor,
+            estimator,
+            block: SampleBlock::default(),
+            plant_out: Vec::new(),
+            readings: Vec::new(),
+            strokes: Vec::new(),
+        };
+        sim.sensor.request_tare();
+        while sim.sensor.take_status().tare_count == 0 {
+            sim.block();
+        }
+        sim
+    }
+
+    /// Stand time of the next block [s].
+    pub fn now_s(&self) -> f64 {
+        self.drive.next_index() as f64 / self.drive.config().sample_rate_hz
+    }
+
+    /// Applies a drive command at the present stand time.
+    pub fn command(&mut self, cmd: &DriveCommand) {
+        let now = self.now_s();
+        self.drive.apply_command(now, cmd).expect("drive command");
+    }
+
+    /// Runs one drive block; returns the cycles the estimator completed in it.
+    pub fn block(&mut self) -> Vec<StrokeEstimate> {
+        let cfg = self.drive.config().clone();
+        let now = self.now_s();
+        self.drive
+            .step_block_into(now, cfg.block_size, cfg.sample_rate_hz, &mut self.block)
+            .expect("drive block");
+        self.plant_out.clear();
+        let b = &self.block;
+        self.plant
+            .push_block(
+                b.first_index,
+                b.sample_rate_hz,
+                &b.delta1_m,
+                &b.delta2_m,
+                &b.delta3_m,
+                &mut self.plant_out,
+            )
+            .expect("plant block");
+        self.readings.clear();
+        self.strokes.clear();
+        for s in &self.plant_out {
+            let w = s.output.body_wrench;
+            self.sensor
+                .push(
+                    &WrenchSample {
+                        stamp_s: s.time_s,
+                        torque_yaw_nm: w.torque_nm[2],
+                        torque_pitch_nm: w.torque_nm[1],
+                        lift_n: w.force_n[0],
+                    },
+                    &mut self.readings,
+                )
+                .expect("sensor sample");
+            let _ = self.estimator.push_wing(
+                WingSample {
+                    stamp_s: s.time_s,
+                    left_rad: s.output.left.stroke_rad,
+                    right_rad: s.output.right.stroke_rad,
+                },
+                &mut self.strokes,
+            );
+        }
+        for r in &self.readings {
+            let _ = self.estimator.push_torque(
+                TorqueSample {
+                    stamp_s: r.stamp_s,
+                    torque_yaw_nm: r.torque_yaw_nm,
+                    torque_pitch_nm: r.torque_pitch_nm,
+                    lift_n: r.lift_n,
+                },
+                &mut self.strokes,
+            );
+        }
+        std::mem::take(&mut self.strokes)
+    }
+
+    /// Holds `cmd` (re-sent every block, the controller's keep-alive) until `n` cycles completed.
+    pub fn open_loop(&mut self, cmd: &DriveCommand, n: usize) -> Vec<StrokeEstimate> {
+        let mut out = Vec::new();
+        while out.len() < n {
+            self.command(cmd);
+            out.extend(self.block());
+        }
+        out
+    }
+
+    /// Runs blocks for `seconds` of stand time holding `cmd`; returns every cycle completed.
+    pub fn hold_for(&mut self, cmd: &DriveCommand, seconds: f64) -> Vec<StrokeEstimate> {
+        let end = self.now_s() + seconds;
+        let mut out = Vec::new();
+        while self.now_s() < end {
+            self.command(cmd);
+            out.extend(self.block());
+        }
+        out
+    }
+
+    /// Open-loop point: `settle` cycles, then the means of the valid cycles among the next
+    /// `measure` as (yaw, pitch) torque [N m].
+    pub fn measure(&mut self, cmd: &DriveCommand, settle: usize, measure: usize) -> (f64, f64) {
+        self.open_loop(cmd, settle);
+        let got: Vec<StrokeEstimate> = self
+            .open_loop(cmd, measure)
+            .into_iter()
+            .filter(|s| s.valid && s.torque_yaw_nm.is_finite())
+            .collect();
+        let n = got.len().max(1) as f64;
+        (
+            got.iter().map(|s| s.torque_yaw_nm).sum::<f64>() / n,
+            got.iter().map(|s| s.torque_pitch_nm).sum::<f64>() / n,
+        )
+    }
+
+    /// One closed-loop hold of `strokes` cycles at setpoint `sp`: per valid cycle the
+    /// measurement goes to `ctl` and its command to the drive (with the map's drive point).
+    pub fn closed_loop(
+        &mut self,
+        ctl: &mut Controller,
+        sp: Setpoint,
+        strokes: usize,
+    ) -> Vec<StrokeEstimate> {
+        let cmd = ctl.set_setpoint(sp).expect("setpoint");
+        let drive_cmd = |ctl: &Controller, c: Command| {
+            let m = ctl.map();
+            DriveCommand::all(
+                m.frequency_hz,
+                m.amplitude_m,
+                c.offset_m,
+                c.delta2_m,
+                c.delta3_m,
+            )
+        };
+        let mut dc = drive_cmd(ctl, cmd);
+        let mut out = Vec::new();
+        while out.len() < strokes {
+            self.command(&dc);
+            for s in self.block() {
+                if let Ok(c) = ctl.update(&Measurement {
+                    stamp_s: s.stamp_s,
+                    torque_yaw_nm: s.torque_yaw_nm,
+                    torque_pitch_nm: s.torque_pitch_nm,
+                    valid: s.valid && s.torque_yaw_nm.is_finite(),
+                }) {
+                    dc = drive_cmd(ctl, c);
+                }
+                out.push(s);
+            }
+        }
+        out
+    }
+}
+
+/// A drive command setting all five fields.
+pub fn point(frequency_hz: f64, offset_m: f64, delta2_m: f64, delta3_m: f64) -> DriveCommand {
+    DriveCommand::all(frequency_hz, 300e-6, offset_m, delta2_m, delta3_m)
+}
