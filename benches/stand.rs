@@ -17,8 +17,13 @@
 //!    grow over a measured window after start-up. The drive's wall-clock sample rate is printed
 //!    beside them (it shows whether the drive kept up on average despite late blocks).
 //!
+//! 4. Recorder CPU: the set again with `fly_recorder` recording every topic of the table, at the
+//!    default rates and with the plant's `publish_rate_hz` at 10 kHz (wing_angle and
+//!    wing_forces at 10 kHz); the recorder's CPU beside each node's over the same window.
+//!
 //! Options (environment): `STAND_BENCH_WINDOW_S` (default 10), `STAND_BENCH_RTF` (factors to
-//! try, comma separated, default `1,2,3,4,6,8`).
+//! try, comma separated, default `1,2,3,4,6,8`), `STAND_BENCH_ONLY` (`cpu`, `latency`, `rtf`
+//! or `recorder`, comma separated: run only those parts).
 
 #[path = "../tests/harness/mod.rs"]
 mod harness;
@@ -67,12 +72,31 @@ struct CpuRow {
     rss_mib: f64,
 }
 
-fn cpu_and_memory(window: Duration) -> (Vec<CpuRow>, f64) {
+/// The set's CPU and memory over `window`; with `recorder`, fly_recorder records every topic and
+/// is measured too (its row last); `plant_rate_hz` overrides the plant's publish rate.
+fn cpu_and_memory(
+    window: Duration,
+    recorder: bool,
+    plant_rate_hz: Option<f64>,
+) -> (Vec<CpuRow>, f64) {
     let mut stand = Stand::new("bench_cpu");
+    if recorder {
+        let bag = stand.dir.path().join("bag");
+        stand_set::spawn_recorder(&mut stand, &bag, &[]);
+    }
     let strokes = stand_set::probe::<StrokeEstimate>(&stand, &topics::STROKE);
-    stand_set::spawn_set(&mut stand, &|_| Vec::new());
+    let rate = plant_rate_hz.map(|r| format!("publish_rate_hz:={r}"));
+    let wing_rate = plant_rate_hz.map(|r| format!("wing_sample_rate_hz:={r}"));
+    stand_set::spawn_set(&mut stand, &|n| match (n, &rate, &wing_rate) {
+        ("fly_plant", Some(r), _) | ("fly_estimator", _, Some(r)) => vec!["-p".into(), r.clone()],
+        _ => Vec::new(),
+    });
     wait_flying(&strokes, "the set to fly");
-    let pids: Vec<(&'static str, u32)> = NODES.iter().map(|n| (*n, stand.proc(n).pid())).collect();
+    let mut names: Vec<&'static str> = NODES.to_vec();
+    if recorder {
+        names.push("fly_recorder");
+    }
+    let pids: Vec<(&'static str, u32)> = names.iter().map(|n| (*n, stand.proc(n).pid())).collect();
     let t0 = Instant::now();
     let before: Vec<_> = pids
         .iter()
@@ -257,17 +281,47 @@ fn main() {
         window.as_secs_f64()
     );
 
-    let (rows, wall) = cpu_and_memory(window);
+    let only = std::env::var("STAND_BENCH_ONLY").unwrap_or_default();
+    let part = |p: &str| only.is_empty() || only.split(',').any(|x| x.trim() == p);
+    if part("cpu") {
+        let (rows, wall) = cpu_and_memory(window, false, None);
+        print_cpu(&rows, wall);
+    }
+    if part("recorder") {
+        let plant = stand_set::file_param_f64("fly_plant", "publish_rate_hz", 2000.0);
+        for (label, rate) in [
+            ("default rates", None),
+            ("wing_angle at 10 kHz", Some(10_000.0)),
+        ] {
+            println!(
+                "recorder on every topic, {label} (wing_angle {:.0} Hz):",
+                rate.unwrap_or(plant)
+            );
+            let (rows, wall) = cpu_and_memory(window, true, rate);
+            print_cpu(&rows, wall);
+        }
+    }
+    if part("latency") {
+        print_latency(window);
+    }
+    if part("rtf") {
+        print_rtf(window, factors);
+    }
+}
+
+fn print_cpu(rows: &[CpuRow], wall: f64) {
     println!("| node | CPU (% of one core) | RSS (MiB) |\n|---|---:|---:|");
     let mut total = 0.0;
     let mut total_rss = 0.0;
-    for r in &rows {
+    for r in rows {
         println!("| {} | {:.1} | {:.1} |", r.node, r.cpu_pct, r.rss_mib);
         total += r.cpu_pct;
         total_rss += r.rss_mib;
     }
     println!("| **total** | **{total:.1}** | {total_rss:.1} |\n(window {wall:.1} s)\n");
+}
 
+fn print_latency(window: Duration) {
     let l = loop_latency(window);
     println!(
         "loop latency torque sample -> drive output ({} of {} command changes matched):",
@@ -286,7 +340,9 @@ fn main() {
         quantile(&l.stand_ms, 0.99),
         l.unmatched
     );
+}
 
+fn print_rtf(window: Duration, factors: Vec<f64>) {
     println!("| real-time factor | late blocks | resyncs | drive rate (wall, samples/s) | valid strokes | sustained |\n|---:|---:|---:|---:|---:|---|");
     let mut best = None;
     for rtf in factors {
