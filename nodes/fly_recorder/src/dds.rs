@@ -38,49 +38,83 @@ pub fn dds_type_name(type_name: &str) -> Option<String> {
     }
 }
 
-/// Sequence-number gap bookkeeping per writer: how many samples never arrived.
+/// Sequence-number bookkeeping per writer: how many samples never arrived (gaps inside the
+/// received range) and how many it wrote before the first one received (before this reader
+/// was matched). Robust to reordering: a writer's first samples, repaired after a late join,
+/// can arrive after newer ones; the counts then shrink back as they come in.
 #[derive(Debug)]
 pub struct GapCounter<K> {
-    last: HashMap<K, i64>,
+    writers: HashMap<K, SeqRange>,
+}
+
+/// Lowest and highest sequence number received from one writer, and how many.
+#[derive(Debug, Clone, Copy)]
+struct SeqRange {
+    min: i64,
+    max: i64,
+    count: i64,
+}
+
+impl SeqRange {
+    fn gap(&self) -> i64 {
+        self.max - self.min + 1 - self.count
+    }
+    fn before(&self) -> i64 {
+        (self.min - 1).max(0)
+    }
 }
 
 impl<K> Default for GapCounter<K> {
     fn default() -> Self {
         GapCounter {
-            last: HashMap::new(),
+            writers: HashMap::new(),
         }
     }
 }
 
-/// What one sample's sequence number says about the samples before it.
+/// How one sample changes a writer's counts (negative when it fills a gap or arrives before
+/// the first one received).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SeqNews {
-    /// Samples skipped since this writer's previous one (lost on the way).
-    pub gap: u64,
-    /// For a writer's first sample: how many it wrote before it (sequence numbers start at 1),
-    /// i.e. before this reader was matched (volatile late join).
-    pub before_first: u64,
+    /// Change of the samples missing inside the received range (lost on the way, so far).
+    pub gap: i64,
+    /// Change of the samples written before the first received one (sequence numbers start
+    /// at 1), i.e. before this reader was matched (volatile late join).
+    pub before_first: i64,
 }
 
 impl<K: std::hash::Hash + Eq> GapCounter<K> {
-    /// Notes sample `seq` of `writer`; returns how many earlier ones were skipped.
-    pub fn observe(&mut self, writer: K, seq: i64) -> u64 {
+    /// Notes sample `seq` of `writer`; returns the change of its missing samples.
+    pub fn observe(&mut self, writer: K, seq: i64) -> i64 {
         self.observe_sample(writer, seq).gap
     }
 
-    /// Notes sample `seq` of `writer`: the gap since its previous sample, or for its first
-    /// sample the samples it wrote before.
+    /// Notes sample `seq` of `writer` (each sequence number once, as a reliable reader or a
+    /// best-effort one delivers them); returns how its counts change.
     pub fn observe_sample(&mut self, writer: K, seq: i64) -> SeqNews {
-        match self.last.insert(writer, seq) {
-            Some(prev) if seq > prev + 1 => SeqNews {
-                gap: (seq - prev - 1) as u64,
-                before_first: 0,
-            },
-            Some(_) => SeqNews::default(),
-            None => SeqNews {
-                gap: 0,
-                before_first: (seq - 1).max(0) as u64,
-            },
+        match self.writers.get_mut(&writer) {
+            None => {
+                let r = SeqRange {
+                    min: seq,
+                    max: seq,
+                    count: 1,
+                };
+                self.writers.insert(writer, r);
+                SeqNews {
+                    gap: 0,
+                    before_first: r.before(),
+                }
+            }
+            Some(r) => {
+                let (gap, before) = (r.gap(), r.before());
+                r.min = r.min.min(seq);
+                r.max = r.max.max(seq);
+                r.count += 1;
+                SeqNews {
+                    gap: r.gap() - gap,
+                    before_first: r.before() - before,
+                }
+            }
         }
     }
 }
@@ -282,12 +316,7 @@ async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, 
                     .source_timestamp()
                     .map_or(log_ns, |t| rtps_ticks_to_ns(t.to_ticks()));
                 let news = gaps.observe_sample(dcc.writer_guid, i64::from(dcc.sequence_number));
-                if news.gap > 0 {
-                    sink.count_dropped(news.gap);
-                }
-                if news.before_first > 0 {
-                    sink.count_before_match(news.before_first);
-                }
+                sink.adjust_missing(news.gap, news.before_first);
                 if sink.record(log_ns, publish_ns, dcc.sample.bytes).is_err() {
                     return;
                 }
@@ -803,6 +832,7 @@ mod tests {
         assert_eq!(g.observe([2; 16], 7), 0, "first sample of a writer");
         assert_eq!(g.observe([1; 16], 6), 3);
         assert_eq!(g.observe([2; 16], 8), 0);
+        assert_eq!(g.observe([1; 16], 4), -1, "a late sample fills the gap");
         let mut g = GapCounter::default();
         assert_eq!(
             g.observe_sample(1, 4),
@@ -815,6 +845,21 @@ mod tests {
         assert_eq!(g.observe_sample(1, 5), SeqNews::default());
         assert_eq!(g.observe_sample(2, 1), SeqNews::default());
         assert_eq!(g.observe_sample(1, 9).gap, 3);
+    }
+
+    #[test]
+    fn repaired_first_samples_arriving_late_are_not_counted_as_lost() {
+        // What a late-joining recorder saw of the drive: 10, 11, then the repaired 7, 8, 9.
+        let mut g = GapCounter::default();
+        let (mut gap, mut before) = (0, 0);
+        for seq in [10, 11, 7, 8, 9, 12, 13] {
+            let n = g.observe_sample(0u8, seq);
+            gap += n.gap;
+            before += n.before_first;
+        }
+        assert_eq!((gap, before), (0, 6));
+        let n = g.observe_sample(0u8, 15);
+        assert_eq!((gap + n.gap, before + n.before_first), (1, 6));
     }
 
     #[test]

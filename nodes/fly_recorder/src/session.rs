@@ -85,9 +85,20 @@ impl TopicSink {
         self.counters.dropped.fetch_add(n, Ordering::Relaxed);
     }
 
-    /// Counts `n` samples a writer published before the recorder was matched with it.
-    pub fn count_before_match(&self, n: u64) {
-        self.counters.before_match.fetch_add(n, Ordering::Relaxed);
+    /// Changes the dropped and before-match counts by signed amounts (a repaired sample that
+    /// arrives late fills a gap or moves the first received one back). The totals of a topic
+    /// never go below zero, so the wrapping two's-complement adds are exact.
+    pub fn adjust_missing(&self, dropped: i64, before_match: i64) {
+        if dropped != 0 {
+            self.counters
+                .dropped
+                .fetch_add(dropped as u64, Ordering::Relaxed);
+        }
+        if before_match != 0 {
+            self.counters
+                .before_match
+                .fetch_add(before_match as u64, Ordering::Relaxed);
+        }
     }
 
     /// This topic's counters.
