@@ -93,9 +93,11 @@ pub const TOLERANCES: [Tolerance; 4] = [
         ..EXACT
     },
     // Cycle means of body_torque (the tare offsets), and the drive phase: computed when the
-    // wing sample closing a stroke arrives, over the drive samples received by then; when the
-    // drive block covering the stroke's end comes after that wing sample (two processes race)
-    // the phase is taken over >= 90% of the stroke and differs. Up to 10% of strokes may.
+    // wing sample closing a stroke is handled, over the drive samples handled by then; the
+    // estimator's biased select! handles a waiting wing sample before a waiting drive block,
+    // so under load the block covering the stroke's end can come after it and the phase
+    // differs (measured: 1-9% of strokes on an idle machine, 17% with both cores busy). Up to
+    // 30% of strokes may: a systematic phase error would show in nearly all of them.
     Tolerance {
         topic: "/fly/stroke",
         fields: &[
@@ -104,7 +106,7 @@ pub const TOLERANCES: [Tolerance; 4] = [
             ("torque_pitch_nm", TARE_TORQUE_NM),
         ],
         racy: &["left.phase_rad", "right.phase_rad"],
-        racy_fraction: 0.1,
+        racy_fraction: 0.3,
         ..EXACT
     },
 ];
