@@ -55,6 +55,10 @@ pub struct Config {
     /// Longest wait for the torque stream to pass a cycle's end, in wing-stream time [s];
     /// after it the cycle is emitted with what torque it has (NaN if under 90 % covered).
     pub torque_wait_s: f64,
+    /// Drive samples will be fed ([`Estimator::push_drive`]): a cycle then also waits (up to
+    /// `torque_wait_s`) for the drive stream to pass its end, so its phase is relative to the
+    /// drive however late the drive's messages arrive.
+    pub wait_for_drive: bool,
 }
 
 impl Default for Config {
@@ -71,6 +75,7 @@ impl Default for Config {
             max_missing_fraction: 0.2,
             reorder_depth: 4,
             torque_wait_s: 0.1,
+            wait_for_drive: false,
         }
     }
 }
@@ -647,7 +652,6 @@ impl Estimator {
             .count();
         let expected = (period * self.cfg.wing_sample_rate_hz).round() as usize;
         let missing = expected.saturating_sub(used);
-        let drive_phase = self.fundamental_phase(&self.drive, t0, t1);
         let mut fits_ok = true;
         let mut wing = |w: Wing| {
             let pts: Vec<(f64, f64)> = self
@@ -685,12 +689,8 @@ impl Estimator {
                 })
             };
             let (max_rad, min_rad) = (extreme(true), extreme(false));
-            let phase = self.fundamental_phase(&pts, t0, t1);
-            let phase_rad = match (phase, drive_phase) {
-                (Some(p), Some(d)) => wrap(p - d),
-                (Some(p), None) => p,
-                _ => f64::NAN,
-            };
+            // Relative to the cycle start here; made relative to the drive on release.
+            let phase_rad = self.fundamental_phase(&pts, t0, t1).unwrap_or(f64::NAN);
             WingStroke {
                 max_rad,
                 min_rad,
@@ -718,7 +718,7 @@ impl Estimator {
             samples_used: u32::try_from(used).unwrap_or(u32::MAX),
             samples_missing: u32::try_from(missing).unwrap_or(u32::MAX),
             valid,
-            phase_from_drive: drive_phase.is_some(),
+            phase_from_drive: false,
         };
         (est, sound)
     }
@@ -731,15 +731,20 @@ impl Estimator {
         (covered > 0.9 * (t1 - t0)).then(|| b.atan2(a))
     }
 
-    /// Emits pending cycles whose torque window is complete (all of them if `all`).
+    /// Emits pending cycles whose torque window, and drive window once drive samples are fed,
+    /// are complete (all of them if `all`). Waiting for both makes the output a function of the
+    /// sample streams alone, not of the order in which the streams' messages arrive.
     fn release(&mut self, out: &mut Vec<StrokeEstimate>, all: bool) {
         let torque_end = self.torque.last().map(|s| s.stamp_s);
+        let drive_end = self.drive.last().map(|s| s.0);
         while let Some(p) = self.pending.front() {
             let end = p.est.stamp_s;
             let waited = self
                 .released_s
                 .is_some_and(|t| t - end > self.cfg.torque_wait_s);
-            let ready = all || waited || torque_end.is_none_or(|t| t >= end);
+            let torque_done = torque_end.is_none_or(|t| t >= end);
+            let drive_done = !self.cfg.wait_for_drive || drive_end.is_some_and(|t| t >= end);
+            let ready = all || waited || (torque_done && drive_done);
             if !ready {
                 break;
             }
@@ -747,6 +752,11 @@ impl Estimator {
                 break;
             };
             let (t0, t1) = (est.cycle_start_s, est.stamp_s);
+            if let Some(d) = self.fundamental_phase(&self.drive, t0, t1) {
+                est.left.phase_rad = wrap(est.left.phase_rad - d);
+                est.right.phase_rad = wrap(est.right.phase_rad - d);
+                est.phase_from_drive = true;
+            }
             let mean = |f: fn(&TorqueSample) -> f64| {
                 let pts: Vec<(f64, f64)> = self.torque.iter().map(|s| (s.stamp_s, f(s))).collect();
                 let (sum, covered) = integrate(&pts, t0, t1, |_, v| v);

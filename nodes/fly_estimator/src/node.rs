@@ -153,6 +153,7 @@ impl Settings {
             max_missing_fraction: p.f64("max_missing_fraction")?,
             reorder_depth: p.i64("reorder_depth")? as usize,
             torque_wait_s: p.f64("torque_wait_s")?,
+            wait_for_drive: p.bool("phase_from_drive")?,
         };
         estimator.validate()?;
         Ok(Settings {

@@ -372,6 +372,67 @@ fn phase_is_relative_to_the_drive_when_drive_samples_are_fed() {
     }
 }
 
+/// Wing samples at 2 kHz, torque at 1 kHz and drive blocks of 100 samples at 10 kHz, the drive
+/// blocks delivered `drive_lag_blocks` blocks late (a busy node reads its wing stream first).
+fn run_streams(drive_lag_blocks: usize) -> Vec<StrokeEstimate> {
+    let f = 80.0;
+    let cfg = Config {
+        wait_for_drive: true,
+        ..Config::default()
+    };
+    let mut est = Estimator::new(cfg).unwrap();
+    let mut out = Vec::new();
+    let drive = |t: f64| 300e-6 * (TAU * f * t + 0.5).sin();
+    let blocks = 100;
+    for k in 0..blocks + drive_lag_blocks {
+        if k >= drive_lag_blocks {
+            let b = k - drive_lag_blocks;
+            for i in 0..100 {
+                let t = (b * 100 + i) as f64 / 10_000.0;
+                est.push_drive(t, drive(t));
+            }
+        }
+        if k >= blocks {
+            continue;
+        }
+        for i in 0..20 {
+            let t = (k * 20 + i) as f64 / FS;
+            let (l, r) = angles(f, t);
+            let w = WingSample {
+                stamp_s: t,
+                left_rad: l,
+                right_rad: r,
+            };
+            est.push_wing(w, &mut out).unwrap();
+            if i % 2 == 0 {
+                let torque = TorqueSample {
+                    stamp_s: t,
+                    torque_yaw_nm: 1e-6 * l,
+                    torque_pitch_nm: -0.5e-6 * r,
+                    lift_n: 1e-3,
+                };
+                est.push_torque(torque, &mut out).unwrap();
+            }
+        }
+    }
+    est.flush(&mut out);
+    out
+}
+
+#[test]
+fn output_does_not_depend_on_when_the_drive_blocks_arrive() {
+    let prompt = run_streams(0);
+    assert!(prompt.iter().filter(|e| e.phase_from_drive).count() > 70);
+    for lag in [1, 3] {
+        let late = run_streams(lag);
+        assert_eq!(late.len(), prompt.len(), "lag {lag}");
+        for (a, b) in prompt.iter().zip(&late) {
+            // Bit for bit (Debug prints NaN as NaN, so NaN fields compare too).
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "lag {lag} blocks");
+        }
+    }
+}
+
 #[test]
 fn model_trajectory_matches_the_model_cycle_statistics() {
     let p = fly_model::FlyParams::paper();
