@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2212346466
+    nanoseconds: 2209492795
   starting_time:
-    nanoseconds_since_epoch: 1797166371274666504
-  message_count: 12062
+    nanoseconds_since_epoch: 1797169993726766349
+  message_count: 12022
   topics_with_message_count:
   - topic_metadata:
       name: /fly/drive/command
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0de7684101a0ddbb3819cd93aeac48d9fb2ae25a2c3a0f693e5203934ae646b7
-    message_count: 160
+    message_count: 166
   - topic_metadata:
       name: /fly/actuator_setpoint
       type: fly_msgs/msg/DriveCommand
@@ -71,7 +71,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_7c507105c91d4ace4fb9deb4ef2a93b2b88ec84f87252ae953184b543dabb2b9
+      type_description_hash: RIHS01_522ef23b134fa0958d3fed21c643c5ceb19c945b79af3e84b6085886473de226
     message_count: 222
   - topic_metadata:
       name: /fly/drive/state
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 4440
+    message_count: 4420
   - topic_metadata:
       name: /fly/wing_forces
       type: fly_msgs/msg/WingForces
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6d942bfd32283bafa063d65bb56f7c6afd96af7f7477b265d9efff4871537c38
-    message_count: 4440
+    message_count: 4420
   - topic_metadata:
       name: /fly/body_torque
       type: geometry_msgs/msg/WrenchStamped
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 2219
+    message_count: 2209
   - topic_metadata:
       name: /fly/torque_sensor/status
       type: fly_msgs/msg/TorqueSensorStatus
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a2a3c1da2f6bcc097eb13f0d660ffaf81cebe4449353c94dcd1dec15ce28526f
-    message_count: 143
+    message_count: 144
   - topic_metadata:
       name: /fly/torque_setpoint
       type: geometry_msgs/msg/Vector3Stamped
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0f2a06051b3b636e6c076a84a20565775078de506f1e1c71e1c3758f8a9836b9
-    message_count: 127
+    message_count: 130
   - topic_metadata:
       name: /fly/experiment/event
       type: fly_msgs/msg/ExperimentEvent
@@ -366,12 +366,28 @@ rosbag2_bagfile_information:
   files:
   - path: yaw_step_closed_loop_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797166371274666504
+      nanoseconds_since_epoch: 1797169993726766349
     duration:
-      nanoseconds: 2212346466
-    message_count: 12062
+      nanoseconds: 2209492795
+    message_count: 12022
   custom_data:
-    command_line: /work/target-golden/debug/fly_recorder -o /tmp/g1/yaw_step_closed_loop/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
+    before_match /clock: '8'
+    before_match /diagnostics: '5'
+    before_match /fly/actuator_setpoint: '0'
+    before_match /fly/body_torque: '0'
+    before_match /fly/controller/status: '0'
+    before_match /fly/drive/command: '11'
+    before_match /fly/drive/samples: '8'
+    before_match /fly/drive/state: '2'
+    before_match /fly/experiment/event: '0'
+    before_match /fly/stroke: '0'
+    before_match /fly/torque_sensor/status: '2'
+    before_match /fly/torque_sensor/tare: '0'
+    before_match /fly/torque_setpoint: '0'
+    before_match /fly/wing_angle: '0'
+    before_match /fly/wing_forces: '0'
+    before_match /rosout: '0'
+    command_line: /work/target-golden/debug/fly_recorder -o /tmp/flystand-bless-4924/yaw_step_closed_loop/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
     dropped /clock: '0'
     dropped /diagnostics: '0'
     dropped /fly/actuator_setpoint: '0'
@@ -392,18 +408,18 @@ rosbag2_bagfile_information:
     received /clock: '222'
     received /diagnostics: '9'
     received /fly/actuator_setpoint: '1'
-    received /fly/body_torque: '2219'
-    received /fly/controller/status: '127'
-    received /fly/drive/command: '160'
+    received /fly/body_torque: '2209'
+    received /fly/controller/status: '130'
+    received /fly/drive/command: '166'
     received /fly/drive/samples: '222'
     received /fly/drive/state: '45'
     received /fly/experiment/event: '8'
-    received /fly/stroke: '143'
+    received /fly/stroke: '144'
     received /fly/torque_sensor/status: '22'
     received /fly/torque_sensor/tare: '1'
     received /fly/torque_setpoint: '2'
-    received /fly/wing_angle: '4440'
-    received /fly/wing_forces: '4440'
+    received /fly/wing_angle: '4420'
+    received /fly/wing_forces: '4420'
     received /rosout: '1'
     recorder_node: /fly/fly_recorder
   ros_distro: jazzy

@@ -8,8 +8,10 @@ float64 sample_rate_hz
 # Index of the block's first sample since the drive started (gapless across blocks).
 uint64 first_index
 # drive/command messages the drive handled (accepted + rejected) before this block's first
-# sample: a replay applies the recorded commands up to this count before the block.
+# sample, and the header stamp of the last of them (zero before the first): a replay of a
+# recording applies the recorded commands up to that one before this block.
 uint64 commands_received
+builtin_interfaces/Time last_command_stamp
 # Power actuator commanded unloaded displacement [m], one per sample.
 float64[] delta1_m
 # Left control actuator displacement [m], one per sample.

@@ -304,8 +304,8 @@ fn bless(
             };
             // The new recording must replay through the current cores, or it is no golden bag.
             let fresh = replay::check(&recorded, &setup, &Overrides::default())?;
+            print!("{fresh}");
             if !fresh.passed() {
-                print!("{fresh}");
                 bail!(
                     "{}: the new recording does not replay through the current cores; not blessed",
                     g.name
@@ -313,12 +313,15 @@ fn bless(
             }
             if golden.join("metadata.yaml").is_file() {
                 // What the code change did: the current golden's inputs through the new cores.
-                let old = replay::check(&golden, &setup, &Overrides::default())?;
                 println!(
                     "{}: the current golden replayed through the current cores:",
                     g.name
                 );
-                print!("{old}");
+                match replay::check(&golden, &setup, &Overrides::default()) {
+                    Ok(old) => print!("{old}"),
+                    // E.g. a message definition changed: that is the change being blessed.
+                    Err(e) => println!("  cannot be replayed by the current code: {e}"),
+                }
                 println!("{}: message by message against the current golden:", g.name);
                 print!("{}", fly_recorder::bless::diff(&golden, &recorded)?);
             } else {

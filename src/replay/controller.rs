@@ -99,13 +99,14 @@ fn map_file_of(setup: &Setup, source: &str) -> Option<std::path::PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// Replays the controller processes and adds their checks to `report`.
+/// Replays the controller processes and adds their checks to `report`; returns each process's
+/// distinct commands in order (what the drive's replay takes for commands the bag lacks).
 pub fn replay(
     rec: &Recording,
     setup: &Setup,
     overrides: &Overrides,
     report: &mut Report,
-) -> Result<(), ReplayError> {
+) -> Result<Vec<Vec<DriveCommand>>, ReplayError> {
     let name = node::NODE_NAME;
     let status_topic = setup.topic(&topics::CONTROLLER_STATUS);
     let command_topic = setup.topic(&topics::DRIVE_COMMAND);
@@ -123,6 +124,12 @@ pub fn replay(
     let inputs = [sp_topic.clone(), stroke_topic.clone(), act_topic.clone()];
     let all = rec.inputs(&inputs);
     let mut from_log_ns = 0u64;
+    let by_stamp: std::collections::HashMap<i64, &[u8]> = recorded
+        .iter()
+        .map(|(m, st)| (st.header.stamp.to_nanos(), m.data.as_slice()))
+        .collect();
+    let mut reordered = 0usize;
+    let mut starts = Vec::new();
     for (k, p) in procs.iter().enumerate() {
         let file = map_file_of(setup, &p.map_source);
         if file.is_none() && !p.map_source.starts_with("model ") {
@@ -146,8 +153,7 @@ pub fn replay(
                 }
             },
         };
-        let mut ctl =
-            Controller::new(s.controller.clone(), map).map_err(|e| params_error(name, e))?;
+        let ctl = Controller::new(s.controller.clone(), map).map_err(|e| params_error(name, e))?;
         // Strokes by stamp: from the one this process first answered to the one it last
         // answered (the last process: to the end). Other inputs by log time: after the previous
         // process's last status, up to this one's last status.
@@ -160,56 +166,87 @@ pub fn replay(
         } else {
             (i64::MAX, u64::MAX)
         };
-        let mut open_loop: Option<DriveCommand> = None;
-        let mut emit = |ctl: &Controller, open_loop: &Option<DriveCommand>, log_index: usize| {
-            let stamp = fly_msgs::builtin_interfaces::Time::default();
-            let m = match ctl.config().mode {
-                Mode::OpenLoop => open_loop
-                    .as_ref()
-                    .map(|sp| node::open_loop_command(sp, &ctl.command(), stamp)),
-                _ => Some(node::closed_loop_command(ctl.map(), &ctl.command(), stamp)),
-            };
-            if let Some(m) = m {
-                if out_commands
-                    .last()
-                    .is_none_or(|(l, _)| !same_command(l, &m))
-                {
-                    out_commands.push((m, log_index));
-                }
-            }
-        };
-        emit(&ctl, &open_loop, 0);
+        // This process's events: strokes by stamp, other inputs by log time.
+        let mut events = Vec::new();
         for (i, m) in all.iter().enumerate() {
-            let is_stroke = *m.topic == *stroke_topic;
-            if !is_stroke && (m.log_time_ns <= from_log_ns || m.log_time_ns > until_ns) {
-                continue;
-            }
-            if *m.topic == *sp_topic {
-                let _ = ctl.set_setpoint(node::setpoint_of(&decode::<Vector3Stamped>(m, i)?));
-            } else if *m.topic == *stroke_topic {
+            if *m.topic == *stroke_topic {
                 let st = decode::<StrokeEstimate>(m, i)?;
                 let t = st.header.stamp.to_nanos();
-                if t < first_stroke_ns || t > last_stroke_ns {
-                    continue;
+                if t >= first_stroke_ns && t <= last_stroke_ns {
+                    events.push(Event::Stroke(st));
                 }
-                let _ = ctl.update(&node::measurement_of(&st));
-                let msg = node::status_msg(&ctl, st.header.stamp.clone(), 0);
-                out_status.push(Replayed::of(&msg.header.stamp, &msg));
-            } else {
-                if ctl.config().mode != Mode::OpenLoop {
-                    continue;
-                }
-                let a = decode::<DriveCommand>(m, i)?;
-                let acc = open_loop.get_or_insert_with(DriveCommand::default);
-                node::merge_setpoint(acc, &a);
-                let cmd = Command {
-                    delta2_m: acc.delta2_m,
-                    delta3_m: acc.delta3_m,
-                    offset_m: acc.power_offset_m,
-                };
-                let _ = ctl.forward(&cmd);
+            } else if m.log_time_ns > from_log_ns && m.log_time_ns <= until_ns {
+                events.push(if *m.topic == *sp_topic {
+                    Event::Setpoint(decode::<Vector3Stamped>(m, i)?)
+                } else {
+                    Event::Actuator(decode::<DriveCommand>(m, i)?)
+                });
             }
-            emit(&ctl, &open_loop, i);
+        }
+        let mut state = Shell {
+            ctl,
+            open_loop: None,
+        };
+        starts.push(out_commands.len());
+        let mut commands = Commands(&mut out_commands);
+        commands.emit(&state);
+        let mut groups = events.split_inclusive(|e| matches!(e, Event::Stroke(_)));
+        // Inputs logged since the previous stroke: before this stroke, unless the recorded
+        // status says the controller handled them after it, or handled the next ones before it.
+        let mut pending: Vec<Event> = Vec::new();
+        let mut next = groups.next();
+        while let Some(group) = next {
+            next = groups.next();
+            let (stroke, inputs) = match group.split_last() {
+                Some((Event::Stroke(st), inputs)) => (Some(st), inputs),
+                _ => (None, group),
+            };
+            pending.extend(inputs.iter().cloned());
+            let Some(st) = stroke else { break };
+            let after: Vec<Event> = match next {
+                Some(g) => g
+                    .iter()
+                    .take_while(|e| !matches!(e, Event::Stroke(_)))
+                    .cloned()
+                    .collect(),
+                None => Vec::new(),
+            };
+            let want = by_stamp.get(&st.header.stamp.to_nanos());
+            let matches = |order: Order| {
+                let mut probe = state.clone();
+                probe.run(order, &pending, &after, st, &mut Commands(&mut Vec::new()));
+                want.is_some_and(|w| {
+                    let msg = node::status_msg(&probe.ctl, st.header.stamp.clone(), 0);
+                    let d = fly_msgs::cdr::encode(&msg).unwrap_or_default();
+                    compare_fields(ControllerStatus::TYPE_NAME, w, &d, 0.0, &[]).matches()
+                })
+            };
+            let order = [Order::Logged, Order::InputsLater, Order::NextEarlier]
+                .into_iter()
+                .find(|&o| match o {
+                    Order::Logged => matches(o),
+                    Order::InputsLater => !pending.is_empty() && matches(o),
+                    Order::NextEarlier => !after.is_empty() && matches(o),
+                })
+                .unwrap_or(Order::Logged);
+            if order != Order::Logged {
+                reordered += 1;
+            }
+            state.run(order, &pending, &after, st, &mut commands);
+            let msg = node::status_msg(&state.ctl, st.header.stamp.clone(), 0);
+            out_status.push(Replayed::of(&msg.header.stamp, &msg));
+            pending = match order {
+                Order::Logged => Vec::new(),
+                Order::InputsLater => std::mem::take(&mut pending),
+                Order::NextEarlier => {
+                    // The next group's inputs are spent: drop them from it.
+                    next = next.map(|g| &g[after.len().min(g.len())..]);
+                    Vec::new()
+                }
+            };
+        }
+        for e in &pending {
+            state.input(e, &mut commands);
         }
         from_log_ns = until_ns;
     }
@@ -223,9 +260,19 @@ pub fn replay(
         &[],
     ));
     let replayed: Vec<DriveCommand> = out_commands.into_iter().map(|(c, _)| c).collect();
+    starts.push(replayed.len());
+    let per_process: Vec<Vec<DriveCommand>> = starts
+        .windows(2)
+        .map(|w| replayed[w[0]..w[1]].to_vec())
+        .collect();
     report
         .checks
         .push(compare_commands(rec, &command_topic, &replayed)?);
+    if reordered > 0 {
+        report.notes.push(format!(
+            "{name}: {reordered} stroke(s) handled with a setpoint on the other side of it than logged (as their recorded status shows)"
+        ));
+    }
     if procs.len() > 1 {
         report.notes.push(format!(
             "{name}: {} controller processes replayed ({})",
@@ -233,11 +280,116 @@ pub fn replay(
             procs.iter().map(|p| p.mode).collect::<Vec<_>>().join(", ")
         ));
     }
-    Ok(())
+    Ok(per_process)
+}
+
+/// One input of a controller process.
+#[derive(Debug, Clone)]
+enum Event {
+    Stroke(StrokeEstimate),
+    Setpoint(Vector3Stamped),
+    Actuator(DriveCommand),
+}
+
+/// Where the inputs logged around a stroke were handled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Order {
+    /// As logged: the inputs since the previous stroke before it.
+    Logged,
+    /// Those inputs after the stroke.
+    InputsLater,
+    /// Also the inputs logged before the next stroke, before this one.
+    NextEarlier,
+}
+
+/// The distinct commands the process would send (its keep-alive repeats the latest).
+struct Commands<'a>(&'a mut Vec<(DriveCommand, usize)>);
+
+impl Commands<'_> {
+    fn emit(&mut self, s: &Shell) {
+        let stamp = fly_msgs::builtin_interfaces::Time::default();
+        let m = match s.ctl.config().mode {
+            Mode::OpenLoop => s
+                .open_loop
+                .as_ref()
+                .map(|sp| node::open_loop_command(sp, &s.ctl.command(), stamp)),
+            _ => Some(node::closed_loop_command(
+                s.ctl.map(),
+                &s.ctl.command(),
+                stamp,
+            )),
+        };
+        if let Some(m) = m {
+            if self.0.last().is_none_or(|(l, _)| !same_command(l, &m)) {
+                self.0.push((m, 0));
+            }
+        }
+    }
+}
+
+/// What the shell's `run` loop keeps: the core and the accumulated open-loop setpoint.
+#[derive(Debug, Clone)]
+struct Shell {
+    ctl: Controller,
+    open_loop: Option<DriveCommand>,
+}
+
+impl Shell {
+    /// The shell's handling of a setpoint or an actuator setpoint.
+    fn input(&mut self, e: &Event, out: &mut Commands) {
+        match e {
+            Event::Setpoint(m) => {
+                let _ = self.ctl.set_setpoint(node::setpoint_of(m));
+            }
+            Event::Actuator(m) => {
+                if self.ctl.config().mode != Mode::OpenLoop {
+                    return;
+                }
+                let acc = self.open_loop.get_or_insert_with(DriveCommand::default);
+                node::merge_setpoint(acc, m);
+                let cmd = Command {
+                    delta2_m: acc.delta2_m,
+                    delta3_m: acc.delta3_m,
+                    offset_m: acc.power_offset_m,
+                };
+                let _ = self.ctl.forward(&cmd);
+            }
+            Event::Stroke(st) => self.stroke(st),
+        }
+        out.emit(self);
+    }
+
+    fn stroke(&mut self, st: &StrokeEstimate) {
+        let _ = self.ctl.update(&node::measurement_of(st));
+    }
+
+    /// Handles the inputs around a stroke in `order`.
+    fn run(
+        &mut self,
+        order: Order,
+        pending: &[Event],
+        after: &[Event],
+        st: &StrokeEstimate,
+        out: &mut Commands,
+    ) {
+        let inputs_first = order != Order::InputsLater;
+        if inputs_first {
+            for e in pending {
+                self.input(e, out);
+            }
+        }
+        if order == Order::NextEarlier {
+            for e in after {
+                self.input(e, out);
+            }
+        }
+        self.stroke(st);
+        out.emit(self);
+    }
 }
 
 /// Same fields and values (header ignored).
-fn same_command(a: &DriveCommand, b: &DriveCommand) -> bool {
+pub fn same_command(a: &DriveCommand, b: &DriveCommand) -> bool {
     (
         a.fields,
         a.power_frequency_hz.to_bits(),

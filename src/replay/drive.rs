@@ -1,8 +1,17 @@
 //! fly_drive: the recorded `drive/command` messages applied to the drive core before the block
-//! whose `commands_received` first counts them, exactly as the shell applies them (at stand
-//! time `next_index / sample_rate_hz`); `drive/samples` and `drive/state` (the shell's
-//! publishing rule: every `state_rate_hz` of stand time and on a state change) compared bit for
-//! bit.
+//! whose `commands_received` and `last_command_stamp` first count them, exactly as the shell
+//! applies them (at stand time `next_index / sample_rate_hz`); `drive/samples` and
+//! `drive/state` (the shell's publishing rule: every `state_rate_hz` of stand time and on a
+//! state change) compared bit for bit.
+//!
+//! The drive and the recorder each join a new controller process's command stream when
+//! discovery matches them, so either may lack its first few commands. Between two blocks the
+//! drive handled `commands_received` more commands, the last stamped `last_command_stamp`; the
+//! bag's commands stamped up to that one are used, the earliest dropped if the bag has more
+//! (the drive joined later), or, if it has fewer (the recorder joined later), the missing ones
+//! taken as the controller replay's command before the next recorded one in the same process
+//! (a new process sends its first command until its first stroke changes it). The bit-for-bit
+//! comparison then checks the guess.
 
 use fly_drive::core::{Drive, SampleBlock};
 use fly_drive::node::{self, Settings};
@@ -25,12 +34,14 @@ pub fn settings(setup: &Setup, overrides: &Overrides) -> Result<Settings, Replay
 }
 
 /// Replays the drive and adds its checks to `report`; returns the replayed blocks (from sample
-/// 0, so also those the bag lacks).
+/// 0, so also those the bag lacks). `processes`: each controller process's distinct commands
+/// from its replay ([`super::controller::replay`]).
 pub fn replay(
     rec: &Recording,
     setup: &Setup,
     overrides: &Overrides,
     report: &mut Report,
+    processes: &[Vec<DriveCommand>],
 ) -> Result<Vec<ActuatorSamples>, ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
@@ -59,26 +70,60 @@ pub fn replay(
     let (mut out_samples, mut out_states) = (Vec::new(), Vec::new());
     let mut replayed = Vec::new();
     let mut short_of_commands = None;
+    let mut last_stamp = fly_msgs::builtin_interfaces::Time::default();
+    let mut pos = 0usize;
+    let (mut padded, mut dropped) = (0u64, 0usize);
     for (_, b) in &blocks {
         // Blocks the bag lacks (none in a complete recording) are generated without commands.
         while drive.next_index() <= b.first_index {
-            if drive.next_index() == b.first_index {
-                while applied < b.commands_received {
-                    let Some(c) = commands.get(applied as usize) else {
-                        short_of_commands.get_or_insert((b.first_index, b.commands_received));
-                        break;
+            if drive.next_index() == b.first_index && b.commands_received > applied {
+                let delta = (b.commands_received - applied) as usize;
+                let last_ns = b.last_command_stamp.to_nanos();
+                let chosen: Vec<&DriveCommand> = if last_ns == 0 {
+                    // No stamp: the next `delta` recorded commands.
+                    let end = (pos + delta).min(commands.len());
+                    let v = commands[pos..end].iter().collect();
+                    pos = end;
+                    v
+                } else {
+                    let end = pos
+                        + commands[pos..].partition_point(|c| c.header.stamp.to_nanos() <= last_ns);
+                    let interval = &commands[pos..end];
+                    let v: Vec<&DriveCommand> = if interval.len() >= delta {
+                        dropped += interval.len() - delta;
+                        interval[interval.len() - delta..].iter().collect()
+                    } else {
+                        let fill = interval
+                            .first()
+                            .or(commands.get(end))
+                            .map(|next| before_in_process(processes, next));
+                        padded += (delta - interval.len()) as u64;
+                        fill.into_iter()
+                            .cycle()
+                            .take(delta - interval.len())
+                            .chain(interval)
+                            .collect()
                     };
+                    pos = end;
+                    v
+                };
+                if chosen.len() < delta {
+                    short_of_commands.get_or_insert((b.first_index, b.commands_received));
+                }
+                for c in chosen {
                     let now_s = drive.next_index() as f64 / fs;
                     // Rejected commands count too, as in the shell.
                     let _ = drive.apply_command(now_s, &node::command_from_msg(c));
-                    applied += 1;
                 }
+                // The two counters are the replay's inputs: carried over as recorded.
+                applied = b.commands_received;
+                last_stamp = b.last_command_stamp.clone();
             }
             let t0 = drive.next_index();
             drive
                 .step_block_into(t0 as f64 / fs, n, fs, &mut block)
                 .map_err(|e| params_error(name, e))?;
-            let msg = node::samples_msg(&block, applied);
+            let msg = node::samples_msg(&block, applied, &last_stamp);
             out_samples.push(Replayed::of(&msg.header.stamp, &msg));
             replayed.push(msg);
             let t1 = drive.next_index();
@@ -91,6 +136,11 @@ pub fn replay(
                 out_states.push(Replayed::of(&m.header.stamp, &m));
             }
         }
+    }
+    if padded > 0 || dropped > 0 {
+        report.notes.push(format!(
+            "{name}: {padded} command(s) the drive handled but the bag lacks taken from the controller replay; {dropped} recorded command(s) the drive never got left out"
+        ));
     }
     let mut c = compare_topic(
         rec,
@@ -119,4 +169,21 @@ pub fn replay(
         &[],
     ));
     Ok(replayed)
+}
+
+/// The command a controller process sent before `next`: its first one if `next` is it (or not
+/// found), else the distinct value before `next`.
+fn before_in_process<'a>(
+    processes: &'a [Vec<DriveCommand>],
+    next: &'a DriveCommand,
+) -> &'a DriveCommand {
+    for p in processes {
+        if let Some(i) = p
+            .iter()
+            .position(|c| super::controller::same_command(c, next))
+        {
+            return if i == 0 { next } else { &p[i - 1] };
+        }
+    }
+    next
 }

@@ -7,14 +7,9 @@
 //! from that very block by the plant, so the estimator (one hop from the drive, where the
 //! recorder is another) normally has the block first; the recorder may log it a little after.
 //!
-//! Not bit-for-bit reproducible from a bag: whether a cycle's drive block had reached the
-//! estimator when the cycle's last wing sample did. The shell's `select!` is biased toward
-//! `wing_angle`, so under load it may handle wing samples before a drive block that arrived
-//! with them; the cycle then has no (or a partial) drive phase and `phase_rad` falls back to the
-//! phase relative to the cycle start. The replay therefore also runs the estimator with each
-//! drive block held back by a quarter block up to three blocks ([`DRIVE_LAG_QUARTERS`]), and a recorded stroke that differs
-//! from the prompt replay counts as reproduced when one of those replays gives it bit for bit
-//! (the report counts them). Any other difference fails.
+//! (Since the estimator waits for the drive stream to pass a cycle's end before it takes the
+//! cycle's phase, the order of drive blocks and wing samples no longer changes its output; the
+//! order above is kept as the natural one.)
 
 use fly_estimator::node::{self, Settings, Stage};
 use fly_msgs::fly::{ActuatorSamples, StrokeEstimate};
@@ -24,14 +19,8 @@ use fly_msgs::topics;
 use fly_msgs::RosMessage;
 
 use super::{
-    compare_topic_with, decode, params_error, Overrides, Recording, ReplayError, Replayed, Report,
-    Setup,
+    compare_topic, decode, params_error, Overrides, Recording, ReplayError, Replayed, Report, Setup,
 };
-
-/// Lags of the alternate replays, in quarter drive blocks (1 to 12: a quarter block to three
-/// blocks): a block is fed only once the wing samples reached that far past its start. Three
-/// blocks late no drive sample of the cycle is there any more, so longer lags change nothing.
-pub const DRIVE_LAG_QUARTERS: u32 = 12;
 
 /// The estimator's settings as the recording's parameter file gives them.
 pub fn settings(setup: &Setup, overrides: &Overrides) -> Result<Settings, ReplayError> {
@@ -59,85 +48,54 @@ pub fn replay(
         inputs.push(samples.clone());
     }
     let merged = rec.inputs(&inputs);
-    let block_ns = rec
-        .inputs_of::<ActuatorSamples>(&samples)?
-        .first()
-        .map_or(0, |(_, b)| {
-            (b.delta1_m.len() as f64 / b.sample_rate_hz.max(1.0) * 1e9).round() as i64
-        });
-    let run = |lag_ns: i64| -> Result<Vec<Replayed>, ReplayError> {
-        let mut stage = Stage::new(s.estimator.clone()).map_err(|e| params_error(name, e))?;
-        let mut out = Vec::new();
-        for (i, m) in causal(merged.clone(), &samples, lag_ns)
-            .into_iter()
-            .enumerate()
-        {
-            if *m.topic == *angle {
-                // A message without the joints is counted and skipped by the shell too.
-                if let Ok(w) = node::wing_sample(&decode::<JointState>(m, i)?) {
-                    let _ = stage.wing(w);
-                }
-            } else if *m.topic == *torque {
-                let _ = stage.torque(node::torque_sample(&decode::<WrenchStamped>(m, i)?));
-            } else {
-                stage.drive(&decode::<ActuatorSamples>(m, i)?);
+    let mut stage = Stage::new(s.estimator.clone()).map_err(|e| params_error(name, e))?;
+    let mut out = Vec::new();
+    for (i, m) in causal(merged, &samples).into_iter().enumerate() {
+        if *m.topic == *angle {
+            // A message without the joints is counted and skipped by the shell too.
+            if let Ok(w) = node::wing_sample(&decode::<JointState>(m, i)?) {
+                let _ = stage.wing(w);
             }
-            for e in stage.out.drain(..) {
-                let msg = node::stroke_msg(&e);
-                out.push(Replayed::of(&msg.header.stamp, &msg));
-            }
+        } else if *m.topic == *torque {
+            let _ = stage.torque(node::torque_sample(&decode::<WrenchStamped>(m, i)?));
+        } else {
+            stage.drive(&decode::<ActuatorSamples>(m, i)?);
         }
-        Ok(out)
-    };
-    let prompt = run(0)?;
-    let lagged = if s.phase_from_drive {
-        (1..=DRIVE_LAG_QUARTERS)
-            .map(|k| run(i64::from(k) * block_ns / 4))
-            .collect::<Result<Vec<_>, _>>()?
-    } else {
-        Vec::new()
-    };
-    let (mut c, by_lag) = compare_topic_with(
+        for e in stage.out.drain(..) {
+            let msg = node::stroke_msg(&e);
+            out.push(Replayed::of(&msg.header.stamp, &msg));
+        }
+    }
+    report.checks.push(compare_topic(
         rec,
         name,
         &setup.topic(&topics::STROKE),
         StrokeEstimate::TYPE_NAME,
-        &prompt,
-        &lagged,
+        &out,
         0.0,
         &[],
-    );
-    if by_lag.iter().any(|&n| n > 0) {
-        c.note = Some(format!(
-            "{} stroke(s) reproduced only with the drive block arriving late (per quarter block of lag: {:?})",
-            by_lag.iter().sum::<usize>(),
-            by_lag
-        ));
-    }
-    report.checks.push(c);
+    ));
     Ok(())
 }
 
 /// Moves each message of `leader` (in its own order) before the first other message stamped at
-/// or after its stamp plus `lag_ns`.
+/// or after its stamp.
 fn causal<'a>(
     merged: Vec<&'a fly_recorder::BagMessage>,
     leader: &str,
-    lag_ns: i64,
 ) -> Vec<&'a fly_recorder::BagMessage> {
     let stamp =
         |m: &fly_recorder::BagMessage| super::stamp_ns(&m.type_name, &m.data).unwrap_or(i64::MIN);
     let lead: Vec<(&fly_recorder::BagMessage, i64)> = merged
         .iter()
         .filter(|m| *m.topic == *leader)
-        .map(|m| (*m, stamp(m).saturating_add(lag_ns)))
+        .map(|m| (*m, stamp(m)))
         .collect();
     let (mut next, mut slot) = (0usize, 0usize);
     let mut out = Vec::with_capacity(merged.len());
     for m in merged {
         if *m.topic == *leader {
-            // With a lag, a block is held until the samples pass it (never before its slot).
-            if slot >= next && lag_ns == 0 {
+            if slot >= next {
                 out.push(lead[slot].0);
                 next = slot + 1;
             }
@@ -151,6 +109,5 @@ fn causal<'a>(
             out.push(m);
         }
     }
-    out.extend(lead[next..].iter().map(|(m, _)| *m));
     out
 }

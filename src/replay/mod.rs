@@ -317,35 +317,6 @@ pub fn compare_topic(
     tolerance: f64,
     skip: &[&str],
 ) -> TopicCheck {
-    compare_topic_with(rec, node, topic, type_name, replayed, &[], tolerance, skip).0
-}
-
-/// [`compare_topic`], where a recorded message that differs from its `replayed` partner also
-/// counts as reproduced when it equals, bit for bit, the message of the same stamp in one of
-/// `alternates` (replays of the same inputs in another legitimate delivery order). Also returns
-/// how many recorded messages each alternate reproduced.
-#[allow(clippy::too_many_arguments)]
-pub fn compare_topic_with(
-    rec: &Recording,
-    node: &str,
-    topic: &str,
-    type_name: &str,
-    replayed: &[Replayed],
-    alternates: &[Vec<Replayed>],
-    tolerance: f64,
-    skip: &[&str],
-) -> (TopicCheck, Vec<usize>) {
-    let alt_maps: Vec<HashMap<i64, Vec<&Replayed>>> = alternates
-        .iter()
-        .map(|a| {
-            let mut m: HashMap<i64, Vec<&Replayed>> = HashMap::new();
-            for r in a {
-                m.entry(r.stamp_ns).or_default().push(r);
-            }
-            m
-        })
-        .collect();
-    let mut by_alternate = vec![0usize; alternates.len()];
     let recorded: Vec<&BagMessage> = rec.messages.iter().filter(|m| &*m.topic == topic).collect();
     let mut c = TopicCheck::new(node, topic, tolerance);
     c.recorded = recorded.len();
@@ -385,14 +356,6 @@ pub fn compare_topic_with(
             c.identical += 1;
             continue;
         }
-        if let Some(a) = alt_maps
-            .iter()
-            .position(|m| same_as_any(m, r.stamp_ns, type_name, &g.data, skip))
-        {
-            by_alternate[a] += 1;
-            c.identical += 1;
-            continue;
-        }
         c.max_abs_diff = c.max_abs_diff.max(cmp.max_abs_diff);
         if let Some((field, golden, replayed)) = cmp.first {
             c.mismatches += 1;
@@ -415,23 +378,7 @@ pub fn compare_topic_with(
         }
     }
     c.dropped = rec.dropped(topic);
-    (c, by_alternate)
-}
-
-/// Some replayed message of `stamp` in `m` equals `data` in every field.
-fn same_as_any(
-    m: &HashMap<i64, Vec<&Replayed>>,
-    stamp: i64,
-    type_name: &str,
-    data: &[u8],
-    skip: &[&str],
-) -> bool {
-    m.get(&stamp).is_some_and(|v| {
-        v.iter().any(|r| {
-            let c = compare_fields(type_name, data, &r.data, 0.0, skip);
-            c.matches() && c.max_abs_diff == 0.0
-        })
-    })
+    c
 }
 
 /// Recorded messages compared when a node's start is located ([`find_start`]).
@@ -598,11 +545,19 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
         checks: Vec::new(),
         notes: Vec::new(),
     };
-    let blocks = drive::replay(&rec, setup, overrides, &mut report)?;
+    // The controller first: its commands fill in those the bag lacks for the drive.
+    let mut ctl = Report {
+        bag: dir.to_path_buf(),
+        checks: Vec::new(),
+        notes: Vec::new(),
+    };
+    let commands = controller::replay(&rec, setup, overrides, &mut ctl)?;
+    let blocks = drive::replay(&rec, setup, overrides, &mut report, &commands)?;
     let forces = plant::replay(&rec, setup, overrides, &mut report, &blocks)?;
     sensor::replay(&rec, setup, overrides, &mut report, &forces)?;
     estimator::replay(&rec, setup, overrides, &mut report)?;
-    controller::replay(&rec, setup, overrides, &mut report)?;
+    report.checks.extend(ctl.checks);
+    report.notes.extend(ctl.notes);
     Ok(report)
 }
 

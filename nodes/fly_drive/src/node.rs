@@ -294,8 +294,13 @@ pub fn command_from_msg(m: &DriveCommandMsg) -> DriveCommand {
 }
 
 /// `drive/samples` message of a block; `commands_received` counts the drive/command messages
-/// handled (accepted + rejected) before the block's first sample.
-pub fn samples_msg(b: &SampleBlock, commands_received: u64) -> ActuatorSamples {
+/// handled (accepted + rejected) before the block's first sample, `last_command_stamp` is the
+/// header stamp of the last of them.
+pub fn samples_msg(
+    b: &SampleBlock,
+    commands_received: u64,
+    last_command_stamp: &Time,
+) -> ActuatorSamples {
     ActuatorSamples {
         header: Header {
             stamp: stand_time(b.first_index, b.sample_rate_hz),
@@ -304,6 +309,7 @@ pub fn samples_msg(b: &SampleBlock, commands_received: u64) -> ActuatorSamples {
         sample_rate_hz: b.sample_rate_hz,
         first_index: b.first_index,
         commands_received,
+        last_command_stamp: last_command_stamp.clone(),
         delta1_m: b.delta1_m.clone(),
         delta2_m: b.delta2_m.clone(),
         delta3_m: b.delta3_m.clone(),
@@ -404,8 +410,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut counts = ShellCounts::default();
     let mut block = SampleBlock::default();
     let mut block_k: u64 = 0;
-    // drive/command messages handled so far (what each block's `commands_received` carries).
+    // drive/command messages handled so far and the stamp of the last (what each block carries).
     let mut commands_received: u64 = 0;
+    let mut last_command_stamp = Time::default();
     let mut wall_rate_mark = (Instant::now(), 0u64);
     log::info!(
         "drive at {fs} Hz, {n} samples per block, real-time factor {}, watchdog {} s",
@@ -440,6 +447,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             r = commands.recv() => {
                 let (msg, _) = r.context("drive/command subscription closed")?;
                 commands_received += 1;
+                last_command_stamp = msg.header.stamp.clone();
                 let now_s = drive.next_index() as f64 / fs;
                 match drive.apply_command(now_s, &command_from_msg(&msg)) {
                     Ok(o) if o.limited => log::debug!("command clamped to the limits"),
@@ -457,7 +465,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 drive.step_block_into(t0 as f64 / fs, n, fs, &mut block)?;
                 block_k += 1;
                 counts.blocks += 1;
-                if let Err(e) = samples_pub.publish(samples_msg(&block, commands_received)) {
+                if let Err(e) = samples_pub.publish(samples_msg(&block, commands_received, &last_command_stamp)) {
                     counts.publish_errors += 1;
                     log::warn!("{e}");
                 }

@@ -45,6 +45,7 @@ fn block(k: u64) -> ActuatorSamples {
         sample_rate_hz: FS,
         first_index: first,
         commands_received: 0,
+        last_command_stamp: Default::default(),
         delta1_m: d1,
         delta2_m: vec![50e-6; 100],
         delta3_m: vec![-50e-6; 100],
