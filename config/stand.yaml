@@ -147,14 +147,16 @@ fly_controller:
     # closed_loop | open_loop | feedforward_only (live): closed_loop = torque map feedforward + PI
     # feedback on the cycle-averaged torque of /fly/stroke; open_loop forwards actuator_setpoint.
     mode: closed_loop
+    # Gains for the stand's two-stroke loop delay: gain margin 4.9 (fly_controller::core docs,
+    # LoopModel); the former 0.2 / 40 had 1.95 and overshot a step by 60 %.
     # -, [0, 10] (live): proportional gain, yaw (torque per torque error).
-    kp_yaw: 0.2
+    kp_yaw: 0.1
     # 1/s, [0, 1e4] (live): integral gain, yaw.
-    ki_yaw_per_s: 40.0
+    ki_yaw_per_s: 15.0
     # -, [0, 10] (live): proportional gain, pitch.
-    kp_pitch: 0.2
+    kp_pitch: 0.1
     # 1/s, [0, 1e4] (live): integral gain, pitch.
-    ki_pitch_per_s: 40.0
+    ki_pitch_per_s: 15.0
     # N m, [0, 1e-3] (live): largest |yaw setpoint| accepted; larger ones are rejected and counted.
     max_torque_yaw_nm: 5.0e-6
     # N m, [0, 1e-3] (live): largest |pitch setpoint| accepted.
@@ -167,6 +169,10 @@ fly_controller:
     integral_limit_nm: 2.0e-6
     # s, [1e-4, 10]: longest measurement interval integrated (longer gaps count as this long).
     max_dt_s: 0.05
+    # strokes, [0, 100] (live): measurements after a setpoint change on which the feedback waits
+    # (no P, no I): the stand's loop delay is two strokes, and integrating the delay's error
+    # overshot a step by ~50 % even with an exact map.
+    step_hold_strokes: 2
     # Hz of wall time, [1, 1000]: drive/command rate (also the drive's watchdog keep-alive).
     command_rate_hz: 100.0
     # path: JSON torque map (format in nodes/fly_controller/src/torque_map.rs); "" = compute it

@@ -68,13 +68,22 @@ fn assert_gapless(samples: &Probe<ActuatorSamples>) {
 /// the worst case of the controller's own loop model (`fly_controller::core::LoopModel`, PI
 /// in torque space on a plant that is the map's gain `g` times a first-order wing lag per
 /// stroke) over map gain `g` in [0.8, 1.25] and a delay of 0 or 1 strokes, with the wing's time
-/// constant taken from fly_model's transient at the stand's drive, plus the partial first stroke.
+/// constant taken from fly_model's transient at the stand's drive, plus the partial first stroke,
+/// plus the controller's `step_hold_strokes` (its feedback starts that much later).
 ///
 /// Throughout, every drive sample block (checked gapless) and every drive state stays within
 /// the drive's limits (Table I, narrowed by config/stand.yaml).
 #[test]
 fn torque_steps_settle_within_the_derived_number_of_strokes() {
-    let settle = expect::settling(0.05);
+    let mut settle = expect::settling(0.05);
+    // The controller's step hold: its feedback waits this many strokes after a setpoint change
+    // (the loop delay), which postpones the correction of a map error by as much.
+    let hold = stand_set::file_param_f64(
+        "fly_controller",
+        "step_hold_strokes",
+        fly_controller::core::Config::default().step_hold_strokes as f64,
+    ) as usize;
+    settle.strokes += hold;
     let extra = 20;
     eprintln!(
         "settling bound: {} strokes (wing tau {:.2} strokes, worst loop model {:?})",

@@ -1,6 +1,8 @@
 # Characterize, then control: a short differential yaw and offset pitch characterization builds
 # the torque map; then the same torque steps with the model-only feedforward and with that map.
+# The stand's fly: the `fig9` preset; the controller's prior: the paper's model (see default.yaml).
 name: closed_loop
+plant: {model_preset: fig9}
 drive: {frequency_hz: 80.0, amplitude_m: 300.0e-6, offset_m: 0.0}
 settle: {window_strokes: 6, stroke_tol_rad: 0.0087, torque_tol_nm: 0.1e-6, max_strokes: 300}
 measure_strokes: 30

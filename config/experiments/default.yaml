@@ -2,8 +2,14 @@
 # (power offset) at the paper's drive (80 Hz, +-300 um), the frequency response (Fig. 9), the
 # 1 Hz quasi-static run (Table IV), then torque steps through the controller with the model-only
 # feedforward and with the torque map measured here. Format: docs/experiment.md.
+# The stand's fly is the `fig9` preset (fly_model calibrated to the paper's measured Fig. 9
+# resonances), the controller's prior model the paper's printed one (fly_controller's computed map,
+# map_model_preset: paper): as on the real robot, the model the controller starts from is off
+# (yaw gain -23 %, pitch +0.22 mN mm at zero offset here), and characterizing the fly first is
+# what fixes it. The report's model column uses the stand's own fly (fig9).
 name: default
 description: torque-sensor characterization, then closed-loop torque control
+plant: {model_preset: fig9}
 drive: {frequency_hz: 80.0, amplitude_m: 300.0e-6, offset_m: 0.0}
 settle: {window_strokes: 6, stroke_tol_rad: 0.0087, torque_tol_nm: 0.1e-6, max_strokes: 300}
 measure_strokes: 40
@@ -47,5 +53,20 @@ sections:
     measure_strokes: 20
     closed_loop:
       feedforward: measured
+      hold_strokes: 60
+      steps: *steps
+  # The maps alone (no feedback): what each feedforward gets right by itself.
+  - name: steps_model_ff
+    measure_strokes: 20
+    closed_loop:
+      feedforward: model
+      mode: feedforward_only
+      hold_strokes: 60
+      steps: *steps
+  - name: steps_measured_ff
+    measure_strokes: 20
+    closed_loop:
+      feedforward: measured
+      mode: feedforward_only
       hold_strokes: 60
       steps: *steps

@@ -180,7 +180,7 @@ pub fn point_result(
     inputs: Inputs,
     marks: Marks,
     measured: &[&StrokeEstimate],
-    with_model: bool,
+    model: Option<&fly_model::FlyParams>,
 ) -> PointResult {
     let valid: Vec<&StrokeEstimate> = measured.iter().copied().filter(|s| s.valid).collect();
     PointResult {
@@ -199,9 +199,12 @@ pub fn point_result(
         lift_n: Stat::of(valid.iter().map(|s| s.lift_n)),
         torque_yaw_nm: Stat::of(valid.iter().map(|s| s.torque_yaw_nm)),
         torque_pitch_nm: Stat::of(valid.iter().map(|s| s.torque_pitch_nm)),
-        model: if with_model { predict(&inputs) } else { None },
+        model: model.and_then(|m| predict(m, &inputs)),
     }
 }
+
+/// Strokes at the start of each closed-loop hold left out of the "after the loop delay" error.
+pub const LOOP_DELAY_STROKES: usize = 3;
 
 /// A closed-loop section: its per-stroke trace and tracking errors.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -219,6 +222,11 @@ pub struct LoopTrace {
     /// RMS error of the measured (settled) strokes [N m].
     pub rms_settled_yaw_nm: f64,
     pub rms_settled_pitch_nm: f64,
+    /// RMS error from the [`LOOP_DELAY_STROKES`]-th stroke of each hold on: the step response
+    /// without the strokes no feedforward can reach (the loop's two strokes of delay plus one
+    /// for the setpoint's arrival phase, which varies by a stroke from step to step) [N m].
+    pub rms_after_delay_yaw_nm: f64,
+    pub rms_after_delay_pitch_nm: f64,
     /// Mean strokes until the error first stays within 10 % of the step (or of 0.1 uN m).
     pub mean_settle_strokes: f64,
 }
@@ -229,6 +237,8 @@ pub struct Run {
     pub plan: String,
     /// The plan's YAML text, from the plan-start mark.
     pub plan_yaml: String,
+    /// fly_model preset of the stand's fly (the plan's `plant.model_preset`; `paper` if unset).
+    pub plant_preset: String,
     /// Namespace of the stand's topics.
     pub namespace: String,
     /// Sections in schedule order.
@@ -262,8 +272,8 @@ fn ns_of(topic: &str) -> Option<String> {
         .map(|ns| if ns.is_empty() { "/".into() } else { ns.into() })
 }
 
-/// The model's prediction at an open-loop point (paper parameters, Table I actuator ranges).
-pub fn predict(i: &Inputs) -> Option<Prediction> {
+/// The model's prediction at an open-loop point (the stand's fly `fly`, Table I actuator ranges).
+pub fn predict(fly: &fly_model::FlyParams, i: &Inputs) -> Option<Prediction> {
     if !i.is_open_loop() {
         return None;
     }
@@ -276,7 +286,7 @@ pub fn predict(i: &Inputs) -> Option<Prediction> {
     };
     // The paper's operating range is +-300 um power, +-100 um control; the drive allows the
     // Table I ranges (a DC offset on top of the 300 um amplitude), so the model is asked there too.
-    let mut params = fly_model::FlyParams::paper();
+    let mut params = *fly;
     params.operating.power_max_m = super::plan::TABLE_I_POWER_M;
     params.operating.control_max_m = super::plan::TABLE_I_CONTROL_M;
     let c = fly_model::steady_state(&params, &sp, &fly_model::SteadyOptions::default()).ok()?;
@@ -293,6 +303,14 @@ pub fn predict(i: &Inputs) -> Option<Prediction> {
         torque_yaw_nm: c.torque_yaw_nm,
         torque_pitch_nm: c.torque_pitch_nm,
     })
+}
+
+/// `plant.model_preset` of a plan's YAML text (`paper` when absent or unreadable).
+pub fn plant_preset_of(plan_yaml: &str) -> String {
+    serde_yaml::from_str::<serde_yaml::Value>(plan_yaml)
+        .ok()
+        .and_then(|v| v["plant"]["model_preset"].as_str().map(String::from))
+        .unwrap_or_else(|| "paper".into())
 }
 
 fn rms(xs: impl IntoIterator<Item = f64>) -> f64 {
@@ -357,6 +375,7 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
     let mut run = Run {
         plan: String::new(),
         plan_yaml: String::new(),
+        plant_preset: "paper".into(),
         namespace,
         sections: Vec::new(),
         points: Vec::new(),
@@ -368,6 +387,7 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
         strokes_invalid: strokes.values().filter(|s| !s.valid).count(),
         damage: bag.damage().iter().map(|d| d.to_string()).collect(),
     };
+    let mut fly = Some(fly_model::FlyParams::paper());
     let mut open: Option<(String, u32)> = None;
     let mut loop_meta: BTreeMap<String, (String, String)> = BTreeMap::new();
     for e in &events {
@@ -375,6 +395,8 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
             ExperimentEvent::KIND_PLAN_START => {
                 run.plan = e.plan.clone();
                 run.plan_yaml = e.detail.clone();
+                run.plant_preset = plant_preset_of(&e.detail);
+                fly = fly_model::FlyParams::preset(&run.plant_preset).ok();
             }
             ExperimentEvent::KIND_POINT_START => {
                 if open.is_some() {
@@ -418,7 +440,7 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
                         last_cycle: last,
                     },
                     &measured,
-                    with_model,
+                    if with_model { fly.as_ref() } else { None },
                 ));
             }
             ExperimentEvent::KIND_PLAN_END => run.complete = true,
@@ -461,6 +483,7 @@ fn loop_trace(
         .unwrap_or(0.0);
     let mut samples = Vec::new();
     let (mut ey_all, mut ep_all, mut ey_set, mut ep_set) = (vec![], vec![], vec![], vec![]);
+    let (mut ey_late, mut ep_late) = (vec![], vec![]);
     let mut settle = Vec::new();
     let mut prev = (0.0, 0.0);
     for p in pts {
@@ -484,6 +507,10 @@ fn loop_trace(
             ]);
             ey_all.push(ey);
             ep_all.push(ep);
+            if k >= LOOP_DELAY_STROKES {
+                ey_late.push(ey);
+                ep_late.push(ep);
+            }
             if s.cycle >= p.first_cycle {
                 ey_set.push(ey);
                 ep_set.push(ep);
@@ -504,6 +531,8 @@ fn loop_trace(
         rms_all_pitch_nm: rms(ep_all),
         rms_settled_yaw_nm: rms(ey_set),
         rms_settled_pitch_nm: rms(ep_set),
+        rms_after_delay_yaw_nm: rms(ey_late),
+        rms_after_delay_pitch_nm: rms(ep_late),
         mean_settle_strokes: settle.iter().sum::<f64>() / settle.len().max(1) as f64,
     }
 }

@@ -612,12 +612,38 @@ impl<'de> Deserialize<'de> for TopStrokes {
     }
 }
 
+/// The stand's fly for the run: the fly_model preset fly_plant runs (the runner starts it with
+/// `-p fly_plant:model_preset:=...`, over the parameter file's; the report's model column uses
+/// the same preset, so "measured - model" stays the stand's deviation from its own fly).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantModel {
+    #[serde(default = "PlantModel::default_preset")]
+    pub model_preset: String,
+}
+
+impl PlantModel {
+    fn default_preset() -> String {
+        "paper".into()
+    }
+}
+
+impl Default for PlantModel {
+    fn default() -> Self {
+        PlantModel {
+            model_preset: Self::default_preset(),
+        }
+    }
+}
+
 /// A whole plan.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "RawPlan")]
 pub struct Plan {
     pub name: String,
     pub description: String,
+    /// The stand's fly (default: the `paper` preset).
+    pub plant: PlantModel,
     pub drive: Drive,
     pub settle: Settle,
     pub measure_strokes: Strokes,
@@ -630,6 +656,8 @@ struct RawPlan {
     name: String,
     #[serde(default)]
     description: String,
+    #[serde(default)]
+    plant: PlantModel,
     #[serde(default)]
     drive: Drive,
     #[serde(default)]
@@ -658,12 +686,16 @@ impl TryFrom<RawPlan> for Plan {
             return Err("sections: the plan has no sections (an empty schedule)".into());
         }
         let lim = limits();
+        if let Err(e) = fly_model::FlyParams::preset(&r.plant.model_preset) {
+            return Err(format!("plant.model_preset: {e}"));
+        }
         let mut names = std::collections::BTreeSet::new();
         let mut yaw_map = false;
         let mut pitch_map = false;
         let plan = Plan {
             name: r.name,
             description: r.description,
+            plant: r.plant,
             drive: r.drive,
             settle: r.settle,
             measure_strokes: r.measure_strokes.0,

@@ -410,7 +410,8 @@ fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::Tor
     }
     let _ = writeln!(
         s,
-        "Everything here is rebuilt from the bag alone (`flystand report BAG`). Measured values are means over the measured strokes of each point, +- the standard deviation over those strokes (spread, not the error of the mean). Model values are `fly_model::steady_state` with `FlyParams::paper()` at the same inputs.\n"
+        "Everything here is rebuilt from the bag alone (`flystand report BAG`). Measured values are means over the measured strokes of each point, +- the standard deviation over those strokes (spread, not the error of the mean). Model values are `fly_model::steady_state` with the stand's fly (the plan's `plant.model_preset`, here `{}`) at the same inputs.\n",
+        run.plant_preset
     );
     let _ = writeln!(s, "## Paper, model and measurement\n");
     let _ = writeln!(s, "| quantity | unit | paper | model | measured (+- spread) | measured - paper | measured - model |");
@@ -472,44 +473,67 @@ fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::Tor
     }
     if !run.loops.is_empty() {
         let _ = writeln!(s, "## Closed-loop torque steps\n");
-        let _ = writeln!(s, "| section | feedforward | mode | RMS error yaw, all strokes [mN mm] | pitch, all | yaw, settled window | pitch, settled window | strokes to within 10 % (mean) |");
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(s, "| section | feedforward | mode | RMS error yaw, all strokes [mN mm] | pitch, all | yaw, after the loop delay | pitch, after the delay | yaw, settled window | pitch, settled window | strokes to within 10 % (mean) |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
         for l in &run.loops {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} |",
+                "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} |",
                 l.section,
                 l.feedforward,
                 l.mode,
                 l.rms_all_yaw_nm * 1e6,
                 l.rms_all_pitch_nm * 1e6,
+                l.rms_after_delay_yaw_nm * 1e6,
+                l.rms_after_delay_pitch_nm * 1e6,
                 l.rms_settled_yaw_nm * 1e6,
                 l.rms_settled_pitch_nm * 1e6,
                 l.mean_settle_strokes
             );
         }
-        let model = run.loops.iter().find(|l| l.feedforward == "model");
-        let meas = run
-            .loops
-            .iter()
-            .find(|l| l.feedforward == "measured" && model.is_some_and(|m| m.mode == l.mode));
-        if let (Some(a), Some(b)) = (model, meas) {
-            let ea = a.rms_all_yaw_nm.hypot(a.rms_all_pitch_nm);
-            let eb = b.rms_all_yaw_nm.hypot(b.rms_all_pitch_nm);
+        // Per controller mode: the model-only feedforward against the measured map.
+        for a in run.loops.iter().filter(|l| l.feedforward == "model") {
+            let Some(b) = run
+                .loops
+                .iter()
+                .find(|l| l.feedforward == "measured" && l.mode == a.mode)
+            else {
+                continue;
+            };
+            let all = |l: &analysis::LoopTrace| l.rms_all_yaw_nm.hypot(l.rms_all_pitch_nm);
+            let late = |l: &analysis::LoopTrace| {
+                l.rms_after_delay_yaw_nm.hypot(l.rms_after_delay_pitch_nm)
+            };
+            let set = |l: &analysis::LoopTrace| l.rms_settled_yaw_nm.hypot(l.rms_settled_pitch_nm);
+            let verdict = |ea: f64, eb: f64| {
+                if eb < ea {
+                    format!(
+                        "the measured map improves it by {:.0} %",
+                        100.0 * (1.0 - eb / ea)
+                    )
+                } else {
+                    "the measured map does NOT improve it here".to_string()
+                }
+            };
             let _ = writeln!(
                 s,
-                "\nTracking error (RMS over all strokes, yaw and pitch combined): model-only feedforward `{}` {:.4} mN mm, measured torque map `{}` {:.4} mN mm: {}.\n",
+                "\nMode `{}` (RMS tracking error, yaw and pitch combined, mN mm): model-only feedforward `{}` {:.4} over all strokes, {:.4} after the loop delay (from stroke {} of each step), {:.4} settled; measured torque map `{}` {:.4}, {:.4}, {:.4}. All strokes: {}. After the delay: {}. Settled: {}.",
+                a.mode,
                 a.section,
-                ea * 1e6,
+                all(a) * 1e6,
+                late(a) * 1e6,
+                analysis::LOOP_DELAY_STROKES + 1,
+                set(a) * 1e6,
                 b.section,
-                eb * 1e6,
-                if eb < ea {
-                    format!("the measured map improves tracking by {:.0} %", 100.0 * (1.0 - eb / ea))
-                } else {
-                    "the measured map does NOT improve tracking here".to_string()
-                }
+                all(b) * 1e6,
+                late(b) * 1e6,
+                set(b) * 1e6,
+                verdict(all(a), all(b)),
+                verdict(late(a), late(b)),
+                verdict(set(a), set(b)),
             );
         }
+        let _ = writeln!(s);
     }
     let _ = writeln!(s, "\n## Points\n");
     let _ = writeln!(s, "| section | # | f [Hz] | offset [um] | delta2 [um] | delta3 [um] | settled (strokes) | n | left total [deg] | model | right total [deg] | lift [mN] | model | yaw [mN mm] | model | pitch [mN mm] | model |");
@@ -670,7 +694,7 @@ mod tests {
         for sec in &sections {
             let pts: Vec<_> = points.iter().filter(|p| &p.0 == sec).cloned().collect();
             for (i, (_, inp)) in pts.iter().enumerate() {
-                let m = analysis::predict(inp).unwrap();
+                let m = analysis::predict(&fly_model::FlyParams::paper(), inp).unwrap();
                 put_event(
                     &mut w,
                     t_ns,

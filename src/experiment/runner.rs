@@ -485,6 +485,7 @@ impl Runner<'_> {
         Run {
             plan: self.plan.name.clone(),
             plan_yaml: String::new(),
+            plant_preset: self.plan.plant.model_preset.clone(),
             namespace: self.opts.namespace.clone(),
             sections: self.plan.sections.iter().map(|s| s.name.clone()).collect(),
             points: self.live.clone(),
@@ -547,6 +548,17 @@ impl Runner<'_> {
                     mode: c.mode.parameter(),
                     map_file,
                 })?;
+                // Lead-in (not measured): the restarted controller takes over the drive at the
+                // first step's setpoint before that step is marked; otherwise the first hold
+                // would measure its start-up (discovery, first commands) rather than tracking.
+                if let Some(first) = points.first() {
+                    self.io.send_torque(first)?;
+                    for k in 0..c.hold_strokes.0 {
+                        self.bar
+                            .set_message(format!("{}: lead-in, stroke {}", s.name, k + 1));
+                        self.stroke(1.0 / first.frequency_hz, None).await?;
+                    }
+                }
                 (
                     Some(c.hold_strokes.0 as usize),
                     Some((c.feedforward, c.mode)),
@@ -655,7 +667,7 @@ impl Runner<'_> {
                 inputs_of(p),
                 marks,
                 &refs,
-                false,
+                None,
             ));
             self.bar.inc(1);
             if self.bar.is_hidden() {
@@ -741,6 +753,17 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         );
     }
     let mut ros_args = vec!["--log-level".to_string(), "warn".to_string()];
+    // The plan names the stand's fly (over the parameter file's fly_plant model_preset).
+    ros_args.extend([
+        "-p".into(),
+        format!("fly_plant:model_preset:={}", plan.plant.model_preset),
+    ]);
+    if opts.use_running && plan.plant.model_preset != "paper" {
+        eprintln!(
+            "warning: --use-running: the running fly_plant is taken to run model_preset `{}` (the plan's plant); the report's model column assumes it",
+            plan.plant.model_preset
+        );
+    }
     if let Some(rtf) = opts.real_time_factor {
         ros_args.extend(["-p".into(), format!("fly_drive:real_time_factor:={rtf}")]);
     }

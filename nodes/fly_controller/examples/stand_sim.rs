@@ -117,14 +117,7 @@ fn main() {
                     my * 1e6
                 );
             }
-            let steps = [
-                (0.0, 0.0),
-                (1e-6, 0.0),
-                (-1e-6, 0.0),
-                (0.0, 0.5e-6),
-                (0.0, -0.5e-6),
-                (0.0, 0.0),
-            ];
+            let steps = STEPS;
             for (name, map) in [("model", model), ("measured", measured)] {
                 let cfg = fly_controller::core::Config {
                     mode: if mode == "ff" {

@@ -5,19 +5,29 @@
 //! the torque map's inverse of `r`; the command the inverse of `tau_cmd` (so the feedback part is their
 //! difference), clipped to the map's range and to the configured actuator limits. Anti-windup:
 //! conditional integration (the integral does not grow while the command is saturated in the
-//! direction of the error) plus a bound `|ki I| <= integral_limit_nm`.
+//! direction of the error) plus a bound `|ki I| <= integral_limit_nm`. Step hold: for the first
+//! `step_hold_strokes` measurements after a setpoint change the feedback sees no error (no P, no
+//! I); those strokes show the loop's delay, not the map's error, and integrating them made a
+//! step overshoot by ~50 % on the stand even with an exact map.
 //!
 //! Settling: [`LoopModel`] gives the closed-loop poles and the strokes to settle for a plant that
-//! is a static gain `g` on the map's torque followed by a first-order lag per stroke. With the
-//! default gains (`kp` 0.2, `ki` 40/s) at 80 Hz (`ki T` = 0.5), strokes until a step stays within
-//! +-5 % (`LoopModel::settling_strokes(0.05)`):
+//! is a static gain `g` on the map's torque followed by a first-order lag per stroke and `d`
+//! extra strokes of delay. The stand's loop has two strokes of delay (`d = 1`): the stroke in
+//! progress when a command changes is part old, part new, and the estimator reports a stroke
+//! after it ends (measured on the pure stand chain: a feedforward step shows 0, ~0.75, 1.0 of
+//! the step in the first three strokes). The default gains (`kp` 0.1, `ki` 15/s, `ki T` = 0.19
+//! at 80 Hz) are chosen for that delay: gain margin ([`LoopModel::gain_margin`], `p` = 0.2)
+//! 4.9 at `d = 1` and 3.3 at `d = 2`, against 1.95 and 1.25 of the former `kp` 0.2, `ki` 40/s
+//! (which overshot a step by 60 % on the stand even with an exact map, and went unstable at
+//! `d = 2` for a map 25 % weak). Strokes until a step stays within +-5 %
+//! (`LoopModel::settling_strokes(0.05)`):
 //!
 //! | lag pole p per stroke | g = 0.8 | g = 1.0 | g = 1.2 | g = 1.0, one extra stroke of delay |
 //! |---|---|---|---|---|
-//! | 0.2 | 5 | 6 | 5 | 12 |
-//! | 0.35 | 7 | 6 | 6 | 14 |
-//! | 0.5 | 8 | 7 | 7 | 17 |
-//! | 0.65 | 11 | 9 | 13 | 22 |
+//! | 0.2 | 2 | 9 | 11 | 12 |
+//! | 0.35 | 3 | 11 | 12 | 13 |
+//! | 0.5 | 4 | 13 | 13 | 14 |
+//! | 0.65 | 16 | 16 | 15 | 16 |
 //!
 //! `p = exp(-T / tau_w)`: `tau_w` the wing's amplitude transient plus the drive's slew (100 um at
 //! 20 mm/s is 5 ms) and the estimator's averaging; the e2e test takes `p` and the delay from the
@@ -36,7 +46,7 @@ pub enum Mode {
     FeedforwardOnly = 2,
 }
 
-/// Controller parameters. `Default`: gains for settling in about 6 strokes on the stand (see [`LoopModel`]).
+/// Controller parameters. `Default`: gains with margin at the stand's two-stroke loop delay (see [`LoopModel`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
     pub mode: Mode,
@@ -60,22 +70,26 @@ pub struct Config {
     pub integral_limit_nm: f64,
     /// Longest measurement interval integrated [s] (longer gaps count as this long).
     pub max_dt_s: f64,
+    /// Measurements after a setpoint change on which the feedback waits (no P, no I): the loop's
+    /// delay, during which the error is the delay's, not the map's (integrating it overshoots).
+    pub step_hold_strokes: u32,
 }
 
 impl Default for Config {
     fn default() -> Self {
         Self {
             mode: Mode::ClosedLoop,
-            kp_yaw: 0.2,
-            ki_yaw_per_s: 40.0,
-            kp_pitch: 0.2,
-            ki_pitch_per_s: 40.0,
+            kp_yaw: 0.1,
+            ki_yaw_per_s: 15.0,
+            kp_pitch: 0.1,
+            ki_pitch_per_s: 15.0,
             setpoint_yaw_max_nm: 5e-6,
             setpoint_pitch_max_nm: 5e-6,
             control_limit_m: 100e-6,
             offset_limit_m: 115e-6,
             integral_limit_nm: 2e-6,
             max_dt_s: 0.05,
+            step_hold_strokes: 2,
         }
     }
 }
@@ -97,7 +111,7 @@ pub enum ConfigError {
 impl Config {
     /// Checks every parameter against its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let checks: [(&'static str, f64, f64, f64, &'static str); 10] = [
+        let checks: [(&'static str, f64, f64, f64, &'static str); 11] = [
             ("kp_yaw", self.kp_yaw, 0.0, 10.0, "-"),
             ("ki_yaw_per_s", self.ki_yaw_per_s, 0.0, 1e4, "1/s"),
             ("kp_pitch", self.kp_pitch, 0.0, 10.0, "-"),
@@ -126,6 +140,13 @@ impl Config {
                 "N m",
             ),
             ("max_dt_s", self.max_dt_s, 1e-4, 10.0, "s"),
+            (
+                "step_hold_strokes",
+                self.step_hold_strokes as f64,
+                0.0,
+                100.0,
+                "strokes",
+            ),
         ];
         for (parameter, value, min, max, unit) in checks {
             if !(value.is_finite() && (min..=max).contains(&value)) {
@@ -244,6 +265,8 @@ pub struct Controller {
     command: Command,
     setpoints_rejected: u64,
     measurements_rejected: u64,
+    /// Measurements used since the last setpoint change.
+    since_step: u32,
 }
 
 impl Controller {
@@ -262,6 +285,7 @@ impl Controller {
             command: Command::default(),
             setpoints_rejected: 0,
             measurements_rejected: 0,
+            since_step: u32::MAX,
         };
         if c.cfg.mode != Mode::OpenLoop {
             c.recompute(&[0.0; 2]);
@@ -309,6 +333,9 @@ impl Controller {
                 return Err(e);
             }
         }
+        if sp != self.setpoint {
+            self.since_step = 0;
+        }
         self.setpoint = sp;
         if self.cfg.mode != Mode::OpenLoop {
             let e = self.errors();
@@ -317,8 +344,13 @@ impl Controller {
         Ok(self.command)
     }
 
-    /// Errors `r - y` of the last measurement (zero before the first).
+    /// Errors `r - y` of the last measurement (zero before the first, and while the feedback
+    /// waits out the loop delay after a setpoint change).
     fn errors(&self) -> [f64; 2] {
+        let hold = self.cfg.step_hold_strokes;
+        if hold > 0 && self.since_step <= hold {
+            return [0.0; 2];
+        }
         let r = [self.setpoint.yaw_nm, self.setpoint.pitch_nm];
         [0, 1].map(|k| {
             if self.measured[k].is_finite() {
@@ -341,6 +373,8 @@ impl Controller {
         };
         self.last_stamp_s = Some(m.stamp_s);
         self.measured = [m.torque_yaw_nm, m.torque_pitch_nm];
+        // Counts this measurement: the first `step_hold_strokes` after a change still show the delay.
+        self.since_step = self.since_step.saturating_add(1);
         match self.cfg.mode {
             Mode::OpenLoop => return Ok(self.command),
             Mode::FeedforwardOnly => {
@@ -544,6 +578,28 @@ impl LoopModel {
             let s = (-disc).sqrt();
             [(tr / 2.0, s / 2.0), (tr / 2.0, -s / 2.0)]
         }
+    }
+
+    /// Gain margin: the largest plant gain `g` (in steps of 0.01, at most 100) for which the loop
+    /// still settles ([`LoopModel::settling_strokes`] within 5 %), with this model's `p` and delay.
+    pub fn gain_margin(&self) -> f64 {
+        let settles = |gain: f64| LoopModel { gain, ..*self }.settling_strokes(0.05).is_some();
+        if !settles(0.01) {
+            return 0.0;
+        }
+        let (mut lo, mut hi) = (0.01f64, 100.0f64);
+        if settles(hi) {
+            return hi;
+        }
+        while hi - lo > 0.005 {
+            let mid = 0.5 * (lo + hi);
+            if settles(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        (lo * 100.0).floor() / 100.0
     }
 
     /// Strokes after a setpoint step (from a settled zero state, the plant at rest) until `|e|`

@@ -148,6 +148,10 @@ pub fn param_specs() -> Vec<ParamSpec> {
             10.0,
             "longest measurement interval integrated",
         ),
+        ParamSpec::i64("step_hold_strokes", d.step_hold_strokes as i64)
+            .range(0.0, 100.0)
+            .describe("measurements after a setpoint change the feedback waits (the loop delay)")
+            .live(),
         f(
             "command_rate_hz",
             100.0,
@@ -239,6 +243,7 @@ pub fn core_config(p: &ParamValues) -> anyhow::Result<Config> {
         offset_limit_m: p.f64("offset_limit_m")?,
         integral_limit_nm: p.f64("integral_limit_nm")?,
         max_dt_s: p.f64("max_dt_s")?,
+        step_hold_strokes: p.i64("step_hold_strokes")? as u32,
     };
     c.validate()?;
     Ok(c)

@@ -96,9 +96,15 @@ fn closed_loop_settles_as_the_loop_model_predicts() {
         p,
         y: (0.0, 0.0),
     };
-    let cfg = Config::default();
+    // LoopModel is the PI law alone: no step hold (that is tested on a delayed plant below).
+    let cfg = Config {
+        step_hold_strokes: 0,
+        ..Config::default()
+    };
     let mut ctl = Controller::new(cfg.clone(), map).unwrap();
-    let predicted = |g: f64, kp: f64, ki: f64| {
+    // `tol`: the +-5 % band around the target as a fraction of the step (a step from +1 to -1
+    // is twice as large as its target).
+    let predicted_within = |g: f64, kp: f64, ki: f64, tol: f64| {
         LoopModel {
             pole_per_stroke: p,
             gain: g,
@@ -107,14 +113,15 @@ fn closed_loop_settles_as_the_loop_model_predicts() {
             kp,
             ki_per_s: ki,
         }
-        .settling_strokes(0.05)
+        .settling_strokes(tol)
         .expect("stable")
     };
+    let predicted = |g: f64, kp: f64, ki: f64| predicted_within(g, kp, ki, 0.05);
     let n_yaw = predicted(g_yaw, cfg.kp_yaw, cfg.ki_yaw_per_s);
     let n_pitch = predicted(g_pitch, cfg.kp_pitch, cfg.ki_pitch_per_s);
     assert!(
-        n_yaw <= 10 && n_pitch <= 10,
-        "defaults settle in about 6 strokes: {n_yaw}, {n_pitch}"
+        n_yaw <= 15 && n_pitch <= 15,
+        "defaults settle within 15 strokes at p = 0.5: {n_yaw}, {n_pitch}"
     );
     let mut t = 0.0;
     run(&mut ctl, &mut plant, &mut t, 100); // settle the bias at zero setpoint
@@ -126,10 +133,13 @@ fn closed_loop_settles_as_the_loop_model_predicts() {
         .unwrap();
         let trace = run(&mut ctl, &mut plant, &mut t, 80);
         // trace[0] is the measurement of the stroke before the new command acted.
-        let (axis, target, n) = if yaw != 0.0 {
-            (0, yaw, n_yaw)
+        let (axis, target) = if yaw != 0.0 { (0, yaw) } else { (1, pitch) };
+        let from = if axis == 0 { trace[0].0 } else { trace[0].1 };
+        let tol = 0.05 * target.abs() / (target - from).abs();
+        let n = if axis == 0 {
+            predicted_within(g_yaw, cfg.kp_yaw, cfg.ki_yaw_per_s, tol)
         } else {
-            (1, pitch, n_pitch)
+            predicted_within(g_pitch, cfg.kp_pitch, cfg.ki_pitch_per_s, tol)
         };
         let values: Vec<f64> = trace[1..]
             .iter()
@@ -469,12 +479,18 @@ fn loop_model_poles_match_its_simulated_decay() {
     let n = m.settling_strokes(0.05).unwrap();
     // |e_k| <~ C r^k: the 5 % time is near ln(0.05) / ln(r) = 6.5 strokes.
     assert!((5..=9).contains(&n), "{n}");
-    // The table in the core's module docs.
+    // The table in the core's module docs (the default gains).
+    let d = fly_controller::core::Config::default();
+    let m = LoopModel {
+        kp: d.kp_yaw,
+        ki_per_s: d.ki_yaw_per_s,
+        ..m
+    };
     let table = [
-        (0.2, [5, 6, 5, 12]),
-        (0.35, [7, 6, 6, 14]),
-        (0.5, [8, 7, 7, 17]),
-        (0.65, [11, 9, 13, 22]),
+        (0.2, [2, 9, 11, 12]),
+        (0.35, [3, 11, 12, 13]),
+        (0.5, [4, 13, 13, 14]),
+        (0.65, [16, 16, 15, 16]),
     ];
     for (p, row) in table {
         let cells = [(0.8, 0), (1.0, 0), (1.2, 0), (1.0, 1)].map(|(gain, delay_strokes)| {
@@ -520,4 +536,93 @@ fn config_errors_name_the_parameter() {
         err.contains("control_limit_m") && err.contains("0.00011"),
         "{err}"
     );
+}
+
+#[test]
+fn default_gains_keep_margin_at_the_stands_two_stroke_delay() {
+    // The gain margins the core's docs and config/stand.yaml state (p = 0.2 per stroke).
+    let d = fly_controller::core::Config::default();
+    let model = |kp: f64, ki_per_s: f64, delay_strokes: usize| LoopModel {
+        pole_per_stroke: 0.2,
+        gain: 1.0,
+        delay_strokes,
+        stroke_period_s: T,
+        kp,
+        ki_per_s,
+    };
+    let new = [1, 2].map(|k| model(d.kp_yaw, d.ki_yaw_per_s, k).gain_margin());
+    let old = [1, 2].map(|k| model(0.2, 40.0, k).gain_margin());
+    assert!(
+        (new[0] - 4.85).abs() <= 0.05 && (new[1] - 3.3).abs() <= 0.05,
+        "{new:?}"
+    );
+    assert!(
+        (old[0] - 1.95).abs() <= 0.05 && (old[1] - 1.25).abs() <= 0.05,
+        "{old:?}"
+    );
+    // A gain just inside the margin settles, just outside does not.
+    let m = model(d.kp_yaw, d.ki_yaw_per_s, 1);
+    assert!(LoopModel {
+        gain: new[0] - 0.05,
+        ..m
+    }
+    .settling_strokes(0.05)
+    .is_some());
+    assert!(LoopModel {
+        gain: new[0] + 0.05,
+        ..m
+    }
+    .settling_strokes(0.05)
+    .is_none());
+}
+
+/// Peak of a yaw step of 1 uN m through a plant that shows each command two strokes later
+/// (the stand's loop delay), with an exact map and `step_hold_strokes` = `hold`.
+fn step_peak_through_two_stroke_delay(hold: u32) -> (f64, f64) {
+    let map = synthetic_map();
+    let truth = map.clone();
+    let cfg = Config {
+        step_hold_strokes: hold,
+        ..Config::default()
+    };
+    let mut ctl = Controller::new(cfg, map).unwrap();
+    let mut queue = std::collections::VecDeque::from([Command::default(); 2]);
+    let mut t = 0.0;
+    let mut trace = Vec::new();
+    ctl.set_setpoint(Setpoint {
+        yaw_nm: 1e-6,
+        pitch_nm: 0.0,
+    })
+    .unwrap();
+    for _ in 0..60 {
+        queue.push_back(ctl.command());
+        let shown = queue.pop_front().unwrap();
+        let (yaw, pitch) = truth.torques_at(shown.delta2_m, shown.offset_m);
+        t += T;
+        ctl.update(&Measurement {
+            stamp_s: t,
+            torque_yaw_nm: yaw,
+            torque_pitch_nm: pitch,
+            valid: true,
+        })
+        .unwrap();
+        trace.push(yaw);
+    }
+    let peak = trace.iter().copied().fold(f64::MIN, f64::max);
+    (peak, *trace.last().unwrap())
+}
+
+#[test]
+fn the_step_hold_waits_out_the_loop_delay_instead_of_integrating_it() {
+    // Without the hold the PI integrates the delay's error and overshoots an exact map's step.
+    let (peak0, end0) = step_peak_through_two_stroke_delay(0);
+    assert!(peak0 > 1.2e-6, "no hold: peak {peak0:e}");
+    // With the default hold (the stand's two strokes) the exact map's step is taken as it is.
+    let hold = Config::default().step_hold_strokes;
+    assert_eq!(hold, 2);
+    let (peak, end) = step_peak_through_two_stroke_delay(hold);
+    assert!(peak < 1.01e-6, "hold {hold}: peak {peak:e}");
+    for e in [end0, end] {
+        assert!((e - 1e-6).abs() < 0.01e-6, "settles at the setpoint: {e:e}");
+    }
 }

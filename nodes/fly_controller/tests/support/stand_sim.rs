@@ -209,6 +209,16 @@ impl StandSim {
     }
 }
 
+/// The torque steps of `config/experiments/default.yaml` (yaw, pitch) [N m].
+pub const STEPS: [(f64, f64); 6] = [
+    (0.0, 0.0),
+    (1e-6, 0.0),
+    (-1e-6, 0.0),
+    (0.0, 0.5e-6),
+    (0.0, -0.5e-6),
+    (0.0, 0.0),
+];
+
 /// A drive command setting all five fields.
 pub fn point(frequency_hz: f64, offset_m: f64, delta2_m: f64, delta3_m: f64) -> DriveCommand {
     DriveCommand::all(frequency_hz, 300e-6, offset_m, delta2_m, delta3_m)
