@@ -194,7 +194,11 @@ fn check(
 
 /// Refuses to run the stand outside a private network namespace (only `lo`).
 fn require_private_netns() -> anyhow::Result<()> {
-    let ifs = fly_node::testing::interfaces();
+    check_private(&fly_node::testing::interfaces())
+}
+
+/// `ifs` (the namespace's network interfaces) must be just `lo`.
+fn check_private(ifs: &[String]) -> anyhow::Result<()> {
     if ifs != ["lo"] {
         bail!(
             "refusing to run the stand for `bag bless`: network interfaces are {ifs:?}, expected only [\"lo\"]. \
@@ -344,4 +348,30 @@ fn bless(
         eprintln!("warning: the golden bags exceed {GOLDEN_BUDGET_BYTES} bytes together");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bless_refuses_a_namespace_with_more_than_loopback() {
+        let e = check_private(&["eth0".into(), "lo".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("eth0") && e.contains("unshare -n sh -c"), "{e}");
+        assert!(check_private(&[]).is_err());
+        assert!(check_private(&["lo".into()]).is_ok());
+    }
+
+    #[test]
+    fn parameter_overrides_name_node_and_parameter() {
+        let o = parse_overrides(&["fly_controller:kp_yaw:=0.3".into()]).unwrap();
+        assert_eq!(o.of("fly_controller"), ["kp_yaw:=0.3"]);
+        assert!(o.of("fly_plant").is_empty());
+        let e = parse_overrides(&["kp_yaw:=0.3".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("NODE:NAME:=VALUE"), "{e}");
+    }
 }
