@@ -15,8 +15,8 @@ use fly_msgs::{
 };
 use fly_node::Pub;
 use support::{
-    assert_stops_at_start_up, diag_value, params_file, run_to_exit, stand_yaml, test_dir, NodeProc,
-    Peer,
+    assert_rejects_unknown_parameter, assert_stops_at_start_up, diag_value, stand_yaml, test_dir,
+    NodeProc, Peer,
 };
 
 const EXE: &str = env!("CARGO_BIN_EXE_fly_plant");
@@ -192,7 +192,6 @@ fn nan_blocks_are_rejected_and_counted_and_a_restarted_plant_resumes_from_the_st
 #[test]
 fn bad_and_unknown_parameters_stop_it_at_start_up() {
     support::assert_private_netns();
-    let y = stand_yaml().display().to_string();
     assert_stops_at_start_up(
         EXE,
         &["-p", "publish_rate_hz:=0.0"],
@@ -201,14 +200,13 @@ fn bad_and_unknown_parameters_stop_it_at_start_up() {
         &["publish_rate_hz", "[1, 100000] Hz"],
     );
     // The model's own check: L1 must be > 0.
-    let (st, log) = run_to_exit(
+    assert_stops_at_start_up(
         EXE,
-        &["--ros-args", "--params-file", &y, "-p", "model.l1_m:=0.0"],
+        &["-p", "model.l1_m:=0.0"],
         23,
         T,
+        &["l1_m", "(0, 0.01]"],
     );
-    assert!(!st.success());
-    assert!(log.contains("l1_m") && log.contains("(0, 0.01]"), "{log}");
     assert_stops_at_start_up(
         EXE,
         &["-p", "model_preset:=nope"],
@@ -216,22 +214,11 @@ fn bad_and_unknown_parameters_stop_it_at_start_up() {
         T,
         &["model_preset", "paper"],
     );
-    let dir = test_dir("plant_unknown");
-    let e = params_file(
-        &dir,
-        "typo.yaml",
-        "fly_plant:\n  ros__parameters:\n    model:\n      l9_m: 0.001\n",
-    );
-    let e = e.display().to_string();
-    let (st, log) = run_to_exit(
+    assert_rejects_unknown_parameter(
         EXE,
-        &["--ros-args", "--params-file", &y, "--params-file", &e],
+        "fly_plant:\n  ros__parameters:\n    model:\n      l9_m: 0.001\n",
         23,
         T,
-    );
-    assert!(!st.success());
-    assert!(
-        log.contains("model.l9_m") && log.contains("typo.yaml"),
-        "{log}"
+        "model.l9_m",
     );
 }
