@@ -5,8 +5,8 @@
 # The stand's fly is the `fig9` preset (fly_model calibrated to the paper's measured Fig. 9
 # resonances), the controller's prior model the paper's printed one (fly_controller's computed map,
 # map_model_preset: paper): as on the real robot, the model the controller starts from is off
-# (yaw gain -23 %, pitch +0.22 mN mm at zero offset here), and characterizing the fly first is
-# what fixes it. The report's model column uses the stand's own fly (fig9).
+# (its yaw torque per differential displacement is 23 % below the fig9 fly's, its pitch torque at
+# zero offset 0.22 mN mm below), and characterizing the fly first is what fixes it. The report's model column uses the stand's own fly (fig9).
 name: default
 description: torque-sensor characterization, then closed-loop torque control
 plant: {model_preset: fig9}
