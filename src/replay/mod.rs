@@ -537,9 +537,42 @@ impl Overrides {
     }
 }
 
+/// The fly the experiment put on the stand: the runner starts fly_plant with
+/// `model_preset:=` the plan's `plant.model_preset` (default `paper`), over the parameter file.
+/// The plan is the text of the bag's PLAN_START mark; None without one.
+pub fn plan_plant_preset(rec: &Recording, setup: &Setup) -> Result<Option<String>, ReplayError> {
+    use fly_msgs::fly::ExperimentEvent;
+    let topic = setup.topic(&fly_msgs::topics::EXPERIMENT_EVENT);
+    for (_, e) in rec.inputs_of::<ExperimentEvent>(&topic)? {
+        if e.kind == ExperimentEvent::KIND_PLAN_START {
+            let plan: serde_yaml::Value =
+                serde_yaml::from_str(&e.detail).map_err(|err| ReplayError::Config {
+                    path: format!("{} (PLAN_START mark)", rec.dir.display()),
+                    message: err.to_string(),
+                })?;
+            let preset = plan
+                .get("plant")
+                .and_then(|p| p.get("model_preset"))
+                .and_then(serde_yaml::Value::as_str)
+                .unwrap_or("paper");
+            return Ok(Some(preset.to_string()));
+        }
+    }
+    Ok(None)
+}
+
 /// Replays every node of the recording in `dir` and compares its outputs.
 pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report, ReplayError> {
     let rec = Recording::open(dir)?;
+    // The plan's plant first, so that an explicit override still wins.
+    let mut with_plan = Overrides::default();
+    if let Some(p) = plan_plant_preset(&rec, setup)? {
+        with_plan
+            .params
+            .push(("fly_plant".into(), format!("model_preset:={p}")));
+    }
+    with_plan.params.extend(overrides.params.iter().cloned());
+    let overrides = &with_plan;
     let mut report = Report {
         bag: dir.to_path_buf(),
         checks: Vec::new(),
