@@ -92,12 +92,12 @@ pub const TOLERANCES: [Tolerance; 4] = [
         ],
         ..EXACT
     },
-    // Cycle means of body_torque (the tare offsets), and the drive phase: computed when the
-    // wing sample closing a stroke is handled, over the drive samples handled by then; the
-    // estimator's biased select! handles a waiting wing sample before a waiting drive block,
-    // so under load the block covering the stroke's end can come after it and the phase
-    // differs (measured: 1-9% of strokes on an idle machine, 17% with both cores busy). Up to
-    // 30% of strokes may: a systematic phase error would show in nearly all of them.
+    // Cycle means of body_torque (the tare offsets). The estimator waits for body_torque to
+    // cover a cycle only `torque_wait_s` (0.1 s) of stand time, measured on the wing stream:
+    // when the sensor process lags more (a loaded machine), the stroke goes out without its
+    // torque means, so these fields may differ in up to 10% of the strokes (measured: none on
+    // an idle machine, 6% with both cores busy). Every other field exact (the estimator waits
+    // for the drive stream to pass a cycle's end before taking its phase).
     Tolerance {
         topic: "/fly/stroke",
         fields: &[
@@ -105,8 +105,8 @@ pub const TOLERANCES: [Tolerance; 4] = [
             ("torque_yaw_nm", TARE_TORQUE_NM),
             ("torque_pitch_nm", TARE_TORQUE_NM),
         ],
-        racy: &["left.phase_rad", "right.phase_rad"],
-        racy_fraction: 0.3,
+        racy: &["lift_n", "torque_yaw_nm", "torque_pitch_nm"],
+        racy_fraction: 0.1,
         ..EXACT
     },
 ];
@@ -116,21 +116,73 @@ pub const TOLERANCES: [Tolerance; 4] = [
 /// from a point the bag does not mark), so the PI state of a controller fed one pass of the
 /// bag differs. In open loop a status reports the last actuator_setpoint received before the
 /// stroke: one arriving during that stroke (wall-clock order of two processes) makes the
-/// command fields of that one status differ. Up to 10% of statuses may.
+/// command fields of that one status differ; its measured torques are those of the stroke
+/// (see there). Up to 20% of statuses may (both races together).
 pub const CONTROLLER_OPEN_LOOP: Tolerance = Tolerance {
     topic: "/fly/controller/status",
-    racy: &["command_", "feedback_", "feedforward_"],
-    racy_fraction: 0.1,
+    // The measured torques are the strokes' cycle means (the tare offsets).
+    fields: &[
+        ("measured_yaw_nm", TARE_TORQUE_NM),
+        ("measured_pitch_nm", TARE_TORQUE_NM),
+    ],
+    racy: &["command_", "feedback_", "feedforward_", "measured_"],
+    racy_fraction: 0.2,
     ..EXACT
 };
 
-/// The tolerances of a bag whose controller ran in `mode`.
-fn tolerances(mode: &str) -> Vec<Tolerance> {
+/// Fields of `stroke` and `controller/status` that come from `body_torque`.
+const FROM_SENSOR: &[&str] = &[
+    "lift_n",
+    "torque_yaw_nm",
+    "torque_pitch_nm",
+    "measured_yaw_nm",
+    "measured_pitch_nm",
+];
+
+/// The tolerances of a bag whose controller ran in `mode`. With `sensor_late` (the recorded
+/// torque sensor joined the plant's stream after its start: discovery), the sensor's seeded
+/// noise sequence and dynamics started at a sample a replay cannot make it start at, so
+/// `body_torque` and the fields computed from it are not compared (said in the output).
+fn tolerances(mode: &str, sensor_late: bool) -> Vec<Tolerance> {
     let mut v = TOLERANCES.to_vec();
     if mode == "open_loop" {
         v.push(CONTROLLER_OPEN_LOOP);
     }
+    if sensor_late {
+        v.retain(|t| t.topic != "/fly/body_torque");
+        for t in &mut v {
+            if t.topic == "/fly/stroke" || t.topic == "/fly/controller/status" {
+                t.skip = FROM_SENSOR;
+            }
+        }
+    }
     v
+}
+
+/// How many wing_forces samples the recorded torque sensor missed at the start: those before
+/// its first body_torque stamp (beyond one sensor period) after the first wing_forces stamp.
+fn sensor_joined_late(golden: &Path) -> usize {
+    let r = BagReader::open(golden).unwrap_or_else(|e| panic!("{}: {e}", golden.display()));
+    let first = |topic: &str| -> Vec<i128> {
+        let mut v: Vec<i128> = r
+            .messages(&fly_recorder::MessageFilter::topics([topic]))
+            .expect("messages")
+            .filter_map(|m| m.ok().as_ref().and_then(stamp_of))
+            .collect();
+        v.sort();
+        v
+    };
+    let (forces, torques) = (first("/fly/wing_forces"), first("/fly/body_torque"));
+    let (Some(f0), Some(t0)) = (forces.first(), torques.first()) else {
+        return 0;
+    };
+    let period_ns =
+        (1e9 / stand_set::file_param_f64("fly_torque_sensor", "sample_rate_hz", 1000.0)) as i128;
+    if t0 - f0 <= period_ns {
+        0
+    } else {
+        forces.iter().filter(|s| *s < t0).count()
+    }
 }
 
 /// The parameter file and namespace the golden bags were recorded with (bags/golden.yaml).
@@ -188,6 +240,102 @@ fn controller_mode(golden: &Path) -> &'static str {
     }
 }
 
+/// The stamp of a stamped message, ns.
+fn stamp_of(m: &fly_recorder::BagMessage) -> Option<i128> {
+    let v = fly_msgs::dynamic::decode(&m.type_name, &m.data).ok()?;
+    let s = v.select("header.stamp.sec").ok()?.as_f64()? as i128;
+    let n = v.select("header.stamp.nanosec").ok()?.as_f64()? as i128;
+    Some(s * 1_000_000_000 + n)
+}
+
+/// Writes the inputs to play into `out`: `golden`'s `topics`, each writer's messages in send
+/// order (log time = send time, so the bag's order is the send order), and `drive/samples`
+/// from the block the recorded plant started at: the plant in the recording joined the drive's
+/// stream late (discovery) and started at rest with its first block, which its first
+/// `wing_angle` stamp names; a plant fed earlier blocks would start differently.
+fn inputs_bag(golden: &Path, topics: &[&str], out: &Path) -> PathBuf {
+    let r = BagReader::open(golden).unwrap_or_else(|e| panic!("{}: {e}", golden.display()));
+    let all: Vec<fly_recorder::BagMessage> = r
+        .messages(&fly_recorder::MessageFilter::default())
+        .expect("messages")
+        .map(|m| m.expect("message"))
+        .collect();
+    let plant_start = all
+        .iter()
+        .filter(|m| &*m.topic == "/fly/wing_angle")
+        .filter_map(stamp_of)
+        .min()
+        .unwrap_or_else(|| panic!("{} holds no wing_angle", golden.display()));
+    let names: Vec<String> = topics.iter().map(|t| t.to_string()).collect();
+    let specs = fly_recorder::topics::select(&names, stand_set::NS).expect("table topics");
+    let mut w = fly_recorder::BagWriter::create(out, fly_recorder::WriterOptions::default())
+        .expect("create the inputs bag");
+    let ids: Vec<_> = specs
+        .into_iter()
+        .map(|s| (s.name.clone(), w.add_topic(s).expect("topic")))
+        .collect();
+    let mut msgs: Vec<&fly_recorder::BagMessage> = all
+        .iter()
+        .filter(|m| topics.contains(&&*m.topic))
+        .filter(|m| {
+            &*m.topic != "/fly/drive/samples" || stamp_of(m).is_some_and(|s| s >= plant_start)
+        })
+        .collect();
+    msgs.sort_by_key(|m| m.publish_time_ns);
+    let samples_id = ids
+        .iter()
+        .find(|(n, _)| n == "/fly/drive/samples")
+        .expect("drive/samples")
+        .1;
+    for (t, data) in leading_blocks(&msgs, plant_start) {
+        w.write(samples_id, t, t, &data).expect("write");
+    }
+    for m in msgs {
+        let id = ids
+            .iter()
+            .find(|(n, _)| **n == *m.topic)
+            .expect("topic id")
+            .1;
+        w.write(id, m.publish_time_ns, m.publish_time_ns, &m.data)
+            .expect("write");
+    }
+    w.finish().expect("finish the inputs bag");
+    out.to_path_buf()
+}
+
+/// The drive blocks between the plant's first one (`plant_start`, ns of stand time) and the
+/// first one the recording holds (its recorder joined the drive even later than the plant):
+/// reconstructed as copies of that first recorded block at earlier indices, which is exact
+/// when it is constant (the drive at rest, as every recording starts: zero amplitude, controls
+/// at neutral); otherwise none (the comparison then shows the plant's different start).
+fn leading_blocks(msgs: &[&fly_recorder::BagMessage], plant_start: i128) -> Vec<(u64, Vec<u8>)> {
+    use fly_msgs::fly::ActuatorSamples;
+    let Some(first) = msgs.iter().find(|m| &*m.topic == "/fly/drive/samples") else {
+        return Vec::new();
+    };
+    let b: ActuatorSamples = fly_msgs::cdr::decode(&first.data).expect("drive block");
+    let constant = |v: &[f64]| v.windows(2).all(|w| w[0] == w[1]);
+    let n = b.delta1_m.len() as u64;
+    let block_ns = (n as f64 / b.sample_rate_hz * 1e9).round() as i128;
+    let start = stamp_of(first).unwrap_or(plant_start);
+    if !(constant(&b.delta1_m) && constant(&b.delta2_m) && constant(&b.delta3_m)) || block_ns <= 0 {
+        return Vec::new();
+    }
+    let missing = ((start - plant_start) / block_ns).clamp(0, (b.first_index / n.max(1)) as i128);
+    (1..=missing as u64)
+        .rev()
+        .map(|k| {
+            let mut e = b.clone();
+            e.first_index -= k * n;
+            e.header.stamp = fly_msgs::builtin_interfaces::Time::from_secs_f64(
+                e.first_index as f64 / e.sample_rate_hz,
+            );
+            let t = first.publish_time_ns - k * block_ns as u64;
+            (t, fly_msgs::cdr::encode(&e).expect("encode"))
+        })
+        .collect()
+}
+
 /// Replays `golden` into the node set; returns the recording of their outputs.
 fn replay(stand: &mut Stand, golden: &Path, tolerances: &[Tolerance]) -> PathBuf {
     let (params, ns) = manifest();
@@ -236,9 +384,9 @@ fn replay(stand: &mut Stand, golden: &Path, tolerances: &[Tolerance]) -> PathBuf
         stand.spawn(n, bin_path(n), &refs);
     }
     let out = stand.dir.path().join("replayed");
-    let mut outputs: Vec<&str> = tolerances.iter().map(|t| t.topic).collect();
+    // Every output is recorded (the links below count the recorder), compared or not.
+    let mut outputs: Vec<&str> = TOLERANCES.iter().map(|t| t.topic).collect();
     outputs.push(CONTROLLER_OPEN_LOOP.topic);
-    outputs.dedup();
     let mut rec_args: Vec<String> = vec!["-o".into(), out.display().to_string()];
     rec_args.extend(outputs.iter().map(|s| s.to_string()));
     rec_args.extend(node_args(&[]));
@@ -267,10 +415,12 @@ fn replay(stand: &mut Stand, golden: &Path, tolerances: &[Tolerance]) -> PathBuf
     stand.assert_all_running();
 
     // Play the inputs once their readers are matched.
-    let golden_s = golden.display().to_string();
+    let inputs = inputs_bag(golden, &played, &stand.dir.path().join("inputs"));
+    let golden_s = inputs.display().to_string();
     let mut play: Vec<&str> = vec!["bag", "play", &golden_s, "--delay", "0"];
     play.push("--disable-keyboard-controls");
-    // The golden recorder joined late: its bag holds the drive's first blocks out of send order.
+    // Already in send order (the golden recorder joined late: its bag holds the drive's first
+    // blocks out of send order); kept explicit.
     play.extend(["--message-order", "sent"]);
     play.push("--topics");
     play.extend(played.iter().copied());
@@ -287,8 +437,8 @@ fn replay(stand: &mut Stand, golden: &Path, tolerances: &[Tolerance]) -> PathBuf
     let mut last = (listed_counts(&out), std::time::Instant::now());
     let _ = wait_until(Duration::from_secs(30), "the replayed outputs", || {
         let now = listed_counts(&out);
-        let all = outputs.iter().all(|t| {
-            now.get(*t).copied().unwrap_or(0) >= golden_counts.get(*t).copied().unwrap_or(0)
+        let all = tolerances.iter().map(|t| t.topic).all(|t| {
+            now.get(t).copied().unwrap_or(0) >= golden_counts.get(t).copied().unwrap_or(0)
         });
         if now != last.0 {
             last = (now, std::time::Instant::now());
@@ -314,8 +464,38 @@ fn check(name: &str) -> Vec<TopicCheck> {
         golden.display()
     );
     let mut stand = Stand::new(&format!("replay_{name}"));
-    let tols = tolerances(controller_mode(&golden));
+    let late = sensor_joined_late(&golden);
+    if late > 0 {
+        eprintln!(
+            "{name}: the recorded torque sensor joined {late} wing_forces sample(s) after the \
+             plant's start: body_torque and the stroke/status fields from it are not compared"
+        );
+    }
+    let tols = tolerances(controller_mode(&golden), late > 0);
     let out = replay(&mut stand, &golden, &tols);
+    // A node's first outputs published before the replay's recorder was matched with it are
+    // missing from the replay's bag (the recorder counts them: `before_match <topic>`): that
+    // many golden messages may lack a partner; any other gap fails.
+    let meta = fly_recorder::BagMetadata::read_dir(&out).expect("replayed metadata.yaml");
+    let tols: Vec<Tolerance> = tols
+        .into_iter()
+        .map(|mut t| {
+            let early = meta
+                .custom_data
+                .as_ref()
+                .and_then(|c| c.get(&format!("before_match {}", t.topic)))
+                .and_then(|v| v.parse::<usize>().ok())
+                .unwrap_or(0);
+            if early > 0 {
+                eprintln!(
+                    "{name}: {}: {early} published before the recorder matched",
+                    t.topic
+                );
+            }
+            t.unpaired += early;
+            t
+        })
+        .collect();
     let checks = compare(&golden, &out, &tols).unwrap_or_else(|e| panic!("{e}"));
     let text: Vec<String> = checks.iter().map(|c| c.to_string()).collect();
     eprintln!("{name}:\n  {}", text.join("\n  "));
