@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use fly_recorder::BagReader;
-use harness::replay::{compare, Tolerance, TopicCheck};
+use harness::replay::{compare, stamp_of, Tolerance, TopicCheck};
 use harness::stand_set::{self, listed_counts};
 use harness::{bin_path, repo_root, wait_until, Stand};
 
@@ -238,14 +238,6 @@ fn controller_mode(golden: &Path) -> &'static str {
     } else {
         "open_loop"
     }
-}
-
-/// The stamp of a stamped message, ns.
-fn stamp_of(m: &fly_recorder::BagMessage) -> Option<i128> {
-    let v = fly_msgs::dynamic::decode(&m.type_name, &m.data).ok()?;
-    let s = v.select("header.stamp.sec").ok()?.as_f64()? as i128;
-    let n = v.select("header.stamp.nanosec").ok()?.as_f64()? as i128;
-    Some(s * 1_000_000_000 + n)
 }
 
 /// Writes the inputs to play into `out`: `golden`'s `topics`, each writer's messages in send

@@ -158,6 +158,11 @@ fn stamp_ns(v: &Value) -> Option<i128> {
     Some(s * 1_000_000_000 + n)
 }
 
+/// The header stamp of a bag message in ns, if its type has one.
+pub fn stamp_of(m: &BagMessage) -> Option<i128> {
+    stamp_ns(&dynamic::decode(&m.type_name, &m.data).ok()?)
+}
+
 struct Decoded {
     log_ns: u64,
     value: Value,
