@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2295892899
+    nanoseconds: 2324467291
   starting_time:
-    nanoseconds_since_epoch: 1797171047216818883
-  message_count: 12615
+    nanoseconds_since_epoch: 1797171638966986239
+  message_count: 12601
   topics_with_message_count:
   - topic_metadata:
       name: /fly/drive/command
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0de7684101a0ddbb3819cd93aeac48d9fb2ae25a2c3a0f693e5203934ae646b7
-    message_count: 192
+    message_count: 194
   - topic_metadata:
       name: /fly/actuator_setpoint
       type: fly_msgs/msg/DriveCommand
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 4640
+    message_count: 4620
   - topic_metadata:
       name: /fly/wing_forces
       type: fly_msgs/msg/WingForces
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6d942bfd32283bafa063d65bb56f7c6afd96af7f7477b265d9efff4871537c38
-    message_count: 4640
+    message_count: 4620
   - topic_metadata:
       name: /fly/body_torque
       type: geometry_msgs/msg/WrenchStamped
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 2290
+    message_count: 2310
   - topic_metadata:
       name: /fly/torque_sensor/status
       type: fly_msgs/msg/TorqueSensorStatus
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_2455162915b4e00de8c70b2e99e2e7520f21e705e39737af683f07fa4ce9041e
-    message_count: 23
+    message_count: 24
   - topic_metadata:
       name: /fly/torque_sensor/tare
       type: std_msgs/msg/Empty
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a2a3c1da2f6bcc097eb13f0d660ffaf81cebe4449353c94dcd1dec15ce28526f
-    message_count: 152
+    message_count: 154
   - topic_metadata:
       name: /fly/torque_setpoint
       type: geometry_msgs/msg/Vector3Stamped
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0f2a06051b3b636e6c076a84a20565775078de506f1e1c71e1c3758f8a9836b9
-    message_count: 151
+    message_count: 152
   - topic_metadata:
       name: /fly/experiment/event
       type: fly_msgs/msg/ExperimentEvent
@@ -366,28 +366,28 @@ rosbag2_bagfile_information:
   files:
   - path: nominal_80hz_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797171047216818883
+      nanoseconds_since_epoch: 1797171638966986239
     duration:
-      nanoseconds: 2295892899
-    message_count: 12615
+      nanoseconds: 2324467291
+    message_count: 12601
   custom_data:
-    before_match /clock: '8'
+    before_match /clock: '11'
     before_match /diagnostics: '5'
     before_match /fly/actuator_setpoint: '0'
     before_match /fly/body_torque: '0'
     before_match /fly/controller/status: '0'
     before_match /fly/drive/command: '0'
-    before_match /fly/drive/samples: '8'
-    before_match /fly/drive/state: '2'
+    before_match /fly/drive/samples: '11'
+    before_match /fly/drive/state: '3'
     before_match /fly/experiment/event: '0'
     before_match /fly/stroke: '0'
-    before_match /fly/torque_sensor/status: '2'
+    before_match /fly/torque_sensor/status: '1'
     before_match /fly/torque_sensor/tare: '0'
     before_match /fly/torque_setpoint: '0'
     before_match /fly/wing_angle: '0'
     before_match /fly/wing_forces: '0'
     before_match /rosout: '0'
-    command_line: /work/target-golden/debug/fly_recorder -o /tmp/flystand-bless-6961/nominal_80hz/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
+    command_line: /work/target-golden/debug/fly_recorder -o /tmp/flystand-bless-22111/nominal_80hz-4/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
     dropped /clock: '0'
     dropped /diagnostics: '0'
     dropped /fly/actuator_setpoint: '0'
@@ -408,18 +408,18 @@ rosbag2_bagfile_information:
     received /clock: '231'
     received /diagnostics: '10'
     received /fly/actuator_setpoint: '2'
-    received /fly/body_torque: '2290'
-    received /fly/controller/status: '151'
-    received /fly/drive/command: '192'
+    received /fly/body_torque: '2310'
+    received /fly/controller/status: '152'
+    received /fly/drive/command: '194'
     received /fly/drive/samples: '231'
     received /fly/drive/state: '46'
     received /fly/experiment/event: '5'
-    received /fly/stroke: '152'
-    received /fly/torque_sensor/status: '23'
+    received /fly/stroke: '154'
+    received /fly/torque_sensor/status: '24'
     received /fly/torque_sensor/tare: '1'
     received /fly/torque_setpoint: '0'
-    received /fly/wing_angle: '4640'
-    received /fly/wing_forces: '4640'
+    received /fly/wing_angle: '4620'
+    received /fly/wing_forces: '4620'
     received /rosout: '1'
     recorder_node: /fly/fly_recorder
   ros_distro: jazzy

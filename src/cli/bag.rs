@@ -8,6 +8,9 @@ use clap::Subcommand;
 use fly_recorder::{cli as rec, reindex::ReindexOptions, BagInfo, BagReader};
 use flystand::replay::{self, Manifest, Overrides, Setup};
 
+/// Recordings tried per golden bag, for one whose nodes joined their inputs with the recorder.
+const BLESS_ATTEMPTS: u32 = 5;
+
 /// The golden bags together stay below this size [bytes] (issue #6).
 pub const GOLDEN_BUDGET_BYTES: u64 = 5_000_000;
 
@@ -296,18 +299,49 @@ fn bless(
     let result = (|| -> anyhow::Result<()> {
         for g in entries {
             let golden = root.join(manifest.bag_dir(g));
-            let recorded = match &from {
-                Some(r) => r.clone(),
-                None => record(
-                    root,
-                    &manifest,
-                    g,
-                    &scratch.join(&g.name),
-                    exe_dir.as_deref(),
-                )?,
+            // Prefer a recording whose nodes started on the bag's first input messages (a DDS
+            // replay that plays the bag from its start into fresh nodes then matches it too).
+            let mut attempt = 0;
+            let (recorded, fresh) = loop {
+                attempt += 1;
+                let recorded = match &from {
+                    Some(r) => r.clone(),
+                    None => record(
+                        root,
+                        &manifest,
+                        g,
+                        &scratch.join(format!("{}-{attempt}", g.name)),
+                        exe_dir.as_deref(),
+                    )?,
+                };
+                let fresh = replay::check(&recorded, &setup, &Overrides::default())?;
+                if from.is_some()
+                    || attempt >= BLESS_ATTEMPTS
+                    || (fresh.passed() && fresh.joined_apart.is_empty())
+                {
+                    break (recorded, fresh);
+                }
+                println!(
+                    "{}: attempt {attempt}: {}; recording again",
+                    g.name,
+                    if fresh.passed() {
+                        format!(
+                            "{} joined the input apart from the recorder",
+                            fresh.joined_apart.join(", ")
+                        )
+                    } else {
+                        "does not replay".to_string()
+                    }
+                );
             };
+            if !fresh.joined_apart.is_empty() {
+                println!(
+                    "{}: warning: {} joined the input apart from the recorder (the in-process replay infers where)",
+                    g.name,
+                    fresh.joined_apart.join(", ")
+                );
+            }
             // The new recording must replay through the current cores, or it is no golden bag.
-            let fresh = replay::check(&recorded, &setup, &Overrides::default())?;
             print!("{fresh}");
             if !fresh.passed() {
                 bail!(

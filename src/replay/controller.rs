@@ -118,6 +118,12 @@ pub fn replay(
     let recorded = rec.inputs_of::<ControllerStatus>(&status_topic)?;
     let statuses: Vec<ControllerStatus> = recorded.iter().map(|(_, s)| s.clone()).collect();
     let procs = instances(&statuses)?;
+    if procs.is_empty() {
+        report.notes.push(format!(
+            "{name}: no {status_topic} in the bag: the controller is not replayed"
+        ));
+        return Ok(Vec::new());
+    }
     let mut model_map: Option<TorqueMap> = None;
     let mut out_status = Vec::new();
     let mut out_commands: Vec<(DriveCommand, usize)> = Vec::new();

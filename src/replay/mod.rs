@@ -436,6 +436,10 @@ pub struct Report {
     pub checks: Vec<TopicCheck>,
     /// What the replay had to infer or leave out.
     pub notes: Vec<String>,
+    /// Nodes that did not start on the bag's first message of their input stream (the recorder
+    /// and the node joined it at different messages): the in-process replay infers their start,
+    /// a replay that plays the bag from its start into a fresh node cannot.
+    pub joined_apart: Vec<String>,
 }
 
 impl Report {
@@ -577,12 +581,14 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
         bag: dir.to_path_buf(),
         checks: Vec::new(),
         notes: Vec::new(),
+        joined_apart: Vec::new(),
     };
     // The controller first: its commands fill in those the bag lacks for the drive.
     let mut ctl = Report {
         bag: dir.to_path_buf(),
         checks: Vec::new(),
         notes: Vec::new(),
+        joined_apart: Vec::new(),
     };
     let commands = controller::replay(&rec, setup, overrides, &mut ctl)?;
     let blocks = drive::replay(&rec, setup, overrides, &mut report, &commands)?;

@@ -80,6 +80,7 @@ pub fn replay(
         .filter(|b| b.first_index < first)
         .cloned()
         .collect();
+    let first_recorded = stream.len();
     stream.extend(recorded);
     let angle_topic = setup.topic(&topics::WING_ANGLE);
     let first_out = rec
@@ -96,6 +97,9 @@ pub fn replay(
         run(&s, &stream, j, until).map(|(a, _, _)| a)
     })?;
     let (angles, forces, typed) = run(&s, &stream, start.unwrap_or(latest), i64::MAX)?;
+    if start != Some(first_recorded) {
+        report.joined_apart.push(name.to_string());
+    }
     match start {
         Some(j) => report.notes.push(format!(
             "{name}: started on the block at sample {}",

@@ -154,6 +154,9 @@ pub fn replay(
         Ok(out)
     })?;
     let j0 = start.unwrap_or(latest);
+    if start != Some(offset) {
+        report.joined_apart.push(name.to_string());
+    }
     report.notes.push(match start {
         Some(_) => format!("{name}: started on wing_forces stamped {:.4} s", inputs[j0].stamp_s),
         None => format!(
