@@ -461,7 +461,12 @@ mod tests {
         let p = fly_node::params::resolve(&param_specs(), &[], &[], "/fly/e", NODE_NAME, NODE_NAME)
             .expect("defaults");
         let s = Settings::from_params(&p).expect("valid");
-        assert_eq!(s.estimator, Config::default());
+        // The node feeds drive samples by default, so its cycles wait for them.
+        let core = Config {
+            wait_for_drive: true,
+            ..Config::default()
+        };
+        assert_eq!(s.estimator, core);
         assert!(s.phase_from_drive);
     }
 
