@@ -284,13 +284,9 @@ impl Settings {
 
 /// Parse, resolve and check everything; no DDS yet.
 pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
-    let mut b = fly_node::NodeBuilder::new(NODE_NAME).params(param_specs());
-    if let Some(a) = args {
-        b = b.args(a);
-    }
-    let config = b.configure()?;
-    let settings = Settings::from_params(&config.params)?;
-    Ok((config, settings))
+    fly_node::NodeBuilder::new(NODE_NAME)
+        .params(param_specs())
+        .configure_with(args, Settings::from_params)
 }
 
 /// The feedforward map: loaded from the file, or computed from the model.
