@@ -3,7 +3,8 @@
 //!
 //! Records from rustdds and ros2-client are shown at warn and above only (error and above with
 //! `--log-level error`), and are never
-//! forwarded to `/rosout` (rustdds logs while it writes: forwarding could recurse).
+//! forwarded to `/rosout` (rustdds logs while it writes: forwarding could recurse); two kinds
+//! known to be harmless here are dropped (`is_known_noise`).
 
 use std::{
     cell::Cell,
@@ -32,6 +33,14 @@ thread_local! {
 /// Whether a record comes from the DDS stack rather than flystand code.
 fn is_middleware(target: &str) -> bool {
     target.starts_with("rustdds") || target.starts_with("ros2_client")
+}
+
+/// Middleware records known to be harmless here, dropped: rustdds reports every entity it cannot
+/// remove once its event loop has stopped (each node's shutdown: an ERROR per topic), and every
+/// reader proxy that has only loopback locators (a loopback-only namespace; it falls back to them).
+fn is_known_noise(msg: &str) -> bool {
+    (msg.starts_with("Cannot remove ") && msg.contains("Disconnected"))
+        || msg.starts_with("send_message_to_readers: No locators for RtpsReaderProxy")
 }
 
 /// Install the logger (idempotent): `name` tags every line until a node attaches its own name.
@@ -106,6 +115,9 @@ impl Log for Logger {
             .map(|n| n.clone())
             .unwrap_or_else(|_| "?".into());
         let msg = record.args().to_string();
+        if is_middleware(record.target()) && is_known_noise(&msg) {
+            return;
+        }
         let shown = if is_middleware(record.target()) {
             format!("({}) {msg}", record.target())
         } else {
@@ -165,6 +177,16 @@ mod tests {
     #[test]
     fn middleware_records_are_recognised() {
         assert!(is_middleware("rustdds::rtps::writer"));
+        assert!(is_known_noise(
+            "Cannot remove Writer GUID {01} : TrySendError::Disconnected(..)"
+        ));
+        assert!(is_known_noise(
+            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: x }"
+        ));
+        assert!(!is_known_noise("Cannot remove Writer GUID {01} : other"));
+        assert!(!is_known_noise(
+            "No multicast joins succeeded for group 239.255.0.1"
+        ));
         assert!(is_middleware("ros2_client::node"));
         assert!(!is_middleware("fly_drive::shell"));
     }
