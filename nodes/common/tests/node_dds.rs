@@ -85,12 +85,13 @@ async fn typed_topics_deliver_valid_messages_and_reject_bad_ones() {
         raw::discovered_readers(&dp, "/t_pubsub/wing_angle") > 0
     })
     .await;
-    tokio::time::sleep(Duration::from_millis(300)).await; // let the reader match the new writer
-    w.write(vec![0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]).unwrap();
+    // The reader may match the new writer after the writer matched it (volatile: an early
+    // sample is not delivered), so the garbage is re-sent until it is counted.
     let stats = std::sync::Arc::clone(s.stats());
     let t0 = Instant::now();
     while stats.rejected_decode.load(Ordering::Relaxed) == 0 {
         assert!(t0.elapsed() < TIMEOUT, "garbage never counted");
+        w.write(vec![0, 1, 0, 0, 0xff, 0xff, 0xff, 0x7f]).unwrap();
         let _ = tokio::time::timeout(Duration::from_millis(50), s.recv()).await;
     }
     p.publish(joint_state(0.75)).unwrap();
