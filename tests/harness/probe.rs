@@ -11,6 +11,28 @@ use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, QosProfile,
 };
 
+/// A ros2-client node (no rosout) named `<prefix>_<pid>` in DDS domain `domain_id`, for test peers.
+pub fn test_node(domain_id: u16, prefix: &str) -> (Context, ros2_client::Node) {
+    let ctx =
+        Context::with_options(ContextOptions::new().domain_id(domain_id)).expect("DDS context");
+    let node = ctx
+        .new_node(
+            NodeName::new("/", &format!("{prefix}_{}", std::process::id())).expect("node name"),
+            NodeOptions::new().enable_rosout(false),
+        )
+        .expect("node");
+    (ctx, node)
+}
+
+/// An absolute ROS topic name split into namespace and base name (`/fly/x` -> `/fly`, `x`).
+pub fn split_topic(topic: &str) -> (String, String) {
+    match topic.rsplit_once('/') {
+        Some(("", b)) => ("/".to_string(), b.to_string()),
+        Some((n, b)) => (n.to_string(), b.to_string()),
+        None => ("/".to_string(), topic.to_string()),
+    }
+}
+
 /// Messages received on one topic, with their receive instants.
 pub struct Probe<T> {
     pub topic: String,
@@ -34,20 +56,8 @@ impl<T: serde::de::DeserializeOwned + Send + 'static> Probe<T> {
                 .build()
                 .expect("tokio runtime");
             rt.block_on(async move {
-                let ctx = Context::with_options(ContextOptions::new().domain_id(domain_id))
-                    .expect("DDS context");
-                let mut node = ctx
-                    .new_node(
-                        NodeName::new("/", &format!("probe_{}", std::process::id()))
-                            .expect("node name"),
-                        NodeOptions::new().enable_rosout(false),
-                    )
-                    .expect("node");
-                let (ns, base) = match topic_s.rsplit_once('/') {
-                    Some(("", b)) => ("/".to_string(), b.to_string()),
-                    Some((n, b)) => (n.to_string(), b.to_string()),
-                    None => ("/".to_string(), topic_s.clone()),
-                };
+                let (_ctx, mut node) = test_node(domain_id, "probe");
+                let (ns, base) = split_topic(&topic_s);
                 let qos = QosProfile::subscription_default()
                     .reliability_reliable(ros2_client::qos::WhenFull::DEFAULT)
                     .history(ros2_client::qos::History::KeepLast { depth: 1000 });

@@ -14,7 +14,7 @@ use fly_msgs::diagnostic_msgs::DiagnosticArray;
 use fly_msgs::fly::{ActuatorSamples, DriveState};
 use fly_msgs::topics::{self, Topic};
 use fly_msgs::RosMessage;
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+use ros2_client::{MessageTypeName, Name};
 
 use super::{bin_path, repo_root, wait_until, Probe, Proc, Stand};
 
@@ -332,20 +332,8 @@ impl<T: RosMessage> TestPublisher<T> {
                 .build()
                 .expect("tokio runtime");
             rt.block_on(async move {
-                let ctx = Context::with_options(ContextOptions::new().domain_id(domain_id))
-                    .expect("DDS context");
-                let mut node = ctx
-                    .new_node(
-                        NodeName::new("/", &format!("test_pub_{}", std::process::id()))
-                            .expect("node name"),
-                        NodeOptions::new().enable_rosout(false),
-                    )
-                    .expect("node");
-                let (ns, base) = match topic_s.rsplit_once('/') {
-                    Some(("", b)) => ("/".to_string(), b.to_string()),
-                    Some((n, b)) => (n.to_string(), b.to_string()),
-                    None => ("/".to_string(), topic_s.clone()),
-                };
+                let (_ctx, mut node) = super::probe::test_node(domain_id, "test_pub");
+                let (ns, base) = super::probe::split_topic(&topic_s);
                 let qos = ros2_client::QosProfile::publisher_default()
                     .reliability_reliable(ros2_client::qos::WhenFull::DEFAULT)
                     .history(ros2_client::qos::History::KeepLast { depth });
