@@ -87,23 +87,19 @@ fn sigint_stops_every_node_and_exits_zero() {
         !log.contains("[fly_recorder"),
         "the recorder starts only with --record: {log}"
     );
-    let dirc = dir.clone();
-    wait_until(Duration::from_secs(10), "pid files", || {
-        ["fly_plant", "fly_drive"]
-            .iter()
-            .all(|n| read_pid(&dirc, n).is_some())
-    })
-    .unwrap();
-    let pids: Vec<i32> = [
+    let nodes = [
         "fly_plant",
         "fly_torque_sensor",
         "fly_estimator",
         "fly_controller",
         "fly_drive",
-    ]
-    .iter()
-    .map(|n| read_pid(&dir, n).unwrap())
-    .collect();
+    ];
+    // Every node's pid file, not only the first ones (the launcher starts them in turn).
+    wait_until(Duration::from_secs(10), "pid files", || {
+        nodes.iter().all(|n| read_pid(&dir, n).is_some())
+    })
+    .unwrap();
+    let pids: Vec<i32> = nodes.iter().map(|n| read_pid(&dir, n).unwrap()).collect();
     p.signal(libc::SIGINT);
     let st = p.wait_exit(Duration::from_secs(10)).unwrap();
     assert_eq!(st.code(), Some(0), "{}", p.log());
