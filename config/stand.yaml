@@ -170,9 +170,13 @@ fly_controller:
     # s, [1e-4, 10]: longest measurement interval integrated (longer gaps count as this long).
     max_dt_s: 0.05
     # strokes, [0, 100] (live): measurements after a setpoint change on which the feedback waits
-    # (no P, no I): the stand's loop delay is two strokes, and integrating the delay's error
-    # overshot a step by ~50 % even with an exact map.
+    # at least (no P, no I): the stand's loop delay is two strokes, and integrating the delay's
+    # error overshot a step by ~50 % even with an exact map.
     step_hold_strokes: 2
+    # strokes, [step_hold_strokes, 1000] (live): the feedback also waits for the first stroke that
+    # started after the drive handled a command sent after the change (the stroke's
+    # last_command_stamp says), however late a loaded stand delivers it; at most this many.
+    step_hold_max_strokes: 25
     # Hz of wall time, [1, 1000]: drive/command rate (also the drive's watchdog keep-alive).
     command_rate_hz: 100.0
     # path: JSON torque map (format in nodes/fly_controller/src/torque_map.rs); "" = compute it

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2635122530
+    nanoseconds: 2681461176
   starting_time:
-    nanoseconds_since_epoch: 1797171658448521231
-  message_count: 14347
+    nanoseconds_since_epoch: 1797176107371719724
+  message_count: 14714
   topics_with_message_count:
   - topic_metadata:
       name: /fly/drive/command
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0de7684101a0ddbb3819cd93aeac48d9fb2ae25a2c3a0f693e5203934ae646b7
-    message_count: 216
+    message_count: 215
   - topic_metadata:
       name: /fly/actuator_setpoint
       type: fly_msgs/msg/DriveCommand
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_522ef23b134fa0958d3fed21c643c5ceb19c945b79af3e84b6085886473de226
-    message_count: 263
+    message_count: 270
   - topic_metadata:
       name: /fly/drive/state
       type: fly_msgs/msg/DriveState
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d23e8b89d7ba7346c32e59d99a8028ad04c1afe1264aca27e6a0af3d57ba0da9
-    message_count: 53
+    message_count: 55
   - topic_metadata:
       name: /fly/wing_angle
       type: sensor_msgs/msg/JointState
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 5260
+    message_count: 5400
   - topic_metadata:
       name: /fly/wing_forces
       type: fly_msgs/msg/WingForces
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6d942bfd32283bafa063d65bb56f7c6afd96af7f7477b265d9efff4871537c38
-    message_count: 5260
+    message_count: 5400
   - topic_metadata:
       name: /fly/body_torque
       type: geometry_msgs/msg/WrenchStamped
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 2630
+    message_count: 2700
   - topic_metadata:
       name: /fly/torque_sensor/status
       type: fly_msgs/msg/TorqueSensorStatus
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_2455162915b4e00de8c70b2e99e2e7520f21e705e39737af683f07fa4ce9041e
-    message_count: 26
+    message_count: 27
   - topic_metadata:
       name: /fly/torque_sensor/tare
       type: std_msgs/msg/Empty
@@ -225,7 +225,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_a2a3c1da2f6bcc097eb13f0d660ffaf81cebe4449353c94dcd1dec15ce28526f
+      type_description_hash: RIHS01_79f79862be0fcb4d3474ab8f118a59a231499955012fd84b4d4a4ac2dcd5e0ae
     message_count: 184
   - topic_metadata:
       name: /fly/torque_setpoint
@@ -269,8 +269,8 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_0f2a06051b3b636e6c076a84a20565775078de506f1e1c71e1c3758f8a9836b9
-    message_count: 170
+      type_description_hash: RIHS01_7deaa8c6b508467e81572edc3c5f6b9e373775c191fb9b2409d18bfc6b04a08b
+    message_count: 171
   - topic_metadata:
       name: /fly/experiment/event
       type: fly_msgs/msg/ExperimentEvent
@@ -314,7 +314,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 262
+    message_count: 269
   - topic_metadata:
       name: /diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
@@ -366,17 +366,17 @@ rosbag2_bagfile_information:
   files:
   - path: yaw_step_closed_loop_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797171658448521231
+      nanoseconds_since_epoch: 1797176107371719724
     duration:
-      nanoseconds: 2635122530
-    message_count: 14347
+      nanoseconds: 2681461176
+    message_count: 14714
   custom_data:
     before_match /clock: '11'
     before_match /diagnostics: '5'
     before_match /fly/actuator_setpoint: '0'
     before_match /fly/body_torque: '0'
     before_match /fly/controller/status: '0'
-    before_match /fly/drive/command: '11'
+    before_match /fly/drive/command: '12'
     before_match /fly/drive/samples: '10'
     before_match /fly/drive/state: '2'
     before_match /fly/experiment/event: '0'
@@ -387,7 +387,7 @@ rosbag2_bagfile_information:
     before_match /fly/wing_angle: '0'
     before_match /fly/wing_forces: '0'
     before_match /rosout: '0'
-    command_line: /work/target-golden/debug/fly_recorder -o /tmp/flystand-bless-22111/yaw_step_closed_loop-4/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
+    command_line: /work/main/target/debug/fly_recorder -o /tmp/flystand-bless-25657/yaw_step_closed_loop-4/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
     dropped /clock: '0'
     dropped /diagnostics: '0'
     dropped /fly/actuator_setpoint: '0'
@@ -405,21 +405,21 @@ rosbag2_bagfile_information:
     dropped /fly/wing_forces: '0'
     dropped /rosout: '0'
     flystand_version: flystand 0.1.0
-    received /clock: '262'
+    received /clock: '269'
     received /diagnostics: '9'
     received /fly/actuator_setpoint: '1'
-    received /fly/body_torque: '2630'
-    received /fly/controller/status: '170'
-    received /fly/drive/command: '216'
-    received /fly/drive/samples: '263'
-    received /fly/drive/state: '53'
+    received /fly/body_torque: '2700'
+    received /fly/controller/status: '171'
+    received /fly/drive/command: '215'
+    received /fly/drive/samples: '270'
+    received /fly/drive/state: '55'
     received /fly/experiment/event: '8'
     received /fly/stroke: '184'
-    received /fly/torque_sensor/status: '26'
+    received /fly/torque_sensor/status: '27'
     received /fly/torque_sensor/tare: '1'
     received /fly/torque_setpoint: '3'
-    received /fly/wing_angle: '5260'
-    received /fly/wing_forces: '5260'
+    received /fly/wing_angle: '5400'
+    received /fly/wing_forces: '5400'
     received /rosout: '1'
     recorder_node: /fly/fly_recorder
   ros_distro: jazzy

@@ -27,6 +27,10 @@ float64 integral_yaw
 float64 integral_pitch
 bool saturated_yaw
 bool saturated_pitch
+# When the current torque setpoint arrived (the controller's clock), and whether the feedback
+# still waits out the loop delay after it (until a stroke ran under a command sent after it).
+builtin_interfaces/Time setpoint_received
+bool feedback_held
 # Rejected setpoints since start (NaN, inf, out of range).
 uint64 setpoints_rejected
 # Where the feedforward torque map came from (model, or a file path).

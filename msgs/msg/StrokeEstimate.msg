@@ -18,3 +18,8 @@ uint32 samples_used
 uint32 samples_missing
 # False when the cycle was too incomplete or noisy to trust (then values are the best effort).
 bool valid
+# The drive/command messages the drive had handled when this cycle started, and the header stamp
+# of the last of them (from drive/samples; both zero when the estimator is not fed the drive
+# stream): the cycle ran under that command. The controller waits for it after a setpoint step.
+uint64 commands_before_start
+builtin_interfaces/Time last_command_stamp

@@ -371,10 +371,15 @@ fn bad_payloads_name_type_and_field() {
         dynamic::decode(JointState::TYPE_NAME, &b),
         Err(DynamicError::Truncated { field, .. }) if field == "name"
     ));
-    // Bool byte 2.
+    // Bool byte 2 (`valid`: the one byte where false and true encode apart).
     let mut b = encode(&fly_msgs::fly::StrokeEstimate::default()).unwrap();
-    let last = b.len() - 1;
-    b[last] = 2;
+    let t = encode(&fly_msgs::fly::StrokeEstimate {
+        valid: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let at = (0..b.len()).find(|&i| b[i] != t[i]).expect("valid's byte");
+    b[at] = 2;
     assert!(matches!(
         dynamic::decode("fly_msgs/msg/StrokeEstimate", &b),
         Err(DynamicError::BadBool { byte: 2, .. })

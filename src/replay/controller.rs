@@ -15,7 +15,7 @@
 
 use std::path::Path;
 
-use fly_controller::core::{Command, Controller, Mode};
+use fly_controller::core::{Command, Controller, Mode, Setpoint};
 use fly_controller::node::{self, Settings};
 use fly_controller::torque_map::TorqueMap;
 use fly_msgs::fly::{ControllerStatus, DriveCommand, StrokeEstimate};
@@ -192,6 +192,8 @@ pub fn replay(
         let mut state = Shell {
             ctl,
             open_loop: None,
+            receipts: std::rc::Rc::new(receipts(&statuses[p.statuses.clone()])),
+            next_receipt: 0,
         };
         starts.push(out_commands.len());
         let mut commands = Commands(&mut out_commands);
@@ -333,11 +335,33 @@ impl Commands<'_> {
     }
 }
 
-/// What the shell's `run` loop keeps: the core and the accumulated open-loop setpoint.
+/// When each setpoint arrived, as the statuses show it: (setpoint, `setpoint_received` [ns]),
+/// consecutive repeats merged.
+fn receipts(statuses: &[ControllerStatus]) -> Vec<(Setpoint, i64)> {
+    let mut out: Vec<(Setpoint, i64)> = Vec::new();
+    for s in statuses {
+        let r = (
+            Setpoint {
+                yaw_nm: s.setpoint_yaw_nm,
+                pitch_nm: s.setpoint_pitch_nm,
+            },
+            s.setpoint_received.to_nanos(),
+        );
+        if out.last() != Some(&r) {
+            out.push(r);
+        }
+    }
+    out
+}
+
+/// What the shell's `run` loop keeps: the core and the accumulated open-loop setpoint; and
+/// the setpoints' arrival times on the shell's clock, which the bag has only in the statuses.
 #[derive(Debug, Clone)]
 struct Shell {
     ctl: Controller,
     open_loop: Option<DriveCommand>,
+    receipts: std::rc::Rc<Vec<(Setpoint, i64)>>,
+    next_receipt: usize,
 }
 
 impl Shell {
@@ -345,7 +369,22 @@ impl Shell {
     fn input(&mut self, e: &Event, out: &mut Commands) {
         match e {
             Event::Setpoint(m) => {
-                let _ = self.ctl.set_setpoint(node::setpoint_of(m));
+                let sp = node::setpoint_of(m);
+                let st = self.ctl.status();
+                let mut received = None;
+                if (sp.yaw_nm, sp.pitch_nm) != (st.setpoint_yaw_nm, st.setpoint_pitch_nm) {
+                    // A change: it arrived when the next status showing this setpoint says (one
+                    // superseded before any stroke shows nowhere, and its time matters not).
+                    if let Some(k) = self.receipts[self.next_receipt..]
+                        .iter()
+                        .position(|r| r.0 == sp)
+                    {
+                        let k = self.next_receipt + k;
+                        received = Some(self.receipts[k].1);
+                        self.next_receipt = k + 1;
+                    }
+                }
+                let _ = self.ctl.set_setpoint(sp, received);
             }
             Event::Actuator(m) => {
                 if self.ctl.config().mode != Mode::OpenLoop {

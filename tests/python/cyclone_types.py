@@ -93,6 +93,8 @@ class StrokeEstimate(IdlStruct, typename="fly_msgs::msg::dds_::StrokeEstimate_")
     samples_used: t.uint32
     samples_missing: t.uint32
     valid: bool
+    commands_before_start: t.uint64
+    last_command_stamp: Time
 
 
 TYPES = {

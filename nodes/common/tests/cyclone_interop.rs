@@ -128,6 +128,11 @@ fn stroke(k: u32) -> StrokeEstimate {
         samples_used: 16 + k,
         samples_missing: k % 3,
         valid: k.is_multiple_of(2),
+        commands_before_start: 3 * k as u64,
+        last_command_stamp: Time {
+            sec: 1_700_000_000 + k as i32,
+            nanosec: 999_999_999 - k,
+        },
     }
 }
 

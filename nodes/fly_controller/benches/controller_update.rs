@@ -12,10 +12,13 @@ fn bench(c: &mut Criterion) {
     };
     let map = TorqueMap::from_model(&params, &grid, &fly_model::SteadyOptions::default()).unwrap();
     let mut ctl = Controller::new(Config::default(), map).unwrap();
-    ctl.set_setpoint(Setpoint {
-        yaw_nm: 1e-6,
-        pitch_nm: -0.5e-6,
-    })
+    ctl.set_setpoint(
+        Setpoint {
+            yaw_nm: 1e-6,
+            pitch_nm: -0.5e-6,
+        },
+        None,
+    )
     .unwrap();
     let mut k = 0u64;
     c.bench_function("controller update", |b| {
@@ -27,6 +30,7 @@ fn bench(c: &mut Criterion) {
                 torque_yaw_nm: y,
                 torque_pitch_nm: -0.4e-6,
                 valid: true,
+                command_stamp_ns: None,
             };
             black_box(ctl.update(&m).unwrap());
         })

@@ -5,10 +5,15 @@
 //! the torque map's inverse of `r`; the command the inverse of `tau_cmd` (so the feedback part is their
 //! difference), clipped to the map's range and to the configured actuator limits. Anti-windup:
 //! conditional integration (the integral does not grow while the command is saturated in the
-//! direction of the error) plus a bound `|ki I| <= integral_limit_nm`. Step hold: for the first
-//! `step_hold_strokes` measurements after a setpoint change the feedback sees no error (no P, no
-//! I); those strokes show the loop's delay, not the map's error, and integrating them made a
-//! step overshoot by ~50 % on the stand even with an exact map.
+//! direction of the error) plus a bound `|ki I| <= integral_limit_nm`. Step hold: after a setpoint
+//! change the feedback sees no error (no P, no I) for at least `step_hold_strokes` measurements
+//! and, when strokes say which drive command they ran under (`StrokeEstimate.last_command_stamp`),
+//! until a stroke that started after the drive handled a command sent after the change (at most
+//! `step_hold_max_strokes`). Those strokes show the loop's delay, not the map's error: integrating
+//! them made a step overshoot by ~50 % on the stand even with an exact map, and a count alone is
+//! not enough when a loaded stand delivers strokes late (on the pure stand chain with strokes
+//! four late: 65 % overshoot counting, 18 % waiting for the command, 13 % on time;
+//! `stand_sim_step_hold`).
 //!
 //! Settling: [`LoopModel`] gives the closed-loop poles and the strokes to settle for a plant that
 //! is a static gain `g` on the map's torque followed by a first-order lag per stroke and `d`
@@ -73,6 +78,9 @@ pub struct Config {
     /// Measurements after a setpoint change on which the feedback waits (no P, no I): the loop's
     /// delay, during which the error is the delay's, not the map's (integrating it overshoots).
     pub step_hold_strokes: u32,
+    /// Most measurements the feedback waits for a stroke run under a command sent after the
+    /// change (then it resumes whatever the strokes say).
+    pub step_hold_max_strokes: u32,
 }
 
 impl Default for Config {
@@ -90,6 +98,7 @@ impl Default for Config {
             integral_limit_nm: 2e-6,
             max_dt_s: 0.05,
             step_hold_strokes: 2,
+            step_hold_max_strokes: 25,
         }
     }
 }
@@ -111,7 +120,7 @@ pub enum ConfigError {
 impl Config {
     /// Checks every parameter against its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let checks: [(&'static str, f64, f64, f64, &'static str); 11] = [
+        let checks: [(&'static str, f64, f64, f64, &'static str); 12] = [
             ("kp_yaw", self.kp_yaw, 0.0, 10.0, "-"),
             ("ki_yaw_per_s", self.ki_yaw_per_s, 0.0, 1e4, "1/s"),
             ("kp_pitch", self.kp_pitch, 0.0, 10.0, "-"),
@@ -147,6 +156,13 @@ impl Config {
                 100.0,
                 "strokes",
             ),
+            (
+                "step_hold_max_strokes",
+                self.step_hold_max_strokes as f64,
+                self.step_hold_strokes as f64,
+                1000.0,
+                "strokes",
+            ),
         ];
         for (parameter, value, min, max, unit) in checks {
             if !(value.is_finite() && (min..=max).contains(&value)) {
@@ -179,6 +195,9 @@ pub struct Measurement {
     pub torque_pitch_nm: f64,
     /// The estimator trusted the cycle.
     pub valid: bool,
+    /// Header stamp of the last drive command the drive had handled when the stroke started [ns]
+    /// (`None`: not known).
+    pub command_stamp_ns: Option<i64>,
 }
 
 /// Actuator values the controller commands (the drive's SET_DELTA2 | SET_DELTA3 | SET_OFFSET).
@@ -249,6 +268,10 @@ pub struct Status {
     pub setpoints_rejected: u64,
     pub measurements_rejected: u64,
     pub torque_map_source: String,
+    /// When the current setpoint arrived (the shell's clock) [ns], if it said.
+    pub setpoint_received_ns: Option<i64>,
+    /// The feedback waits out the loop delay after the last setpoint change.
+    pub feedback_held: bool,
 }
 
 /// The controller core.
@@ -267,6 +290,9 @@ pub struct Controller {
     measurements_rejected: u64,
     /// Measurements used since the last setpoint change.
     since_step: u32,
+    /// When the setpoint arrived, and whether no stroke has yet run under a command sent after.
+    received_ns: Option<i64>,
+    awaiting_command: bool,
 }
 
 impl Controller {
@@ -286,6 +312,8 @@ impl Controller {
             setpoints_rejected: 0,
             measurements_rejected: 0,
             since_step: u32::MAX,
+            received_ns: None,
+            awaiting_command: false,
         };
         if c.cfg.mode != Mode::OpenLoop {
             c.recompute(&[0.0; 2]);
@@ -314,8 +342,14 @@ impl Controller {
         Ok(())
     }
 
-    /// Sets the torque setpoint; returns the new command (feedforward moves at once).
-    pub fn set_setpoint(&mut self, sp: Setpoint) -> Result<Command, SetpointError> {
+    /// Sets the torque setpoint, received at `received_ns` on the clock that stamps the drive
+    /// commands (`None`: unknown, the step hold then counts strokes only); returns the new
+    /// command (feedforward moves at once).
+    pub fn set_setpoint(
+        &mut self,
+        sp: Setpoint,
+        received_ns: Option<i64>,
+    ) -> Result<Command, SetpointError> {
         let checked = [
             ("yaw", sp.yaw_nm, self.cfg.setpoint_yaw_max_nm),
             ("pitch", sp.pitch_nm, self.cfg.setpoint_pitch_max_nm),
@@ -335,6 +369,8 @@ impl Controller {
         }
         if sp != self.setpoint {
             self.since_step = 0;
+            self.received_ns = received_ns;
+            self.awaiting_command = received_ns.is_some();
         }
         self.setpoint = sp;
         if self.cfg.mode != Mode::OpenLoop {
@@ -347,8 +383,7 @@ impl Controller {
     /// Errors `r - y` of the last measurement (zero before the first, and while the feedback
     /// waits out the loop delay after a setpoint change).
     fn errors(&self) -> [f64; 2] {
-        let hold = self.cfg.step_hold_strokes;
-        if hold > 0 && self.since_step <= hold {
+        if self.feedback_held() {
             return [0.0; 2];
         }
         let r = [self.setpoint.yaw_nm, self.setpoint.pitch_nm];
@@ -359,6 +394,12 @@ impl Controller {
                 0.0
             }
         })
+    }
+
+    /// The feedback waits out the loop delay after a setpoint change.
+    pub fn feedback_held(&self) -> bool {
+        let hold = self.cfg.step_hold_strokes;
+        (hold > 0 && self.since_step <= hold) || self.awaiting_command
     }
 
     /// Uses one measurement: integrates (closed loop) and returns the new command.
@@ -373,8 +414,19 @@ impl Controller {
         };
         self.last_stamp_s = Some(m.stamp_s);
         self.measured = [m.torque_yaw_nm, m.torque_pitch_nm];
-        // Counts this measurement: the first `step_hold_strokes` after a change still show the delay.
+        // Counts this measurement: the first `step_hold_strokes` after a change still show the
+        // delay, and so does every stroke that started before a command sent after the change
+        // reached the drive.
         self.since_step = self.since_step.saturating_add(1);
+        if self.awaiting_command {
+            let ran_under_new = match (m.command_stamp_ns, self.received_ns) {
+                (Some(cmd), Some(rx)) => cmd > rx,
+                _ => true,
+            };
+            if ran_under_new || self.since_step > self.cfg.step_hold_max_strokes {
+                self.awaiting_command = false;
+            }
+        }
         match self.cfg.mode {
             Mode::OpenLoop => return Ok(self.command),
             Mode::FeedforwardOnly => {
@@ -542,6 +594,8 @@ impl Controller {
             setpoints_rejected: self.setpoints_rejected,
             measurements_rejected: self.measurements_rejected,
             torque_map_source: self.map.source.clone(),
+            setpoint_received_ns: self.received_ns,
+            feedback_held: self.cfg.mode == Mode::ClosedLoop && self.feedback_held(),
         }
     }
 }

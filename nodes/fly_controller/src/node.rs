@@ -150,7 +150,13 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ),
         ParamSpec::i64("step_hold_strokes", d.step_hold_strokes as i64)
             .range(0.0, 100.0)
-            .describe("measurements after a setpoint change the feedback waits (the loop delay)")
+            .describe("measurements after a setpoint change the feedback waits at least (the loop delay)")
+            .live(),
+        ParamSpec::i64("step_hold_max_strokes", d.step_hold_max_strokes as i64)
+            .range(0.0, 1000.0)
+            .describe(
+                "most measurements the feedback waits for a stroke run under a command sent after a setpoint change",
+            )
             .live(),
         f(
             "command_rate_hz",
@@ -244,6 +250,7 @@ pub fn core_config(p: &ParamValues) -> anyhow::Result<Config> {
         integral_limit_nm: p.f64("integral_limit_nm")?,
         max_dt_s: p.f64("max_dt_s")?,
         step_hold_strokes: p.i64("step_hold_strokes")? as u32,
+        step_hold_max_strokes: p.i64("step_hold_max_strokes")? as u32,
     };
     c.validate()?;
     Ok(c)
@@ -317,6 +324,7 @@ pub fn measurement_of(m: &StrokeEstimate) -> Measurement {
         torque_yaw_nm: m.torque_yaw_nm,
         torque_pitch_nm: m.torque_pitch_nm,
         valid: m.valid,
+        command_stamp_ns: (m.commands_before_start > 0).then(|| m.last_command_stamp.to_nanos()),
     }
 }
 
@@ -401,6 +409,10 @@ pub fn status_msg(c: &Controller, stamp: Time, rejected_on_wire: u64) -> Control
         saturated_pitch: s.saturated_pitch,
         setpoints_rejected: s.setpoints_rejected + rejected_on_wire,
         torque_map_source: s.torque_map_source,
+        setpoint_received: s
+            .setpoint_received_ns
+            .map_or_else(Time::default, Time::from_nanos),
+        feedback_held: s.feedback_held,
     }
 }
 
@@ -455,7 +467,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             r = setpoints.recv() => {
                 let (m, _) = r.context("torque_setpoint subscription closed")?;
-                if let Err(e) = ctl.set_setpoint(setpoint_of(&m)) {
+                if let Err(e) = ctl.set_setpoint(setpoint_of(&m), Some(clock.now_ns())) {
                     if let Some(held) = reject_log.admit(Instant::now()) {
                         log::warn!("torque_setpoint rejected: {e} ({held} more rejected since the last report)");
                     }

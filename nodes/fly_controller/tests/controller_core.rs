@@ -67,6 +67,7 @@ fn run<F: FnMut(&Command) -> (f64, f64)>(
             torque_yaw_nm: y.0,
             torque_pitch_nm: y.1,
             valid: true,
+            command_stamp_ns: None,
         };
         let cmd = ctl.update(&m).expect("valid measurement");
         plant.stroke(&cmd);
@@ -126,10 +127,13 @@ fn closed_loop_settles_as_the_loop_model_predicts() {
     let mut t = 0.0;
     run(&mut ctl, &mut plant, &mut t, 100); // settle the bias at zero setpoint
     for (yaw, pitch) in [(1e-6, 0.0), (-1e-6, 0.0), (0.0, 1e-6), (0.0, -1e-6)] {
-        ctl.set_setpoint(Setpoint {
-            yaw_nm: yaw,
-            pitch_nm: pitch,
-        })
+        ctl.set_setpoint(
+            Setpoint {
+                yaw_nm: yaw,
+                pitch_nm: pitch,
+            },
+            None,
+        )
         .unwrap();
         let trace = run(&mut ctl, &mut plant, &mut t, 80);
         // trace[0] is the measurement of the stroke before the new command acted.
@@ -217,10 +221,13 @@ fn closed_loop_on_the_model_steady_state_settles_within_five_percent() {
     let mut t = 0.0;
     run(&mut ctl, &mut plant, &mut t, 40);
     for (yaw, pitch) in [(1e-6, 0.0), (-1e-6, 0.0), (0.0, 1e-6), (0.0, -1e-6)] {
-        ctl.set_setpoint(Setpoint {
-            yaw_nm: yaw,
-            pitch_nm: pitch,
-        })
+        ctl.set_setpoint(
+            Setpoint {
+                yaw_nm: yaw,
+                pitch_nm: pitch,
+            },
+            None,
+        )
         .unwrap();
         let trace = run(&mut ctl, &mut plant, &mut t, 40);
         let (axis, target) = if yaw != 0.0 { (0, yaw) } else { (1, pitch) };
@@ -258,10 +265,13 @@ fn anti_windup_bounds_the_integral_under_saturation() {
     let mut ctl = Controller::new(cfg.clone(), map.clone()).unwrap();
     let mut t = 0.0;
     // 4 uN m is within the accepted range but beyond what the map reaches (about 1.5 uN m).
-    ctl.set_setpoint(Setpoint {
-        yaw_nm: 4e-6,
-        pitch_nm: 0.0,
-    })
+    ctl.set_setpoint(
+        Setpoint {
+            yaw_nm: 4e-6,
+            pitch_nm: 0.0,
+        },
+        None,
+    )
     .unwrap();
     let mut integrals = Vec::new();
     for _ in 0..300 {
@@ -285,10 +295,13 @@ fn anti_windup_bounds_the_integral_under_saturation() {
         integrals[10]
     );
     // Back inside the range: settles as from rest, no windup overshoot.
-    ctl.set_setpoint(Setpoint {
-        yaw_nm: 0.5e-6,
-        pitch_nm: 0.0,
-    })
+    ctl.set_setpoint(
+        Setpoint {
+            yaw_nm: 0.5e-6,
+            pitch_nm: 0.0,
+        },
+        None,
+    )
     .unwrap();
     let trace = run(&mut ctl, &mut plant, &mut t, 60);
     let values: Vec<f64> = trace[1..].iter().map(|v| v.0).collect();
@@ -313,31 +326,43 @@ fn anti_windup_bounds_the_integral_under_saturation() {
 #[test]
 fn bad_setpoints_are_rejected_counted_and_ignored() {
     let mut ctl = Controller::new(Config::default(), synthetic_map()).unwrap();
-    ctl.set_setpoint(Setpoint {
-        yaw_nm: 1e-6,
-        pitch_nm: -0.5e-6,
-    })
+    ctl.set_setpoint(
+        Setpoint {
+            yaw_nm: 1e-6,
+            pitch_nm: -0.5e-6,
+        },
+        None,
+    )
     .unwrap();
     let before = ctl.command();
     assert!(matches!(
-        ctl.set_setpoint(Setpoint {
-            yaw_nm: f64::NAN,
-            pitch_nm: 0.0
-        }),
+        ctl.set_setpoint(
+            Setpoint {
+                yaw_nm: f64::NAN,
+                pitch_nm: 0.0
+            },
+            None
+        ),
         Err(SetpointError::NonFinite { axis: "yaw", .. })
     ));
     assert!(matches!(
-        ctl.set_setpoint(Setpoint {
-            yaw_nm: 0.0,
-            pitch_nm: f64::INFINITY
-        }),
+        ctl.set_setpoint(
+            Setpoint {
+                yaw_nm: 0.0,
+                pitch_nm: f64::INFINITY
+            },
+            None
+        ),
         Err(SetpointError::NonFinite { axis: "pitch", .. })
     ));
     let err = ctl
-        .set_setpoint(Setpoint {
-            yaw_nm: 6e-6,
-            pitch_nm: 0.0,
-        })
+        .set_setpoint(
+            Setpoint {
+                yaw_nm: 6e-6,
+                pitch_nm: 0.0,
+            },
+            None,
+        )
         .unwrap_err();
     assert_eq!(
         err,
@@ -361,7 +386,8 @@ fn bad_setpoints_are_rejected_counted_and_ignored() {
             stamp_s: 1.0,
             torque_yaw_nm: f64::NAN,
             torque_pitch_nm: 0.0,
-            valid: true
+            valid: true,
+            command_stamp_ns: None,
         })
         .is_err());
     assert!(ctl
@@ -369,7 +395,8 @@ fn bad_setpoints_are_rejected_counted_and_ignored() {
             stamp_s: 1.0,
             torque_yaw_nm: 0.0,
             torque_pitch_nm: 0.0,
-            valid: false
+            valid: false,
+            command_stamp_ns: None,
         })
         .is_err());
     assert_eq!(ctl.status().measurements_rejected, 2);
@@ -385,10 +412,13 @@ fn feedforward_inverts_the_map_and_open_loop_forwards_clamped() {
     };
     let mut ctl = Controller::new(cfg, map.clone()).unwrap();
     let cmd = ctl
-        .set_setpoint(Setpoint {
-            yaw_nm: 1e-6,
-            pitch_nm: 0.5e-6,
-        })
+        .set_setpoint(
+            Setpoint {
+                yaw_nm: 1e-6,
+                pitch_nm: 0.5e-6,
+            },
+            None,
+        )
         .unwrap();
     let (y, p) = map.torques_at(cmd.delta2_m, cmd.offset_m);
     assert!(
@@ -401,6 +431,7 @@ fn feedforward_inverts_the_map_and_open_loop_forwards_clamped() {
         torque_yaw_nm: 0.0,
         torque_pitch_nm: 0.0,
         valid: true,
+        command_stamp_ns: None,
     })
     .unwrap();
     assert_eq!(ctl.command(), cmd, "feedforward-only ignores the error");
@@ -576,38 +607,14 @@ fn default_gains_keep_margin_at_the_stands_two_stroke_delay() {
     .is_none());
 }
 
-/// Peak of a yaw step of 1 uN m through a plant that shows each command two strokes later
-/// (the stand's loop delay), with an exact map and `step_hold_strokes` = `hold`.
+/// Peak and end of a yaw step of 1 uN m through a plant that shows each command two strokes
+/// later (the stand's loop delay), with an exact map and `step_hold_strokes` = `hold`.
 fn step_peak_through_two_stroke_delay(hold: u32) -> (f64, f64) {
-    let map = synthetic_map();
-    let truth = map.clone();
     let cfg = Config {
         step_hold_strokes: hold,
         ..Config::default()
     };
-    let mut ctl = Controller::new(cfg, map).unwrap();
-    let mut queue = std::collections::VecDeque::from([Command::default(); 2]);
-    let mut t = 0.0;
-    let mut trace = Vec::new();
-    ctl.set_setpoint(Setpoint {
-        yaw_nm: 1e-6,
-        pitch_nm: 0.0,
-    })
-    .unwrap();
-    for _ in 0..60 {
-        queue.push_back(ctl.command());
-        let shown = queue.pop_front().unwrap();
-        let (yaw, pitch) = truth.torques_at(shown.delta2_m, shown.offset_m);
-        t += T;
-        ctl.update(&Measurement {
-            stamp_s: t,
-            torque_yaw_nm: yaw,
-            torque_pitch_nm: pitch,
-            valid: true,
-        })
-        .unwrap();
-        trace.push(yaw);
-    }
+    let (trace, _) = step_through_delay(2, false, cfg);
     let peak = trace.iter().copied().fold(f64::MIN, f64::max);
     (peak, *trace.last().unwrap())
 }
@@ -625,4 +632,89 @@ fn the_step_hold_waits_out_the_loop_delay_instead_of_integrating_it() {
     for e in [end0, end] {
         assert!((e - 1e-6).abs() < 0.01e-6, "settles at the setpoint: {e:e}");
     }
+}
+
+/// A yaw step of 1 uN m through a plant that shows each command `delay` strokes later, each
+/// stroke naming the command it ran under when `stamped`; returns the trace and the strokes
+/// for which the status said the feedback was held.
+fn step_through_delay(delay: usize, stamped: bool, cfg: Config) -> (Vec<f64>, usize) {
+    let map = synthetic_map();
+    let truth = map.clone();
+    let mut ctl = Controller::new(cfg, map).unwrap();
+    // Commands in flight with their stamps [ns]; the setpoint arrives at 1000 ns.
+    let mut queue = std::collections::VecDeque::from(vec![(Command::default(), 500i64); delay]);
+    let (mut t, mut clock) = (0.0, 1000i64);
+    ctl.set_setpoint(
+        Setpoint {
+            yaw_nm: 1e-6,
+            pitch_nm: 0.0,
+        },
+        stamped.then_some(clock),
+    )
+    .unwrap();
+    let (mut trace, mut held) = (Vec::new(), 0);
+    for _ in 0..60 {
+        clock += 10;
+        queue.push_back((ctl.command(), clock));
+        let (shown, stamp) = queue.pop_front().unwrap();
+        let (yaw, pitch) = truth.torques_at(shown.delta2_m, shown.offset_m);
+        t += T;
+        ctl.update(&Measurement {
+            stamp_s: t,
+            torque_yaw_nm: yaw,
+            torque_pitch_nm: pitch,
+            valid: true,
+            command_stamp_ns: stamped.then_some(stamp),
+        })
+        .unwrap();
+        held += ctl.status().feedback_held as usize;
+        trace.push(yaw);
+    }
+    (trace, held)
+}
+
+#[test]
+fn the_step_hold_waits_for_a_stroke_run_under_a_command_sent_after_the_step() {
+    let peak = |v: &[f64]| v.iter().copied().fold(f64::MIN, f64::max);
+    // Six strokes late: counting two measurements, the PI integrates four strokes of the old
+    // command and overshoots; told which command each stroke ran under, it waits them out.
+    let (counted, held_counted) = step_through_delay(6, false, Config::default());
+    assert!(
+        peak(&counted) > 1.2e-6,
+        "counting: peak {:e}",
+        peak(&counted)
+    );
+    assert_eq!(held_counted, 2);
+    let (waited, held) = step_through_delay(6, true, Config::default());
+    assert!(peak(&waited) < 1.01e-6, "waiting: peak {:e}", peak(&waited));
+    // The first command sent after the step shows in the 7th stroke (that one is used).
+    assert_eq!(held, 6);
+    assert!((waited.last().unwrap() - 1e-6).abs() < 0.01e-6);
+    // On time the count is the longer wait, so stamps change nothing.
+    assert_eq!(
+        step_through_delay(2, true, Config::default()),
+        step_through_delay(2, false, Config::default())
+    );
+    // At most `step_hold_max_strokes`: then the feedback resumes whatever the strokes say.
+    let cfg = Config {
+        step_hold_max_strokes: 3,
+        ..Config::default()
+    };
+    let (capped, held) = step_through_delay(6, true, cfg);
+    assert_eq!(held, 3);
+    assert!(peak(&capped) > peak(&waited));
+}
+
+#[test]
+fn the_step_hold_cap_may_not_be_below_the_count() {
+    let cfg = Config {
+        step_hold_strokes: 4,
+        step_hold_max_strokes: 3,
+        ..Config::default()
+    };
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("step_hold_max_strokes") && e.contains("[4, 1000]"),
+        "{e}"
+    );
 }

@@ -225,6 +225,17 @@ pub struct StrokeEstimate {
     pub valid: bool,
     /// `phase_rad` is relative to the power drive (else to the cycle start).
     pub phase_from_drive: bool,
+    /// The drive commands in effect when the cycle started, if drive blocks were fed.
+    pub commands_at_start: Option<DriveCommands>,
+}
+
+/// Drive commands handled so far, as a `drive/samples` block reports them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DriveCommands {
+    /// `drive/command` messages handled (accepted and rejected).
+    pub count: u64,
+    /// Header stamp of the last of them [ns].
+    pub last_stamp_ns: i64,
 }
 
 /// Counters since start.
@@ -278,6 +289,8 @@ pub struct Estimator {
     last_crossing: Option<(f64, u64)>,
     torque: Vec<TorqueSample>,
     drive: Vec<(f64, f64)>,
+    /// Drive blocks' start times and the commands handled before each.
+    commands: Vec<(f64, DriveCommands)>,
     pending: VecDeque<Pending>,
     counters: Counters,
 }
@@ -397,6 +410,7 @@ impl Estimator {
             last_crossing: None,
             torque: Vec::new(),
             drive: Vec::new(),
+            commands: Vec::new(),
             pending: VecDeque::new(),
             counters: Counters::default(),
         })
@@ -503,7 +517,11 @@ impl Estimator {
 
     /// Wing, torque and drive samples held (bounded whatever the input).
     pub fn buffered_samples(&self) -> usize {
-        self.history.len() + self.reorder.len() + self.torque.len() + self.drive.len()
+        self.history.len()
+            + self.reorder.len()
+            + self.torque.len()
+            + self.drive.len()
+            + self.commands.len()
     }
 
     /// Feeds one power-drive sample `delta1` [m] (optional; gives the wing phase relative to the drive).
@@ -517,6 +535,19 @@ impl Estimator {
                 .drive
                 .partition_point(|x| x.0 < stamp_s - self.retention_s());
             self.drive.drain(..keep);
+        }
+    }
+
+    /// Feeds the commands a drive block reports: handled before `start_s`, the block's first
+    /// sample (a cycle starting at or after it, before the next block, ran under them).
+    pub fn push_drive_commands(&mut self, start_s: f64, c: DriveCommands) {
+        if start_s.is_finite() && self.commands.last().is_none_or(|d| start_s > d.0) {
+            self.commands.push((start_s, c));
+            let keep = self
+                .commands
+                .partition_point(|x| x.0 < start_s - self.retention_s())
+                .min(self.commands.len() - 1);
+            self.commands.drain(..keep);
         }
     }
 
@@ -719,6 +750,7 @@ impl Estimator {
             samples_missing: u32::try_from(missing).unwrap_or(u32::MAX),
             valid,
             phase_from_drive: false,
+            commands_at_start: None,
         };
         (est, sound)
     }
@@ -757,6 +789,8 @@ impl Estimator {
                 est.right.phase_rad = wrap(est.right.phase_rad - d);
                 est.phase_from_drive = true;
             }
+            let at = self.commands.partition_point(|c| c.0 <= t0);
+            est.commands_at_start = at.checked_sub(1).map(|i| self.commands[i].1);
             let mean = |f: fn(&TorqueSample) -> f64| {
                 let pts: Vec<(f64, f64)> = self.torque.iter().map(|s| (s.stamp_s, f(s))).collect();
                 let (sum, covered) = integrate(&pts, t0, t1, |_, v| v);
@@ -778,6 +812,11 @@ impl Estimator {
             self.torque.drain(..keep);
             let keep = self.drive.partition_point(|s| s.0 < t1).saturating_sub(1);
             self.drive.drain(..keep);
+            let keep = self
+                .commands
+                .partition_point(|c| c.0 <= t1)
+                .saturating_sub(1);
+            self.commands.drain(..keep);
         }
     }
 }

@@ -27,7 +27,8 @@ use fly_node::{
 };
 
 use crate::core::{
-    Config, Counters, Estimator, StrokeEstimate, TorqueSample, Wing, WingSample, WingStroke,
+    Config, Counters, DriveCommands, Estimator, StrokeEstimate, TorqueSample, Wing, WingSample,
+    WingStroke,
 };
 
 /// The node's name (and executable).
@@ -257,6 +258,10 @@ pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
         samples_used: e.samples_used,
         samples_missing: e.samples_missing,
         valid,
+        commands_before_start: e.commands_at_start.map_or(0, |c| c.count),
+        last_command_stamp: e
+            .commands_at_start
+            .map_or_else(Time::default, |c| Time::from_nanos(c.last_stamp_ns)),
     }
 }
 
@@ -320,6 +325,13 @@ impl Stage {
     /// Feeds a drive block (power channel only).
     pub fn drive(&mut self, b: &ActuatorSamples) {
         let t0 = b.header.stamp.to_secs_f64();
+        self.est.push_drive_commands(
+            t0,
+            DriveCommands {
+                count: b.commands_received,
+                last_stamp_ns: b.last_command_stamp.to_nanos(),
+            },
+        );
         for (i, d) in b.delta1_m.iter().enumerate() {
             self.est.push_drive(t0 + i as f64 / b.sample_rate_hz, *d);
         }
@@ -486,8 +498,15 @@ mod tests {
             samples_missing: 0,
             valid: true,
             phase_from_drive: false,
+            commands_at_start: Some(DriveCommands {
+                count: 7,
+                last_stamp_ns: 1_700_000_000_123_456_789,
+            }),
         };
-        assert!(stroke_msg(&good).valid);
+        let m = stroke_msg(&good);
+        assert!(m.valid);
+        assert_eq!(m.commands_before_start, 7);
+        assert_eq!(m.last_command_stamp.to_nanos(), 1_700_000_000_123_456_789);
         let m = stroke_msg(&StrokeEstimate {
             torque_yaw_nm: f64::NAN,
             ..good

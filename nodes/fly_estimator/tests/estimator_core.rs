@@ -3,7 +3,7 @@
 //! a realistic trajectory from fly_model matches the model's own cycle statistics.
 
 use fly_estimator::core::{
-    Config, Estimator, InputError, StrokeEstimate, TorqueSample, WingSample,
+    Config, DriveCommands, Estimator, InputError, StrokeEstimate, TorqueSample, WingSample,
 };
 use fly_torque_sensor::core::NormalRng;
 use std::f64::consts::TAU;
@@ -387,6 +387,7 @@ fn run_streams(drive_lag_blocks: usize) -> Vec<StrokeEstimate> {
     for k in 0..blocks + drive_lag_blocks {
         if k >= drive_lag_blocks {
             let b = k - drive_lag_blocks;
+            est.push_drive_commands(b as f64 / 100.0, commands_of_block(b));
             for i in 0..100 {
                 let t = (b * 100 + i) as f64 / 10_000.0;
                 est.push_drive(t, drive(t));
@@ -417,6 +418,54 @@ fn run_streams(drive_lag_blocks: usize) -> Vec<StrokeEstimate> {
     }
     est.flush(&mut out);
     out
+}
+
+/// The commands the drive of [`run_streams`] reports for block `b`: a new one every 7 blocks.
+fn commands_of_block(b: usize) -> DriveCommands {
+    let count = (b / 7) as u64;
+    DriveCommands {
+        count,
+        last_stamp_ns: if count == 0 {
+            0
+        } else {
+            1_000_000 * count as i64 + 17
+        },
+    }
+}
+
+#[test]
+fn a_cycle_carries_the_commands_the_drive_had_handled_when_it_started() {
+    let out = run_streams(2);
+    assert!(out.len() > 70);
+    let mut counts = std::collections::BTreeSet::new();
+    for e in &out {
+        // The block of 10 ms holding the cycle's first instant.
+        let block = (e.cycle_start_s * 100.0).floor() as usize;
+        assert_eq!(
+            e.commands_at_start,
+            Some(commands_of_block(block)),
+            "cycle {} starting at {} s",
+            e.cycle,
+            e.cycle_start_s
+        );
+        counts.insert(e.commands_at_start.unwrap().count);
+    }
+    assert!(counts.len() > 10, "commands seen: {counts:?}");
+    // Without drive blocks nothing is claimed.
+    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut bare = Vec::new();
+    for i in 0..4000 {
+        let t = i as f64 / FS;
+        let (l, r) = angles(80.0, t);
+        let w = WingSample {
+            stamp_s: t,
+            left_rad: l,
+            right_rad: r,
+        };
+        est.push_wing(w, &mut bare).unwrap();
+    }
+    est.flush(&mut bare);
+    assert!(!bare.is_empty() && bare.iter().all(|e| e.commands_at_start.is_none()));
 }
 
 #[test]

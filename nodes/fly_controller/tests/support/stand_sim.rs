@@ -7,7 +7,7 @@
 
 use fly_controller::core::{Command, Controller, Measurement, Setpoint};
 use fly_drive::core::{Drive, DriveCommand, SampleBlock};
-use fly_estimator::core::{Estimator, StrokeEstimate, TorqueSample, WingSample};
+use fly_estimator::core::{DriveCommands, Estimator, StrokeEstimate, TorqueSample, WingSample};
 use fly_model::FlyParams;
 use fly_plant::core::{Plant, PlantConfig, PlantSample};
 use fly_torque_sensor::core::{Reading, Sensor, WrenchSample};
@@ -22,6 +22,8 @@ pub struct StandSim {
     plant_out: Vec<PlantSample>,
     readings: Vec<Reading>,
     strokes: Vec<StrokeEstimate>,
+    /// Commands the drive handled and the last one's stamp (what `drive/samples` reports).
+    commands: DriveCommands,
 }
 
 impl StandSim {
@@ -57,6 +59,7 @@ impl StandSim {
             plant_out: Vec::new(),
             readings: Vec::new(),
             strokes: Vec::new(),
+            commands: DriveCommands::default(),
         };
         sim.sensor.request_tare();
         while sim.sensor.take_status().tare_count == 0 {
@@ -70,16 +73,31 @@ impl StandSim {
         self.drive.next_index() as f64 / self.drive.config().sample_rate_hz
     }
 
+    /// Stand time of the next block [ns] (the sim's clock for command stamps).
+    pub fn now_ns(&self) -> i64 {
+        (self.now_s() * 1e9).round() as i64
+    }
+
     /// Applies a drive command at the present stand time.
     pub fn command(&mut self, cmd: &DriveCommand) {
+        self.command_stamped(cmd, self.now_ns());
+    }
+
+    /// Applies a drive command stamped `stamp_ns` (the estimator's strokes report it).
+    pub fn command_stamped(&mut self, cmd: &DriveCommand, stamp_ns: i64) {
         let now = self.now_s();
         self.drive.apply_command(now, cmd).expect("drive command");
+        self.commands = DriveCommands {
+            count: self.commands.count + 1,
+            last_stamp_ns: stamp_ns,
+        };
     }
 
     /// Runs one drive block; returns the cycles the estimator completed in it.
     pub fn block(&mut self) -> Vec<StrokeEstimate> {
         let cfg = self.drive.config().clone();
         let now = self.now_s();
+        self.estimator.push_drive_commands(now, self.commands);
         self.drive
             .step_block_into(now, cfg.block_size, cfg.sample_rate_hz, &mut self.block)
             .expect("drive block");
@@ -178,7 +196,21 @@ impl StandSim {
         sp: Setpoint,
         strokes: usize,
     ) -> Vec<StrokeEstimate> {
-        let cmd = ctl.set_setpoint(sp).expect("setpoint");
+        self.closed_loop_late(ctl, sp, strokes, &mut Backlog::none())
+    }
+
+    /// [`StandSim::closed_loop`] with the strokes reaching the controller through `backlog`
+    /// (a loaded stand delivering them late); the controller is told when the setpoint arrived
+    /// and which command each stroke ran under when `backlog.stamps`.
+    pub fn closed_loop_late(
+        &mut self,
+        ctl: &mut Controller,
+        sp: Setpoint,
+        strokes: usize,
+        backlog: &mut Backlog,
+    ) -> Vec<StrokeEstimate> {
+        let received = backlog.stamps.then(|| self.now_ns());
+        let cmd = ctl.set_setpoint(sp, received).expect("setpoint");
         let drive_cmd = |ctl: &Controller, c: Command| {
             let m = ctl.map();
             DriveCommand::all(
@@ -192,20 +224,53 @@ impl StandSim {
         let mut dc = drive_cmd(ctl, cmd);
         let mut out = Vec::new();
         while out.len() < strokes {
-            self.command(&dc);
+            // Sent after the setpoint arrived, so stamped after it.
+            self.command_stamped(&dc, self.now_ns() + 1);
             for s in self.block() {
+                backlog.queue.push_back(s);
+                out.push(s);
+            }
+            while backlog.queue.len() > backlog.strokes {
+                let s = backlog.queue.pop_front().expect("queued");
                 if let Ok(c) = ctl.update(&Measurement {
                     stamp_s: s.stamp_s,
                     torque_yaw_nm: s.torque_yaw_nm,
                     torque_pitch_nm: s.torque_pitch_nm,
                     valid: s.valid && s.torque_yaw_nm.is_finite(),
+                    command_stamp_ns: if backlog.stamps {
+                        s.commands_at_start.map(|c| c.last_stamp_ns)
+                    } else {
+                        None
+                    },
                 }) {
                     dc = drive_cmd(ctl, c);
                 }
-                out.push(s);
             }
         }
         out
+    }
+}
+
+/// Strokes on their way to the controller: it sees each `strokes` strokes after it ends.
+pub struct Backlog {
+    pub strokes: usize,
+    /// The controller learns which command each stroke ran under.
+    pub stamps: bool,
+    queue: std::collections::VecDeque<StrokeEstimate>,
+}
+
+impl Backlog {
+    /// No delay beyond the stand's own, stamps on.
+    pub fn none() -> Self {
+        Self::new(0, true)
+    }
+
+    pub fn new(strokes: usize, stamps: bool) -> Self {
+        Self {
+            strokes,
+            stamps,
+            queue: Default::default(),
+        }
     }
 }
 
