@@ -108,6 +108,10 @@ fly_torque_sensor:
     tare_samples: 100
     # -, [0, 2^63-1]: seed of the noise and the bias walk.
     seed: 1
+    # bool: each reading is the mean of the sensor's output over its sample period (what an
+    # oversampling DAQ delivers: its anti-alias filter nulls multiples of sample_rate_hz, so the
+    # ~1 kHz bandwidth does not fold onto stroke means); false: the output at the instant.
+    average_over_period: true
     # Hz of wall time, [0.1, 1000]: torque_sensor/status rate.
     status_rate_hz: 10.0
     # integer (live): set to a new value to tare (same as a message on torque_sensor/tare).

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2681461176
+    nanoseconds: 2704015515
   starting_time:
-    nanoseconds_since_epoch: 1797176107371719724
-  message_count: 14714
+    nanoseconds_since_epoch: 1797177687881883996
+  message_count: 14762
   topics_with_message_count:
   - topic_metadata:
       name: /fly/drive/command
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_522ef23b134fa0958d3fed21c643c5ceb19c945b79af3e84b6085886473de226
-    message_count: 270
+    message_count: 269
   - topic_metadata:
       name: /fly/drive/state
       type: fly_msgs/msg/DriveState
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d23e8b89d7ba7346c32e59d99a8028ad04c1afe1264aca27e6a0af3d57ba0da9
-    message_count: 55
+    message_count: 54
   - topic_metadata:
       name: /fly/wing_angle
       type: sensor_msgs/msg/JointState
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 5400
+    message_count: 5420
   - topic_metadata:
       name: /fly/wing_forces
       type: fly_msgs/msg/WingForces
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6d942bfd32283bafa063d65bb56f7c6afd96af7f7477b265d9efff4871537c38
-    message_count: 5400
+    message_count: 5420
   - topic_metadata:
       name: /fly/body_torque
       type: geometry_msgs/msg/WrenchStamped
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 2700
+    message_count: 2709
   - topic_metadata:
       name: /fly/torque_sensor/status
       type: fly_msgs/msg/TorqueSensorStatus
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_2455162915b4e00de8c70b2e99e2e7520f21e705e39737af683f07fa4ce9041e
-    message_count: 27
+    message_count: 28
   - topic_metadata:
       name: /fly/torque_sensor/tare
       type: std_msgs/msg/Empty
@@ -366,28 +366,28 @@ rosbag2_bagfile_information:
   files:
   - path: yaw_step_closed_loop_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797176107371719724
+      nanoseconds_since_epoch: 1797177687881883996
     duration:
-      nanoseconds: 2681461176
-    message_count: 14714
+      nanoseconds: 2704015515
+    message_count: 14762
   custom_data:
     before_match /clock: '11'
     before_match /diagnostics: '5'
     before_match /fly/actuator_setpoint: '0'
     before_match /fly/body_torque: '0'
     before_match /fly/controller/status: '0'
-    before_match /fly/drive/command: '12'
-    before_match /fly/drive/samples: '10'
-    before_match /fly/drive/state: '2'
+    before_match /fly/drive/command: '11'
+    before_match /fly/drive/samples: '11'
+    before_match /fly/drive/state: '3'
     before_match /fly/experiment/event: '0'
     before_match /fly/stroke: '0'
-    before_match /fly/torque_sensor/status: '2'
+    before_match /fly/torque_sensor/status: '1'
     before_match /fly/torque_sensor/tare: '0'
     before_match /fly/torque_setpoint: '0'
     before_match /fly/wing_angle: '0'
     before_match /fly/wing_forces: '0'
     before_match /rosout: '0'
-    command_line: /work/main/target/debug/fly_recorder -o /tmp/flystand-bless-25657/yaw_step_closed_loop-4/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
+    command_line: /work/main/target/debug/fly_recorder -o /tmp/flystand-bless-9901/yaw_step_closed_loop-5/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
     dropped /clock: '0'
     dropped /diagnostics: '0'
     dropped /fly/actuator_setpoint: '0'
@@ -408,18 +408,18 @@ rosbag2_bagfile_information:
     received /clock: '269'
     received /diagnostics: '9'
     received /fly/actuator_setpoint: '1'
-    received /fly/body_torque: '2700'
+    received /fly/body_torque: '2709'
     received /fly/controller/status: '171'
     received /fly/drive/command: '215'
-    received /fly/drive/samples: '270'
-    received /fly/drive/state: '55'
+    received /fly/drive/samples: '269'
+    received /fly/drive/state: '54'
     received /fly/experiment/event: '8'
     received /fly/stroke: '184'
-    received /fly/torque_sensor/status: '27'
+    received /fly/torque_sensor/status: '28'
     received /fly/torque_sensor/tare: '1'
     received /fly/torque_setpoint: '3'
-    received /fly/wing_angle: '5400'
-    received /fly/wing_forces: '5400'
+    received /fly/wing_angle: '5420'
+    received /fly/wing_forces: '5420'
     received /rosout: '1'
     recorder_node: /fly/fly_recorder
   ros_distro: jazzy

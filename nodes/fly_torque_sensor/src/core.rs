@@ -3,7 +3,12 @@
 //! Each channel (yaw torque about body z, pitch torque about body y, lift along body x) passes the
 //! input through `y'' = wn^2 (u - y) - 2 zeta wn y'`, integrated exactly for a piecewise-constant
 //! (zero-order hold) input between input stamps. At each output instant `n / sample_rate_hz` the
-//! reading is `quantize(saturate(y + bias + noise)) - tare`, with white Gaussian noise and a bias
+//! reading is `quantize(saturate(y + bias + noise)) - tare`, `y` the mean of the dynamics' output
+//! over the sample period ending there (`average_over_period`, default: what an oversampling DAQ
+//! delivers; its anti-alias filter has nulls at multiples of the rate, so the sensor's ~1 kHz
+//! bandwidth no longer folds onto the stroke means: at 80 Hz and 1 kHz the 12th and 13th
+//! harmonics alias to half the stroke rate and gave a +-0.04 mN mm stroke-to-stroke pitch
+//! alternation) or its value at the instant, with white Gaussian noise and a bias
 //! random walk drawn from a seeded generator. Saturation sets a flag; quantization rounds to the
 //! resolution. Tare averages the next `tare_samples` raw readings and subtracts that mean after.
 //!
@@ -45,6 +50,9 @@ pub struct Config {
     pub tare_samples: u32,
     /// Seed of the noise generator.
     pub seed: u64,
+    /// Each reading is the mean of the dynamics' output over its sample period (else the value
+    /// at the instant).
+    pub average_over_period: bool,
 }
 
 impl Default for Config {
@@ -66,6 +74,7 @@ impl Default for Config {
             initial_bias_lift_n: 0.0,
             tare_samples: 100,
             seed: 1,
+            average_over_period: true,
         }
     }
 }
@@ -313,6 +322,9 @@ pub struct Sensor {
     v: [f64; 3],
     /// Held input and the time the filter state refers to.
     u: [f64; 3],
+    /// Integral of `y` since the previous reading, and the time it covers.
+    y_int: [f64; 3],
+    y_int_s: f64,
     t_s: Option<f64>,
     next_out: u64,
     bias: [f64; 3],
@@ -332,6 +344,8 @@ impl Sensor {
             y: [0.0; 3],
             v: [0.0; 3],
             u: [0.0; 3],
+            y_int: [0.0; 3],
+            y_int_s: 0.0,
             t_s: None,
             next_out: 0,
             bias: [
@@ -444,12 +458,33 @@ impl Sensor {
                 tr
             }
         };
+        let (wn, zeta) = (self.wn, self.cfg.damping_ratio);
         for k in 0..3 {
             let e = self.y[k] - self.u[k];
             let v = self.v[k];
-            self.y[k] = self.u[k] + tr.m[0][0] * e + tr.m[0][1] * v;
-            self.v[k] = tr.m[1][0] * e + tr.m[1][1] * v;
+            let (e1, v1) = (
+                tr.m[0][0] * e + tr.m[0][1] * v,
+                tr.m[1][0] * e + tr.m[1][1] * v,
+            );
+            self.y[k] = self.u[k] + e1;
+            self.v[k] = v1;
+            // Exactly: e'' = -wn^2 e - 2 zeta wn e', so the integral of e is -(dv + 2 zeta wn de) / wn^2.
+            self.y_int[k] += self.u[k] * dt - ((v1 - v) + 2.0 * zeta * wn * (e1 - e)) / (wn * wn);
         }
+        self.y_int_s += dt;
+    }
+
+    /// The dynamics' output a reading takes (the period's mean, or the present value), and a
+    /// fresh period.
+    fn take_output(&mut self) -> [f64; 3] {
+        let y = if self.cfg.average_over_period && self.y_int_s > 0.0 {
+            self.y_int.map(|i| i / self.y_int_s)
+        } else {
+            self.y
+        };
+        self.y_int = [0.0; 3];
+        self.y_int_s = 0.0;
+        y
     }
 
     /// The reading at output instant `t_s` from the present filter state.
@@ -478,9 +513,10 @@ impl Sensor {
         ];
         let mut raw = [0.0; 3];
         let mut sat = [false; 3];
+        let y = self.take_output();
         for (k, (range, res, noise, walk)) in specs.into_iter().enumerate() {
             self.bias[k] += walk * sqrt_dt * self.rng.normal();
-            let v = self.y[k] + self.bias[k] + noise * self.rng.normal();
+            let v = y[k] + self.bias[k] + noise * self.rng.normal();
             sat[k] = v.abs() > range;
             raw[k] = ((v.clamp(-range, range) / res).round() * res).clamp(-range, range);
         }

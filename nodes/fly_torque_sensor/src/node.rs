@@ -157,6 +157,9 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ParamSpec::i64("seed", d.seed as i64)
             .range(0.0, i64::MAX as f64)
             .describe("seed of the noise and bias walk"),
+        ParamSpec::bool("average_over_period", d.average_over_period).describe(
+            "each reading is the mean of the sensor's output over its sample period (else the value at the instant)",
+        ),
         f(
             "status_rate_hz",
             10.0,
@@ -200,6 +203,7 @@ impl Settings {
             initial_bias_lift_n: p.f64("initial_bias_lift_n")?,
             tare_samples: p.i64("tare_samples")? as u32,
             seed: p.i64("seed")? as u64,
+            average_over_period: p.bool("average_over_period")?,
         };
         sensor.validate()?;
         Ok(Settings {

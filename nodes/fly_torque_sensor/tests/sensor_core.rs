@@ -4,9 +4,10 @@
 use fly_torque_sensor::core::{Config, InputError, Reading, Sensor, WrenchSample};
 use std::f64::consts::PI;
 
-/// An ideal sensor (no noise, drift or visible quantization) at `rate_hz`.
+/// An ideal sensor (no noise, drift or visible quantization) at `rate_hz`, read at the instant.
 fn ideal(rate_hz: f64, zeta: f64) -> Config {
     Config {
+        average_over_period: false,
         sample_rate_hz: rate_hz,
         damping_ratio: zeta,
         torque_resolution_nm: 1e-15,
@@ -115,6 +116,78 @@ fn step_response_matches_second_order_rise_and_overshoot() {
                 && (last.lift_n - 10.0 * amp).abs() < 1e-2 * amp
         );
     }
+}
+
+#[test]
+fn a_reading_is_the_mean_of_the_output_over_its_period() {
+    let cfg = Config {
+        average_over_period: true,
+        ..ideal(1000.0, 0.7)
+    };
+    let mut sensor = Sensor::new(cfg).unwrap();
+    let (step_at, amp) = (1e-3, 50e-6);
+    let out = drive(&mut sensor, 200_000.0, 6e-3, |t| {
+        if t >= step_at {
+            amp
+        } else {
+            0.0
+        }
+    });
+    let wn = 2.0 * PI * 1000.0;
+    // Simpson's rule over the period ending at each reading, on the closed form.
+    let mean = |a: f64, b: f64| {
+        let n = 2000;
+        let h = (b - a) / n as f64;
+        let f = |t: f64| {
+            if t <= 0.0 {
+                0.0
+            } else {
+                step_response(wn, 0.7, t)
+            }
+        };
+        let inner: f64 = (1..n)
+            .map(|i| f(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 })
+            .sum();
+        (f(a) + inner + f(b)) * h / 3.0 / (b - a)
+    };
+    assert_eq!(out.len(), 7);
+    for r in &out[1..] {
+        let t = r.stamp_s - step_at;
+        let want = mean(t - 1e-3, t);
+        assert!(
+            (r.torque_yaw_nm / amp - want).abs() < 1e-9,
+            "at {} s: {} vs {want}",
+            r.stamp_s,
+            r.torque_yaw_nm / amp
+        );
+    }
+}
+
+#[test]
+fn averaging_keeps_content_near_the_rate_off_the_slow_means() {
+    // 960 Hz read at 1 kHz folds onto 40 Hz (at 80 Hz strokes: half the stroke rate, a
+    // stroke-to-stroke alternation of the cycle means). The period's mean puts a null near it.
+    let amplitude = |average_over_period: bool| {
+        let cfg = Config {
+            average_over_period,
+            ..ideal(1000.0, 0.7)
+        };
+        let mut sensor = Sensor::new(cfg).unwrap();
+        let out = drive(&mut sensor, 100_000.0, 0.2, |t| {
+            10e-6 * (2.0 * PI * 960.0 * t).sin()
+        });
+        out[50..]
+            .iter()
+            .map(|r| r.torque_yaw_nm.abs())
+            .fold(0.0, f64::max)
+    };
+    let (point, averaged) = (amplitude(false), amplitude(true));
+    // |H(960 Hz)| of the dynamics is ~0.74, the period mean's |sinc(0.96)| ~0.042.
+    assert!(point > 5e-6, "point-sampled alias {point:e}");
+    assert!(
+        averaged < 0.06 * point,
+        "averaged {averaged:e} vs point {point:e}"
+    );
 }
 
 #[test]
