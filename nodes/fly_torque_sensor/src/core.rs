@@ -6,9 +6,9 @@
 //! reading is `quantize(saturate(y + bias + noise)) - tare`, `y` the mean of the dynamics' output
 //! over the sample period ending there (`average_over_period`, default: what an oversampling DAQ
 //! delivers; its anti-alias filter has nulls at multiples of the rate, so the sensor's ~1 kHz
-//! bandwidth no longer folds onto the stroke means: at 80 Hz and 1 kHz the 12th and 13th
-//! harmonics alias to half the stroke rate and gave a +-0.04 mN mm stroke-to-stroke pitch
-//! alternation) or its value at the instant, with white Gaussian noise and a bias
+//! bandwidth folds far less onto the stroke means: at 80 Hz and 1 kHz the 12th and 13th
+//! harmonics alias to half the stroke rate, a stroke-to-stroke pitch alternation of up to
+//! 0.04 mN mm; figures in docs/nodes.md) or its value at the instant, with white Gaussian noise and a bias
 //! random walk drawn from a seeded generator. Saturation sets a flag; quantization rounds to the
 //! resolution. Tare averages the next `tare_samples` raw readings and subtracts that mean after.
 //!

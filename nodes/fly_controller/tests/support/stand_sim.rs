@@ -24,6 +24,9 @@ pub struct StandSim {
     strokes: Vec<StrokeEstimate>,
     /// Commands the drive handled and the last one's stamp (what `drive/samples` reports).
     commands: DriveCommands,
+    /// The sensor's clock runs this far ahead of the stand's [s] (moves its sample grid
+    /// against the strokes).
+    pub sensor_shift_s: f64,
 }
 
 impl StandSim {
@@ -60,6 +63,7 @@ impl StandSim {
             readings: Vec::new(),
             strokes: Vec::new(),
             commands: DriveCommands::default(),
+            sensor_shift_s: 0.0,
         };
         sim.sensor.request_tare();
         while sim.sensor.take_status().tare_count == 0 {
@@ -120,7 +124,7 @@ impl StandSim {
             self.sensor
                 .push(
                     &WrenchSample {
-                        stamp_s: s.time_s,
+                        stamp_s: s.time_s + self.sensor_shift_s,
                         torque_yaw_nm: w.torque_nm[2],
                         torque_pitch_nm: w.torque_nm[1],
                         lift_n: w.force_n[0],
@@ -140,7 +144,7 @@ impl StandSim {
         for r in &self.readings {
             let _ = self.estimator.push_torque(
                 TorqueSample {
-                    stamp_s: r.stamp_s,
+                    stamp_s: r.stamp_s - self.sensor_shift_s,
                     torque_yaw_nm: r.torque_yaw_nm,
                     torque_pitch_nm: r.torque_pitch_nm,
                     lift_n: r.lift_n,
