@@ -203,6 +203,34 @@ pub fn point_result(
     }
 }
 
+/// The measurement floor at `frequency_hz` [N m]: the median over the open-loop points there
+/// (5 strokes or more) of the spread over strokes of yaw and pitch torque combined, and how many
+/// points it takes. A settled tracking error near it is the sensor's and the estimator's, not
+/// the map's.
+pub fn measurement_floor_nm(points: &[PointResult], frequency_hz: f64) -> Option<(f64, usize)> {
+    let mut v: Vec<f64> = points
+        .iter()
+        .filter(|p| {
+            p.inputs.is_open_loop()
+                && (p.inputs.frequency_hz - frequency_hz).abs() < 0.5
+                && p.torque_yaw_nm.n >= 5
+        })
+        .map(|p| p.torque_yaw_nm.std.hypot(p.torque_pitch_nm.std))
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    Some((median, n))
+}
+
 /// Strokes at the start of each closed-loop hold left out of the "after the loop delay" error.
 pub const LOOP_DELAY_STROKES: usize = 3;
 

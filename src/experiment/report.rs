@@ -533,6 +533,15 @@ fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::Tor
                 verdict(set(a), set(b)),
             );
         }
+        if let Some((floor, n)) =
+            map.and_then(|m| analysis::measurement_floor_nm(&run.points, m.frequency_hz))
+        {
+            let _ = writeln!(
+                s,
+                "\nMeasurement floor: the spread over strokes of yaw and pitch torque combined at a fixed input is {:.4} mN mm (median over the {n} open-loop points at the map's frequency). A settled error near it is set by the sensor and the estimator, not by the map.",
+                floor * 1e6
+            );
+        }
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "\n## Points\n");
@@ -838,6 +847,14 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("**incomplete**"), "{md}");
+        // The floor is the spread the synthetic strokes were given (yaw and pitch noise).
+        let (floor, n) = analysis::measurement_floor_nm(&run.points, 80.0).expect("floor");
+        let want = YAW_NOISE.hypot(YAW_NOISE);
+        assert!(
+            n >= 3 && floor > 0.7 * want && floor < 1.3 * want,
+            "{floor:e} over {n}"
+        );
+        assert!(analysis::measurement_floor_nm(&run.points, 120.0).is_none());
         assert!(md.contains("started but not completed: 1"), "{md}");
         let csv = std::fs::read_to_string(&w.torque_map_csv).unwrap();
         assert_eq!(csv.lines().count(), 1 + points.len());
