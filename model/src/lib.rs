@@ -11,6 +11,7 @@ pub mod calibrate;
 pub mod dynamics;
 pub mod kinematics;
 pub mod params;
+pub mod range;
 pub mod reproduce;
 pub mod steady;
 

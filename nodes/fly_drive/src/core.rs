@@ -62,39 +62,10 @@ impl Default for Config {
     }
 }
 
-/// A configuration parameter outside its allowed range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
-    /// The parameter's value lies outside `[min, max]`.
-    #[error("parameter `{parameter}` = {value} {unit} is outside the allowed range [{min}, {max}] {unit}")]
-    OutOfRange {
-        parameter: &'static str,
-        value: f64,
-        min: f64,
-        max: f64,
-        unit: &'static str,
-    },
-}
+/// A configuration parameter outside its allowed range (shared by the cores).
+pub use fly_model::range::ConfigError;
 
-fn check(
-    parameter: &'static str,
-    value: f64,
-    min: f64,
-    max: f64,
-    unit: &'static str,
-) -> Result<(), ConfigError> {
-    if value.is_finite() && (min..=max).contains(&value) {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            parameter,
-            value,
-            min,
-            max,
-            unit,
-        })
-    }
-}
+use fly_model::range::check;
 
 impl Config {
     /// Checks every parameter against its allowed range (Table I bounds the limits).

@@ -79,24 +79,13 @@ impl Default for Config {
     }
 }
 
-/// A configuration parameter outside its allowed range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
-    /// The parameter's value lies outside `[min, max]`.
-    #[error("parameter `{parameter}` = {value} {unit} is outside the allowed range [{min}, {max}] {unit}")]
-    OutOfRange {
-        parameter: &'static str,
-        value: f64,
-        min: f64,
-        max: f64,
-        unit: &'static str,
-    },
-}
+/// A configuration parameter outside its allowed range (shared by the cores).
+pub use fly_model::range::ConfigError;
 
 impl Config {
     /// Checks every parameter against its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let checks: [(&'static str, f64, f64, f64, &'static str); 15] = [
+        let checks: &[fly_model::range::RangeCheck] = &[
             ("sample_rate_hz", self.sample_rate_hz, 1.0, 1e6, "Hz"),
             (
                 "natural_frequency_hz",
@@ -179,18 +168,7 @@ impl Config {
                 "samples",
             ),
         ];
-        for (parameter, value, min, max, unit) in checks {
-            if !(value.is_finite() && (min..=max).contains(&value)) {
-                return Err(ConfigError::OutOfRange {
-                    parameter,
-                    value,
-                    min,
-                    max,
-                    unit,
-                });
-            }
-        }
-        Ok(())
+        fly_model::range::check_all(checks)
     }
 }
 
