@@ -4,8 +4,8 @@
 //! names (the model map from the parameter file, or the map file). Each process's inputs are
 //! the recorded `torque_setpoint`, `stroke` and `actuator_setpoint` messages logged after the
 //! previous process's last status; strokes stamped before the process's first status (it had
-//! not subscribed yet) are skipped. Handling mirrors the shell's `run` loop through its pure
-//! helpers.
+//! not subscribed yet) are skipped. Each input goes to the shell's own pure stage
+//! (`fly_controller::node::Stage`), as its `run` loop hands it over.
 //!
 //! `controller/status` (one per stroke, stamped with it) is compared bit for bit. The
 //! `drive/command` keep-alive runs on the wall clock (`command_rate_hz`), so a command value
@@ -15,7 +15,7 @@
 
 use std::path::Path;
 
-use fly_controller::core::{Command, Controller, Mode, Setpoint};
+use fly_controller::core::{Controller, Setpoint};
 use fly_controller::node::{self, Settings};
 use fly_controller::torque_map::TorqueMap;
 use fly_msgs::fly::{ControllerStatus, DriveCommand, StrokeEstimate};
@@ -190,8 +190,7 @@ pub fn replay(
             }
         }
         let mut state = Shell {
-            ctl,
-            open_loop: None,
+            stage: node::Stage::new(ctl),
             receipts: std::rc::Rc::new(receipts(&statuses[p.statuses.clone()])),
             next_receipt: 0,
         };
@@ -224,7 +223,7 @@ pub fn replay(
                 let mut probe = state.clone();
                 probe.run(order, &pending, &after, st, &mut Commands(&mut Vec::new()));
                 want.is_some_and(|w| {
-                    let msg = node::status_msg(&probe.ctl, st.header.stamp.clone(), 0);
+                    let msg = node::status_msg(&probe.stage.ctl, st.header.stamp.clone(), 0);
                     let d = fly_msgs::cdr::encode(&msg).unwrap_or_default();
                     compare_fields(ControllerStatus::TYPE_NAME, w, &d, 0.0, &[]).matches()
                 })
@@ -241,7 +240,7 @@ pub fn replay(
                 reordered += 1;
             }
             state.run(order, &pending, &after, st, &mut commands);
-            let msg = node::status_msg(&state.ctl, st.header.stamp.clone(), 0);
+            let msg = node::status_msg(&state.stage.ctl, st.header.stamp.clone(), 0);
             out_status.push(Replayed::of(&msg.header.stamp, &msg));
             pending = match order {
                 Order::Logged => Vec::new(),
@@ -315,18 +314,9 @@ struct Commands<'a>(&'a mut Vec<(DriveCommand, usize)>);
 
 impl Commands<'_> {
     fn emit(&mut self, s: &Shell) {
-        let stamp = fly_msgs::builtin_interfaces::Time::default();
-        let m = match s.ctl.config().mode {
-            Mode::OpenLoop => s
-                .open_loop
-                .as_ref()
-                .map(|sp| node::open_loop_command(sp, &s.ctl.command(), stamp)),
-            _ => Some(node::closed_loop_command(
-                s.ctl.map(),
-                &s.ctl.command(),
-                stamp,
-            )),
-        };
+        let m = s
+            .stage
+            .command(fly_msgs::builtin_interfaces::Time::default());
         if let Some(m) = m {
             if self.0.last().is_none_or(|(l, _)| !same_command(l, &m)) {
                 self.0.push((m, 0));
@@ -354,12 +344,11 @@ fn receipts(statuses: &[ControllerStatus]) -> Vec<(Setpoint, i64)> {
     out
 }
 
-/// What the shell's `run` loop keeps: the core and the accumulated open-loop setpoint; and
-/// the setpoints' arrival times on the shell's clock, which the bag has only in the statuses.
+/// The shell's pure stage, and the setpoints' arrival times on the shell's clock, which the
+/// bag has only in the statuses.
 #[derive(Debug, Clone)]
 struct Shell {
-    ctl: Controller,
-    open_loop: Option<DriveCommand>,
+    stage: node::Stage,
     receipts: std::rc::Rc<Vec<(Setpoint, i64)>>,
     next_receipt: usize,
 }
@@ -370,7 +359,7 @@ impl Shell {
         match e {
             Event::Setpoint(m) => {
                 let sp = node::setpoint_of(m);
-                let st = self.ctl.status();
+                let st = self.stage.ctl.status();
                 let mut received = None;
                 if (sp.yaw_nm, sp.pitch_nm) != (st.setpoint_yaw_nm, st.setpoint_pitch_nm) {
                     // A change: it arrived when the next status showing this setpoint says (one
@@ -384,20 +373,10 @@ impl Shell {
                         self.next_receipt = k + 1;
                     }
                 }
-                let _ = self.ctl.set_setpoint(sp, received);
+                let _ = self.stage.setpoint(m, received);
             }
             Event::Actuator(m) => {
-                if self.ctl.config().mode != Mode::OpenLoop {
-                    return;
-                }
-                let acc = self.open_loop.get_or_insert_with(DriveCommand::default);
-                node::merge_setpoint(acc, m);
-                let cmd = Command {
-                    delta2_m: acc.delta2_m,
-                    delta3_m: acc.delta3_m,
-                    offset_m: acc.power_offset_m,
-                };
-                let _ = self.ctl.forward(&cmd);
+                let _ = self.stage.actuator(m);
             }
             Event::Stroke(st) => self.stroke(st),
         }
@@ -405,7 +384,7 @@ impl Shell {
     }
 
     fn stroke(&mut self, st: &StrokeEstimate) {
-        let _ = self.ctl.update(&node::measurement_of(st));
+        let _ = self.stage.stroke(st);
     }
 
     /// Handles the inputs around a stroke in `order`.

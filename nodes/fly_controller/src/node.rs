@@ -416,6 +416,91 @@ pub fn status_msg(c: &Controller, stamp: Time, rejected_on_wire: u64) -> Control
     }
 }
 
+/// What the node does with its inputs, without DDS or timers (the replay drives it too): the
+/// core and the accumulated open-loop actuator setpoint.
+#[derive(Debug, Clone)]
+pub struct Stage {
+    pub ctl: Controller,
+    /// `actuator_setpoint` fields received so far (open loop; `None` before the first).
+    pub open_loop: Option<DriveCommand>,
+}
+
+/// An `actuator_setpoint` the stage did not forward.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ActuatorError {
+    #[error("actuator_setpoint ignored outside open_loop mode")]
+    NotOpenLoop,
+    #[error("actuator_setpoint not forwarded: {0}")]
+    Forward(#[from] crate::core::ForwardError),
+}
+
+impl Stage {
+    pub fn new(ctl: Controller) -> Self {
+        Self {
+            ctl,
+            open_loop: None,
+        }
+    }
+
+    /// A `torque_setpoint`, received at `received_ns` on the clock that stamps the commands.
+    pub fn setpoint(
+        &mut self,
+        m: &Vector3Stamped,
+        received_ns: Option<i64>,
+    ) -> Result<(), crate::core::SetpointError> {
+        self.ctl
+            .set_setpoint(setpoint_of(m), received_ns)
+            .map(|_| ())
+    }
+
+    /// A `stroke` estimate (the status to publish is [`status_msg`] of `self.ctl` after it).
+    pub fn stroke(&mut self, m: &StrokeEstimate) -> Result<(), crate::core::MeasurementError> {
+        self.ctl.update(&measurement_of(m)).map(|_| ())
+    }
+
+    /// An `actuator_setpoint`: in open loop its fields join those received before and the
+    /// result is forwarded (clamped by the core).
+    pub fn actuator(&mut self, m: &DriveCommand) -> Result<(), ActuatorError> {
+        if self.ctl.config().mode != Mode::OpenLoop {
+            return Err(ActuatorError::NotOpenLoop);
+        }
+        let acc = self.open_loop.get_or_insert_with(DriveCommand::default);
+        merge_setpoint(acc, m);
+        let cmd = Command {
+            delta2_m: acc.delta2_m,
+            delta3_m: acc.delta3_m,
+            offset_m: acc.power_offset_m,
+        };
+        self.ctl.forward(&cmd)?;
+        Ok(())
+    }
+
+    /// New parameters; leaving open loop forgets the open-loop setpoint.
+    pub fn set_config(&mut self, cfg: Config) -> Result<(), crate::core::ConfigError> {
+        self.ctl.set_config(cfg)?;
+        if self.ctl.config().mode != Mode::OpenLoop {
+            self.open_loop = None;
+        }
+        Ok(())
+    }
+
+    /// The `drive/command` the keep-alive sends now (open loop: none before the first
+    /// `actuator_setpoint`).
+    pub fn command(&self, stamp: Time) -> Option<DriveCommand> {
+        match self.ctl.config().mode {
+            Mode::OpenLoop => self
+                .open_loop
+                .as_ref()
+                .map(|sp| open_loop_command(sp, &self.ctl.command(), stamp)),
+            _ => Some(closed_loop_command(
+                self.ctl.map(),
+                &self.ctl.command(),
+                stamp,
+            )),
+        }
+    }
+}
+
 /// Runs the node until SIGINT/SIGTERM.
 pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let t0 = Instant::now();
@@ -429,8 +514,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         map.pitch.torque_range_nm(),
         t0.elapsed().as_secs_f64()
     );
-    let mut ctl =
-        Controller::new(settings.controller.clone(), map).context("controller configuration")?;
+    let mut stage = Stage::new(
+        Controller::new(settings.controller.clone(), map).context("controller configuration")?,
+    );
     let setpoints = node.subscription::<Vector3Stamped>(&topics::TORQUE_SETPOINT)?;
     let strokes = node.subscription::<StrokeEstimate>(&topics::STROKE)?;
     let actuator = node.subscription::<DriveCommand>(&topics::ACTUATOR_SETPOINT)?;
@@ -445,7 +531,6 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut reject_log = LogLimiter::new(Duration::from_secs(1));
-    let mut open_loop: Option<DriveCommand> = None;
     let mut last_drive: Option<DriveState> = None;
     let mut commands_sent: u64 = 0;
     let wire_rejected = || setpoints.stats().rejected();
@@ -454,11 +539,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             biased;
             _ = shutdown.wait() => break,
             _ = tick.tick() => {
-                let msg = match ctl.config().mode {
-                    Mode::OpenLoop => open_loop.as_ref().map(|sp| open_loop_command(sp, &ctl.command(), clock.now())),
-                    _ => Some(closed_loop_command(ctl.map(), &ctl.command(), clock.now())),
-                };
-                if let Some(m) = msg {
+                if let Some(m) = stage.command(clock.now()) {
                     match command_pub.publish(m) {
                         Ok(()) => commands_sent += 1,
                         Err(e) => log::warn!("{e}"),
@@ -467,7 +548,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             r = setpoints.recv() => {
                 let (m, _) = r.context("torque_setpoint subscription closed")?;
-                if let Err(e) = ctl.set_setpoint(setpoint_of(&m), Some(clock.now_ns())) {
+                if let Err(e) = stage.setpoint(&m, Some(clock.now_ns())) {
                     if let Some(held) = reject_log.admit(Instant::now()) {
                         log::warn!("torque_setpoint rejected: {e} ({held} more rejected since the last report)");
                     }
@@ -475,24 +556,19 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             r = strokes.recv() => {
                 let (m, _) = r.context("stroke subscription closed")?;
-                if let Err(e) = ctl.update(&measurement_of(&m)) {
+                if let Err(e) = stage.stroke(&m) {
                     log::debug!("stroke not used: {e}");
                 }
-                if let Err(e) = status_pub.publish(status_msg(&ctl, m.header.stamp, wire_rejected())) {
+                if let Err(e) = status_pub.publish(status_msg(&stage.ctl, m.header.stamp, wire_rejected())) {
                     log::warn!("{e}");
                 }
             }
             r = actuator.recv() => {
                 let (m, _) = r.context("actuator_setpoint subscription closed")?;
-                if ctl.config().mode != Mode::OpenLoop {
-                    log::debug!("actuator_setpoint ignored outside open_loop mode");
-                    continue;
-                }
-                let acc = open_loop.get_or_insert_with(DriveCommand::default);
-                merge_setpoint(acc, &m);
-                let cmd = Command { delta2_m: acc.delta2_m, delta3_m: acc.delta3_m, offset_m: acc.power_offset_m };
-                if let Err(e) = ctl.forward(&cmd) {
-                    log::warn!("actuator_setpoint not forwarded: {e}");
+                match stage.actuator(&m) {
+                    Ok(()) => {}
+                    Err(e @ ActuatorError::NotOpenLoop) => log::debug!("{e}"),
+                    Err(e) => log::warn!("{e}"),
                 }
             }
             r = drive_state.recv() => {
@@ -501,16 +577,13 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             Ok(()) = updates.changed() => {
                 let p = updates.borrow_and_update().clone();
-                match core_config(&p).and_then(|c| ctl.set_config(c).map_err(anyhow::Error::new)) {
-                    Ok(()) => log::info!("controller parameters updated (mode {:?})", ctl.config().mode),
+                match core_config(&p).and_then(|c| stage.set_config(c).map_err(anyhow::Error::new)) {
+                    Ok(()) => log::info!("controller parameters updated (mode {:?})", stage.ctl.config().mode),
                     Err(e) => log::error!("parameter update not applied: {e}"),
-                }
-                if ctl.config().mode != Mode::OpenLoop {
-                    open_loop = None;
                 }
             }
             _ = diag_tick.tick() => {
-                update_diag(&diagnostics, &ctl, wire_rejected(), commands_sent, last_drive.as_ref());
+                update_diag(&diagnostics, &stage.ctl, wire_rejected(), commands_sent, last_drive.as_ref());
             }
         }
     }
@@ -587,6 +660,41 @@ mod tests {
             e.contains("mode") && e.contains("fast") && e.contains("open_loop"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_stage_forwards_actuator_setpoints_only_in_open_loop() {
+        let map = TorqueMap::from_model(
+            &FlyParams::paper(),
+            &ModelGrid::default(),
+            &SteadyOptions::default(),
+        )
+        .unwrap();
+        let open = Config {
+            mode: Mode::OpenLoop,
+            ..Config::default()
+        };
+        let mut stage = Stage::new(Controller::new(open, map).unwrap());
+        // Nothing goes out before the first actuator setpoint; then its fields, clamped.
+        assert_eq!(stage.command(Time::default()), None);
+        let sp = DriveCommand {
+            fields: DriveCommand::SET_DELTA2 | DriveCommand::SET_FREQUENCY,
+            power_frequency_hz: 90.0,
+            delta2_m: 500e-6,
+            ..Default::default()
+        };
+        stage.actuator(&sp).unwrap();
+        let out = stage.command(Time::default()).expect("a command");
+        assert_eq!(out.fields, sp.fields);
+        assert_eq!((out.power_frequency_hz, out.delta2_m), (90.0, 100e-6));
+        // Closed loop: all five fields from the map, actuator setpoints refused, the open-loop
+        // setpoint forgotten.
+        stage.set_config(Config::default()).unwrap();
+        assert_eq!(stage.open_loop, None);
+        assert_eq!(stage.actuator(&sp), Err(ActuatorError::NotOpenLoop));
+        let out = stage.command(Time::default()).expect("a command");
+        assert_eq!(out.fields, DriveCommand::SET_ALL);
+        assert_eq!(out.power_frequency_hz, stage.ctl.map().frequency_hz);
     }
 
     #[test]
