@@ -422,7 +422,7 @@ pub const STROKE: Topic = Topic {
     publishers: &["fly_estimator"],
     subscribers: &["fly_controller", EXPERIMENT],
     units: "rad, Hz, N, N m",
-    purpose: "Per-stroke estimate: stroke amplitudes, frequency, cycle-averaged lift and torques.",
+    purpose: "Per-stroke estimate: stroke amplitudes, frequency, cycle-averaged lift and torques, and the drive command the stroke ran under.",
 };
 
 /// `torque_setpoint`: body torque setpoint.
@@ -448,7 +448,7 @@ pub const CONTROLLER_STATUS: Topic = Topic {
     publishers: &["fly_controller"],
     subscribers: &[EXPERIMENT],
     units: "N m, m",
-    purpose: "Controller mode, setpoint vs. measurement, feedforward/feedback split, integrators.",
+    purpose: "Controller mode, setpoint vs. measurement, feedforward/feedback split, integrators, step hold.",
 };
 
 /// `experiment/event`: experiment marks.
