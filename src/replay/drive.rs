@@ -1,8 +1,6 @@
-//! fly_drive: the recorded `drive/command` messages applied to the drive core before the block
-//! whose `commands_received` and `last_command_stamp` first count them, exactly as the shell
-//! applies them (at stand time `next_index / sample_rate_hz`); `drive/samples` and
-//! `drive/state` (the shell's publishing rule: every `state_rate_hz` of stand time and on a
-//! state change) compared bit for bit.
+//! fly_drive: the recorded `drive/command` messages handed to the shell's pure [`Stage`] before
+//! the block whose `commands_received` and `last_command_stamp` first count them; its
+//! `drive/samples` and `drive/state` compared bit for bit.
 //!
 //! The drive and the recorder each join a new controller process's command stream when
 //! discovery matches them, so either may lack its first few commands. Between two blocks the
@@ -13,8 +11,7 @@
 //! (a new process sends its first command until its first stroke changes it). The bit-for-bit
 //! comparison then checks the guess.
 
-use fly_drive::core::{Drive, SampleBlock};
-use fly_drive::node::{self, Settings};
+use fly_drive::node::{self, Settings, Stage};
 use fly_msgs::fly::{ActuatorSamples, DriveCommand, DriveState};
 use fly_msgs::topics;
 use fly_msgs::RosMessage;
@@ -45,11 +42,10 @@ pub fn replay(
 ) -> Result<Vec<ActuatorSamples>, ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
-    let mut drive = Drive::new(s.drive.clone()).map_err(|e| params_error(name, e))?;
-    let fs = s.drive.sample_rate_hz;
-    let n = s.drive.block_size;
+    let mut stage = Stage::new(&s).map_err(|e| params_error(name, e))?;
     if let Some(startup) = node::startup_command(&s) {
-        drive
+        stage
+            .drive
             .apply_command(0.0, &startup)
             .map_err(|e| params_error(name, e))?;
     }
@@ -62,21 +58,16 @@ pub fn replay(
         .collect();
     let blocks = rec.inputs_of::<ActuatorSamples>(&samples_topic)?;
 
-    let state_every = ((fs / s.state_rate_hz).round() as u64).max(1);
-    let mut next_state_index: u64 = 0;
-    let mut last_state = (drive.run_state(), false);
-    let mut applied: u64 = 0;
-    let mut block = SampleBlock::default();
     let (mut out_samples, mut out_states) = (Vec::new(), Vec::new());
     let mut replayed = Vec::new();
     let mut short_of_commands = None;
-    let mut last_stamp = fly_msgs::builtin_interfaces::Time::default();
     let mut pos = 0usize;
     let (mut padded, mut dropped) = (0u64, 0usize);
     for (_, b) in &blocks {
         // Blocks the bag lacks (none in a complete recording) are generated without commands.
-        while drive.next_index() <= b.first_index {
-            if drive.next_index() == b.first_index && b.commands_received > applied {
+        while stage.drive.next_index() <= b.first_index {
+            let applied = stage.commands_received;
+            if stage.drive.next_index() == b.first_index && b.commands_received > applied {
                 let delta = (b.commands_received - applied) as usize;
                 let last_ns = b.last_command_stamp.to_nanos();
                 let chosen: Vec<&DriveCommand> = if last_ns == 0 {
@@ -111,28 +102,17 @@ pub fn replay(
                     short_of_commands.get_or_insert((b.first_index, b.commands_received));
                 }
                 for c in chosen {
-                    let now_s = drive.next_index() as f64 / fs;
                     // Rejected commands count too, as in the shell.
-                    let _ = drive.apply_command(now_s, &node::command_from_msg(c));
+                    let _ = stage.command(c);
                 }
                 // The two counters are the replay's inputs: carried over as recorded.
-                applied = b.commands_received;
-                last_stamp = b.last_command_stamp.clone();
+                stage.commands_received = b.commands_received;
+                stage.last_command_stamp = b.last_command_stamp.clone();
             }
-            let t0 = drive.next_index();
-            drive
-                .step_block_into(t0 as f64 / fs, n, fs, &mut block)
-                .map_err(|e| params_error(name, e))?;
-            let msg = node::samples_msg(&block, applied, &last_stamp);
-            out_samples.push(Replayed::of(&msg.header.stamp, &msg));
-            replayed.push(msg);
-            let t1 = drive.next_index();
-            let snap = drive.snapshot(t1 as f64 / fs);
-            let now_state = (snap.state, snap.limited);
-            if now_state != last_state || t1 >= next_state_index {
-                last_state = now_state;
-                next_state_index = t1 + state_every;
-                let m = node::state_msg(&snap, node::stand_time(t1, fs));
+            let out = stage.block().map_err(|e| params_error(name, e))?;
+            out_samples.push(Replayed::of(&out.samples.header.stamp, &out.samples));
+            replayed.push(out.samples);
+            if let Some((m, _)) = out.state {
                 out_states.push(Replayed::of(&m.header.stamp, &m));
             }
         }

@@ -356,6 +356,85 @@ pub fn state_name(s: RunState) -> &'static str {
     }
 }
 
+/// What the node does with its commands and blocks, without DDS or the wall clock (the replay
+/// drives it too): the core, the commands handled so far (each block reports them), and the
+/// `drive/state` schedule (every `state_rate_hz` of stand time and on a state change).
+#[derive(Debug, Clone)]
+pub struct Stage {
+    pub drive: Drive,
+    /// `drive/command` messages handled (accepted and rejected) and the last one's stamp.
+    pub commands_received: u64,
+    pub last_command_stamp: Time,
+    block: SampleBlock,
+    state_every: u64,
+    next_state_index: u64,
+    last_state: (RunState, bool),
+}
+
+/// What one block gives the node to publish.
+#[derive(Debug, Clone)]
+pub struct BlockOut {
+    pub samples: ActuatorSamples,
+    /// `drive/state` when due, and the run state it left if that changed.
+    pub state: Option<(DriveStateMsg, Option<RunState>)>,
+}
+
+impl Stage {
+    /// A drive at sample 0 (no start-up command applied yet).
+    pub fn new(s: &Settings) -> Result<Self, ConfigError> {
+        let drive = Drive::new(s.drive.clone())?;
+        let state_every = ((s.drive.sample_rate_hz / s.state_rate_hz).round() as u64).max(1);
+        Ok(Self {
+            last_state: (drive.run_state(), false),
+            drive,
+            commands_received: 0,
+            last_command_stamp: Time::default(),
+            block: SampleBlock::default(),
+            state_every,
+            next_state_index: 0,
+        })
+    }
+
+    fn rate_hz(&self) -> f64 {
+        self.drive.config().sample_rate_hz
+    }
+
+    /// A `drive/command`, applied at the present stand time (a rejected one counts too).
+    pub fn command(
+        &mut self,
+        m: &DriveCommandMsg,
+    ) -> Result<crate::core::CommandOutcome, crate::core::CommandError> {
+        self.commands_received += 1;
+        self.last_command_stamp = m.header.stamp.clone();
+        let now_s = self.drive.next_index() as f64 / self.rate_hz();
+        self.drive.apply_command(now_s, &command_from_msg(m))
+    }
+
+    /// The next block, and `drive/state` if it is due after it.
+    pub fn block(&mut self) -> Result<BlockOut, crate::core::StepError> {
+        let (fs, n) = (self.rate_hz(), self.drive.config().block_size);
+        let t0 = self.drive.next_index();
+        self.drive
+            .step_block_into(t0 as f64 / fs, n, fs, &mut self.block)?;
+        let samples = samples_msg(
+            &self.block,
+            self.commands_received,
+            &self.last_command_stamp,
+        );
+        let t1 = self.drive.next_index();
+        let snap = self.drive.snapshot(t1 as f64 / fs);
+        let now_state = (snap.state, snap.limited);
+        let mut state = None;
+        if now_state != self.last_state || t1 >= self.next_state_index {
+            let left = (now_state.0 != self.last_state.0).then_some(self.last_state.0);
+            self.last_state = now_state;
+            self.next_state_index = t1 + self.state_every;
+            state = Some((state_msg(&snap, stand_time(t1, fs)), left));
+        }
+        Ok(BlockOut { samples, state })
+    }
+}
+
 /// Parse, resolve and check everything; no DDS yet.
 pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Settings)> {
     fly_node::NodeBuilder::new(NODE_NAME)
@@ -374,7 +453,7 @@ struct ShellCounts {
 
 /// Runs the node until SIGINT/SIGTERM.
 pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
-    let mut drive = Drive::new(settings.drive.clone()).context("drive configuration")?;
+    let mut stage = Stage::new(&settings).context("drive configuration")?;
     let fs = settings.drive.sample_rate_hz;
     let n = settings.drive.block_size;
     let samples_pub = node.publisher::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?;
@@ -387,7 +466,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut params = node.params();
 
     if let Some(startup) = startup_command(&settings) {
-        let o = drive.apply_command(0.0, &startup)?;
+        let o = stage.drive.apply_command(0.0, &startup)?;
         log::info!("start-up power command applied (limited: {})", o.limited);
     }
 
@@ -400,22 +479,15 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         settings.real_time_factor,
         settings.max_lag_s,
     );
-    let state_every = ((fs / settings.state_rate_hz).round() as u64).max(1);
-    let mut next_state_index: u64 = 0;
-    let mut last_state = (drive.run_state(), false);
     let mut counts = ShellCounts::default();
-    let mut block = SampleBlock::default();
     let mut block_k: u64 = 0;
-    // drive/command messages handled so far and the stamp of the last (what each block carries).
-    let mut commands_received: u64 = 0;
-    let mut last_command_stamp = Time::default();
     let mut wall_rate_mark = (Instant::now(), 0u64);
     log::info!(
         "drive at {fs} Hz, {n} samples per block, real-time factor {}, watchdog {} s",
         settings.real_time_factor,
         settings.drive.watchdog_timeout_s
     );
-    publish_diag(&diagnostics, &drive, &counts, 0.0);
+    publish_diag(&diagnostics, &stage.drive, &counts, 0.0);
 
     loop {
         let wait = match pacer.decide(wall_s(), block_k) {
@@ -442,10 +514,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             _ = shutdown.wait() => break,
             r = commands.recv() => {
                 let (msg, _) = r.context("drive/command subscription closed")?;
-                commands_received += 1;
-                last_command_stamp = msg.header.stamp.clone();
-                let now_s = drive.next_index() as f64 / fs;
-                match drive.apply_command(now_s, &command_from_msg(&msg)) {
+                match stage.command(&msg) {
                     Ok(o) if o.limited => log::debug!("command clamped to the limits"),
                     Ok(_) => {}
                     Err(e) => log::warn!("drive/command rejected: {e}"),
@@ -453,37 +522,32 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             Ok(()) = updates.changed() => {
                 let new = updates.borrow_and_update().clone();
-                apply_param_changes(&params, &new, &mut drive, &mut pacer, wall_s(), block_k, fs);
+                apply_param_changes(&params, &new, &mut stage.drive, &mut pacer, wall_s(), block_k, fs);
                 params = new;
             }
             _ = tokio::time::sleep(wait) => {
-                let t0 = drive.next_index();
-                drive.step_block_into(t0 as f64 / fs, n, fs, &mut block)?;
+                let out = stage.block()?;
                 block_k += 1;
                 counts.blocks += 1;
-                if let Err(e) = samples_pub.publish(samples_msg(&block, commands_received, &last_command_stamp)) {
+                let t0 = out.samples.header.stamp.clone();
+                if let Err(e) = samples_pub.publish(out.samples) {
                     counts.publish_errors += 1;
                     log::warn!("{e}");
                 }
-                if let Err(e) = clock_pub.publish(Clock { clock: stand_time(t0, fs) }) {
+                if let Err(e) = clock_pub.publish(Clock { clock: t0 }) {
                     counts.publish_errors += 1;
                     log::debug!("{e}");
                 }
-                let t1 = drive.next_index();
-                let snap = drive.snapshot(t1 as f64 / fs);
-                let now_state = (snap.state, snap.limited);
-                if now_state != last_state || t1 >= next_state_index {
-                    if now_state.0 != last_state.0 {
+                if let Some((msg, left)) = out.state {
+                    if let Some(from) = left {
                         log::warn!(
                             "drive state {} -> {} at stand time {:.3} s",
-                            state_name(last_state.0),
-                            state_name(now_state.0),
-                            t1 as f64 / fs
+                            state_name(from),
+                            state_name(stage.drive.run_state()),
+                            msg.header.stamp.to_secs_f64()
                         );
                     }
-                    last_state = now_state;
-                    next_state_index = t1 + state_every;
-                    if let Err(e) = state_pub.publish(state_msg(&snap, stand_time(t1, fs))) {
+                    if let Err(e) = state_pub.publish(msg) {
                         counts.publish_errors += 1;
                         log::warn!("{e}");
                     }
@@ -492,7 +556,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 let el = mark_t.elapsed().as_secs_f64();
                 if el >= 1.0 {
                     let rate = (counts.blocks - mark_blocks) as f64 * n as f64 / el;
-                    publish_diag(&diagnostics, &drive, &counts, rate);
+                    publish_diag(&diagnostics, &stage.drive, &counts, rate);
                     wall_rate_mark = (Instant::now(), counts.blocks);
                 }
             }
@@ -500,7 +564,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     }
     log::info!(
         "fly_drive stopped cleanly after {} samples ({} late blocks)",
-        drive.next_index(),
+        stage.drive.next_index(),
         counts.late_blocks
     );
     Ok(())
@@ -673,6 +737,48 @@ mod tests {
         .expect("in the declared range");
         let e = Settings::from_params(&params).unwrap_err().to_string();
         assert!(e.contains("power_frequency_hz") && e.contains("500"), "{e}");
+    }
+
+    #[test]
+    fn the_stage_counts_commands_and_sends_state_on_schedule_and_on_a_change() {
+        let params = fly_node::params::resolve(
+            &param_specs(),
+            &[],
+            &[],
+            "/fly/fly_drive",
+            NODE_NAME,
+            NODE_NAME,
+        )
+        .expect("defaults resolve");
+        let s = Settings::from_params(&params).expect("defaults are valid");
+        let mut stage = Stage::new(&s).unwrap();
+        // 20 Hz of stand time at 100-sample blocks of 10 kHz: every 5th block, from the first.
+        let due: Vec<bool> = (0..10)
+            .map(|_| stage.block().unwrap().state.is_some())
+            .collect();
+        assert_eq!(
+            due,
+            [true, false, false, false, false, true, false, false, false, false]
+        );
+        let cmd = DriveCommandMsg {
+            header: Header {
+                stamp: Time::from_nanos(42),
+                ..Header::default()
+            },
+            fields: DriveCommandMsg::SET_ALL,
+            power_frequency_hz: 80.0,
+            power_amplitude_m: 300e-6,
+            ..Default::default()
+        };
+        stage.command(&cmd).unwrap();
+        let out = stage.block().unwrap();
+        assert_eq!(out.samples.commands_received, 1);
+        assert_eq!(out.samples.last_command_stamp.to_nanos(), 42);
+        // IDLE -> RUNNING: state at once, naming the state it left.
+        let (msg, left) = out.state.expect("a state change is sent at once");
+        assert_eq!(left, Some(RunState::Idle));
+        assert_eq!(msg.state, DriveStateMsg::STATE_RUNNING);
+        assert!(stage.block().unwrap().state.is_none());
     }
 
     #[test]
