@@ -333,14 +333,6 @@ pub fn predict(fly: &fly_model::FlyParams, i: &Inputs) -> Option<Prediction> {
     })
 }
 
-/// `plant.model_preset` of a plan's YAML text (`paper` when absent or unreadable).
-pub fn plant_preset_of(plan_yaml: &str) -> String {
-    serde_yaml::from_str::<serde_yaml::Value>(plan_yaml)
-        .ok()
-        .and_then(|v| v["plant"]["model_preset"].as_str().map(String::from))
-        .unwrap_or_else(|| "paper".into())
-}
-
 fn rms(xs: impl IntoIterator<Item = f64>) -> f64 {
     let v: Vec<f64> = xs.into_iter().collect();
     if v.is_empty() {
@@ -423,7 +415,9 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
             ExperimentEvent::KIND_PLAN_START => {
                 run.plan = e.plan.clone();
                 run.plan_yaml = e.detail.clone();
-                run.plant_preset = plant_preset_of(&e.detail);
+                // An unreadable plan text leaves the default fly.
+                run.plant_preset =
+                    flystand::replay::plant_preset_of(&e.detail).unwrap_or_else(|_| "paper".into());
                 fly = fly_model::FlyParams::preset(&run.plant_preset).ok();
             }
             ExperimentEvent::KIND_POINT_START => {

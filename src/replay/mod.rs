@@ -419,8 +419,8 @@ pub fn find_start(
     Ok(None)
 }
 
-/// `header.stamp` of a payload, ns.
-fn stamp_ns(type_name: &str, data: &[u8]) -> Option<i64> {
+/// `header.stamp` of a payload of `type_name`, ns (None if it has none).
+pub fn stamp_ns(type_name: &str, data: &[u8]) -> Option<i64> {
     let v = fly_msgs::dynamic::decode(type_name, data).ok()?;
     let sec = v.select("header.stamp.sec").ok()?.as_f64()? as i64;
     let nsec = v.select("header.stamp.nanosec").ok()?.as_f64()? as i64;
@@ -549,20 +549,26 @@ pub fn plan_plant_preset(rec: &Recording, setup: &Setup) -> Result<Option<String
     let topic = setup.topic(&fly_msgs::topics::EXPERIMENT_EVENT);
     for (_, e) in rec.inputs_of::<ExperimentEvent>(&topic)? {
         if e.kind == ExperimentEvent::KIND_PLAN_START {
-            let plan: serde_yaml::Value =
-                serde_yaml::from_str(&e.detail).map_err(|err| ReplayError::Config {
+            return plant_preset_of(&e.detail)
+                .map(Some)
+                .map_err(|err| ReplayError::Config {
                     path: format!("{} (PLAN_START mark)", rec.dir.display()),
                     message: err.to_string(),
-                })?;
-            let preset = plan
-                .get("plant")
-                .and_then(|p| p.get("model_preset"))
-                .and_then(serde_yaml::Value::as_str)
-                .unwrap_or("paper");
-            return Ok(Some(preset.to_string()));
+                });
         }
     }
     Ok(None)
+}
+
+/// `plant.model_preset` of a plan's YAML text (`paper` when the plan does not set it).
+pub fn plant_preset_of(plan_yaml: &str) -> Result<String, serde_yaml::Error> {
+    let plan: serde_yaml::Value = serde_yaml::from_str(plan_yaml)?;
+    Ok(plan
+        .get("plant")
+        .and_then(|p| p.get("model_preset"))
+        .and_then(serde_yaml::Value::as_str)
+        .unwrap_or("paper")
+        .to_string())
 }
 
 /// Replays every node of the recording in `dir` and compares its outputs.
@@ -616,5 +622,20 @@ fn params_error(node: &str, e: impl fmt::Display) -> ReplayError {
     ReplayError::Params {
         node: node.to_string(),
         message: format!("{e:#}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_plans_plant_preset_defaults_to_paper() {
+        assert_eq!(
+            plant_preset_of("name: a\nplant: {model_preset: fig9}\n").unwrap(),
+            "fig9"
+        );
+        assert_eq!(plant_preset_of("name: a\n").unwrap(), "paper");
+        assert!(plant_preset_of("name: [").is_err());
     }
 }

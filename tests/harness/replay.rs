@@ -160,7 +160,7 @@ fn stamp_ns(v: &Value) -> Option<i128> {
 
 /// The header stamp of a bag message in ns, if its type has one.
 pub fn stamp_of(m: &BagMessage) -> Option<i128> {
-    stamp_ns(&dynamic::decode(&m.type_name, &m.data).ok()?)
+    flystand::replay::stamp_ns(&m.type_name, &m.data).map(i128::from)
 }
 
 struct Decoded {
