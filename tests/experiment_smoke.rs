@@ -8,21 +8,10 @@ mod harness;
 use std::path::Path;
 use std::time::Duration;
 
-use harness::{bin_path, repo_root, Stand};
-
-const NODES: [&str; 6] = [
-    "fly_drive",
-    "fly_plant",
-    "fly_torque_sensor",
-    "fly_estimator",
-    "fly_controller",
-    "fly_recorder",
-];
+use harness::{bin_path, repo_root, stand_set, Stand};
 
 fn experiment_args(out: &Path) -> Vec<String> {
-    for n in NODES {
-        bin_path(n); // asserts the node executables are built
-    }
+    stand_set::assert_experiment_nodes_built();
     let root = repo_root();
     vec![
         "experiment".into(),

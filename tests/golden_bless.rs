@@ -9,16 +9,7 @@ mod harness;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use harness::{bin_path, repo_root, Stand};
-
-const NODES: [&str; 6] = [
-    "fly_drive",
-    "fly_plant",
-    "fly_torque_sensor",
-    "fly_estimator",
-    "fly_controller",
-    "fly_recorder",
-];
+use harness::{bin_path, repo_root, stand_set, Stand};
 
 /// A repository copy with what bless reads: the manifest, one golden bag, its plan, the stand's
 /// parameters.
@@ -77,9 +68,7 @@ fn bless(stand: &mut Stand, name: &str, root: &Path, extra: &[&str]) -> String {
 
 #[test]
 fn bless_re_records_reports_and_replaces_only_without_dry_run() {
-    for n in NODES {
-        bin_path(n);
-    }
+    stand_set::assert_experiment_nodes_built();
     let mut stand = Stand::new("golden_bless");
     let tmp = tempfile::tempdir().unwrap();
     let golden = scratch_repo(tmp.path(), "nominal_80hz");

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use fly_recorder::BagReader;
+use flystand::replay::Manifest;
 use harness::replay::{compare, stamp_of, Tolerance, TopicCheck};
 use harness::stand_set::{self, listed_counts};
 use harness::{bin_path, repo_root, wait_until, Stand};
@@ -187,20 +188,8 @@ fn sensor_joined_late(golden: &Path) -> usize {
 
 /// The parameter file and namespace the golden bags were recorded with (bags/golden.yaml).
 fn manifest() -> (PathBuf, String) {
-    let path = repo_root().join("bags/golden.yaml");
-    let text =
-        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    let doc: serde_yaml::Value =
-        serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let params = doc
-        .get("params_file")
-        .and_then(|v| v.as_str())
-        .unwrap_or("config/stand.yaml");
-    let ns = doc
-        .get("namespace")
-        .and_then(|v| v.as_str())
-        .unwrap_or(stand_set::NS);
-    (repo_root().join(params), ns.to_string())
+    let m = Manifest::read(&repo_root()).unwrap_or_else(|e| panic!("{e}"));
+    (repo_root().join(&m.params_file), m.namespace)
 }
 
 /// The plan that recorded bag `golden` (bags/golden.yaml), as YAML.
@@ -209,21 +198,11 @@ fn plan_of(golden: &Path) -> serde_yaml::Value {
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or_default();
-    let text = std::fs::read_to_string(repo_root().join("bags/golden.yaml")).expect("golden.yaml");
-    let doc: serde_yaml::Value = serde_yaml::from_str(&text).expect("golden.yaml is YAML");
-    let plan = doc
-        .get("bags")
-        .and_then(|b| b.as_sequence())
-        .and_then(|b| {
-            b.iter()
-                .find(|e| e.get("name").and_then(|n| n.as_str()) == Some(name))
-        })
-        .and_then(|e| e.get("plan"))
-        .and_then(|p| p.as_str())
-        .unwrap_or_else(|| panic!("bags/golden.yaml has no plan for {name}"));
+    let m = Manifest::read(&repo_root()).unwrap_or_else(|e| panic!("{e}"));
+    let plan = &m.get(name).unwrap_or_else(|e| panic!("{e}")).plan;
     let text = std::fs::read_to_string(repo_root().join(plan))
-        .unwrap_or_else(|e| panic!("read {plan}: {e}"));
-    serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{plan}: {e}"))
+        .unwrap_or_else(|e| panic!("read {}: {e}", plan.display()));
+    serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", plan.display()))
 }
 
 /// The controller mode of the recording: the experiment runs it `open_loop` for sweeps and

@@ -200,15 +200,9 @@ fn require_private_netns() -> anyhow::Result<()> {
     check_private(&fly_node::testing::interfaces())
 }
 
-/// `ifs` (the namespace's network interfaces) must be just `lo`.
 fn check_private(ifs: &[String]) -> anyhow::Result<()> {
-    if ifs != ["lo"] {
-        bail!(
-            "refusing to run the stand for `bag bless`: network interfaces are {ifs:?}, expected only [\"lo\"]. \
-             Run inside a private network namespace: unshare -n sh -c 'ip link set lo up && flystand bag bless ...'"
-        );
-    }
-    Ok(())
+    fly_node::testing::check_private_netns(ifs, "run the stand for `bag bless`")
+        .map_err(anyhow::Error::msg)
 }
 
 /// Runs a golden bag's plan with `flystand experiment` into `out`; returns the bag.

@@ -250,7 +250,7 @@ pub struct LoopTrace {
     /// RMS error of the measured (settled) strokes [N m].
     pub rms_settled_yaw_nm: f64,
     pub rms_settled_pitch_nm: f64,
-    /// RMS error from the [`LOOP_DELAY_STROKES`]-th stroke of each hold on: the step response
+    /// RMS error after the first [`LOOP_DELAY_STROKES`] strokes of each hold: the step response
     /// without the strokes no feedforward can reach (the loop's two strokes of delay plus one
     /// for the setpoint's arrival phase, which varies by a stroke from step to step) [N m].
     pub rms_after_delay_yaw_nm: f64,

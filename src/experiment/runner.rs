@@ -222,8 +222,7 @@ struct Io {
     strokes: Sub<StrokeEstimate>,
     drive: Sub<DriveState>,
     sensor: Sub<TorqueSensorStatus>,
-    last_drive: Option<DriveState>,
-    /// The latest drive states, oldest first.
+    /// The latest drive states, oldest first (the last is the drive's state now).
     drive_log: std::collections::VecDeque<DriveState>,
     plan_name: String,
 }
@@ -279,14 +278,13 @@ impl Io {
             if self.drive_log.len() >= DRIVE_LOG_MAX {
                 self.drive_log.pop_front();
             }
-            self.drive_log.push_back(s.clone());
-            self.last_drive = Some(s);
+            self.drive_log.push_back(s);
         }
     }
 
     /// The drive reports the point's values as its targets and has ramped to them.
     fn drive_at(&self, p: &Point) -> bool {
-        self.last_drive.as_ref().is_some_and(|d| state_at(d, p))
+        self.drive_log.back().is_some_and(|d| state_at(d, p))
     }
 
     /// Stand time [s] since which the drive has been at `p` without interruption (the stamp of
@@ -693,7 +691,6 @@ impl Runner<'_> {
             .start_controller(cfg)
             .map_err(|e| Stop::Failed(format!("starting fly_controller: {e:#}")))?;
         if restart {
-            self.io.last_drive = None;
             self.io.drive_log.clear();
             let deadline = Instant::now() + Duration::from_secs_f64(self.opts.startup_timeout_s);
             loop {
@@ -816,7 +813,6 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         drive: node.subscription(&topics::DRIVE_STATE)?,
         sensor: node.subscription(&topics::TORQUE_SENSOR_STATUS)?,
         node,
-        last_drive: None,
         drive_log: Default::default(),
         plan_name: plan.name.clone(),
     };

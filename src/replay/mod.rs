@@ -443,6 +443,16 @@ pub struct Report {
 }
 
 impl Report {
+    /// No checks yet.
+    pub fn new(bag: &Path) -> Report {
+        Report {
+            bag: bag.to_path_buf(),
+            checks: Vec::new(),
+            notes: Vec::new(),
+            joined_apart: Vec::new(),
+        }
+    }
+
     /// Every output matched.
     pub fn passed(&self) -> bool {
         self.checks.iter().all(TopicCheck::passed)
@@ -583,19 +593,9 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
     }
     with_plan.params.extend(overrides.params.iter().cloned());
     let overrides = &with_plan;
-    let mut report = Report {
-        bag: dir.to_path_buf(),
-        checks: Vec::new(),
-        notes: Vec::new(),
-        joined_apart: Vec::new(),
-    };
+    let mut report = Report::new(dir);
     // The controller first: its commands fill in those the bag lacks for the drive.
-    let mut ctl = Report {
-        bag: dir.to_path_buf(),
-        checks: Vec::new(),
-        notes: Vec::new(),
-        joined_apart: Vec::new(),
-    };
+    let mut ctl = Report::new(dir);
     let commands = controller::replay(&rec, setup, overrides, &mut ctl)?;
     let blocks = drive::replay(&rec, setup, overrides, &mut report, &commands)?;
     let forces = plant::replay(&rec, setup, overrides, &mut report, &blocks)?;

@@ -27,21 +27,10 @@ pub use probe::Probe;
 /// Domain ids handed out to the stands of one test binary (binaries run one after another).
 static NEXT_DOMAIN: AtomicU16 = AtomicU16::new(1);
 
-/// Panics unless this process is in a network namespace whose only interface is `lo`.
+/// Panics unless this process is in a network namespace whose only interface is `lo` (run the
+/// tests with scripts/test).
 pub fn assert_private_netns() {
-    // /proc/self/net/dev lists this process's namespace (/sys/class/net shows the mounter's).
-    let dev = std::fs::read_to_string("/proc/self/net/dev").expect("read /proc/self/net/dev");
-    let ifaces: Vec<&str> = dev
-        .lines()
-        .skip(2)
-        .filter_map(|l| l.split(':').next())
-        .map(str::trim)
-        .collect();
-    assert!(
-        ifaces.iter().all(|i| *i == "lo"),
-        "refusing to open DDS outside a private network namespace (interfaces: {ifaces:?}); \
-         run the tests with scripts/test, or inside `unshare -n sh -c 'ip link set lo up && ...'`"
-    );
+    fly_node::testing::assert_private_netns();
 }
 
 /// Path of a workspace executable (`fly_drive`, `flystand`, ...) built beside the test binary.

@@ -27,6 +27,13 @@ pub const NODES: [&str; 5] = [
     "fly_drive",
 ];
 
+/// Panics unless every executable `flystand experiment` starts (the set and the recorder) is built.
+pub fn assert_experiment_nodes_built() {
+    for n in NODES.iter().chain(&["fly_recorder"]) {
+        bin_path(n);
+    }
+}
+
 /// The namespace the set runs in.
 pub const NS: &str = topics::DEFAULT_NAMESPACE;
 

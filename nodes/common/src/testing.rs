@@ -46,15 +46,24 @@ pub fn parse_net_dev(text: &str) -> Vec<String> {
     v
 }
 
+/// `Err` naming the interfaces unless `ifs` (a namespace's) is just `lo`; `what` says what is
+/// refused (e.g. `open a DDS participant`).
+pub fn check_private_netns(ifs: &[String], what: &str) -> Result<(), String> {
+    if ifs == ["lo"] {
+        return Ok(());
+    }
+    Err(format!(
+        "refusing to {what}: network interfaces are {ifs:?}, expected only [\"lo\"]. \
+         Run inside a private network namespace: unshare -n sh -c 'ip link set lo up && <command>'"
+    ))
+}
+
 /// Panics unless `lo` is the only network interface, i.e. we run inside
 /// `unshare -n sh -c 'ip link set lo up && ...'`, so no DDS traffic can leave the machine.
 pub fn assert_private_netns() {
-    let ifs = interfaces();
-    assert!(
-        ifs == ["lo"],
-        "refusing to open a DDS participant: network interfaces are {ifs:?}, expected only [\"lo\"]. \
-         Run inside a private network namespace: unshare -n sh -c 'ip link set lo up && <command>'"
-    );
+    if let Err(e) = check_private_netns(&interfaces(), "open a DDS participant") {
+        panic!("{e}");
+    }
 }
 
 #[cfg(test)]
