@@ -46,6 +46,8 @@ fn main() -> std::process::ExitCode {
         Command::Experiment(a) => cli::experiment::run(a),
         Command::Report(a) => cli::report::run(a),
     };
+    // A DDS stack that stopped under a tool is an error even if the tool itself finished.
+    let result = result.and_then(|()| Ok(fly_node::dds_health::check()?));
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {

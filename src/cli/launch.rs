@@ -89,6 +89,9 @@ pub enum Outcome {
 /// "exited with code 3" / "was killed by signal 9 (SIGKILL)".
 pub fn describe(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
+        (Some(c), _) if c == fly_node::dds_health::EXIT_DDS_STOPPED => {
+            format!("exited with code {c}: its DDS stack stopped (the cause is in its log)")
+        }
         (Some(c), _) => format!("exited with code {c}"),
         (None, Some(s)) => format!("was killed by signal {s} ({})", signal_name(s)),
         _ => format!("ended ({status})"),
@@ -421,5 +424,11 @@ mod tests {
         assert_eq!(describe(st), "was killed by signal 9 (SIGKILL)");
         let st = ExitStatus::from_raw(3 << 8);
         assert_eq!(describe(st), "exited with code 3");
+        let st = ExitStatus::from_raw(fly_node::dds_health::EXIT_DDS_STOPPED << 8);
+        assert!(
+            describe(st).contains("its DDS stack stopped"),
+            "{}",
+            describe(st)
+        );
     }
 }

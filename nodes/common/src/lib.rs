@@ -3,6 +3,7 @@
 //! this crate.
 pub mod args;
 pub mod clock;
+pub mod dds_health;
 pub mod diagnostics;
 pub mod logging;
 pub mod names;

@@ -139,7 +139,7 @@ impl Discovery {
                 .with_only_networks(std::iter::empty::<IpAddr>())
                 .same_host_loopback(false),
         };
-        b.build().map_err(|e| NodeError::Dds(e.to_string()))
+        crate::dds_health::build_watched(|| b.build().map_err(|e| NodeError::Dds(e.to_string())))
     }
 }
 

@@ -24,10 +24,12 @@ impl Shutdown {
         }
     }
 
-    /// A flag also set by SIGINT or SIGTERM. Needs a running tokio runtime.
+    /// A flag also set by SIGINT or SIGTERM, and when the DDS stack stops
+    /// ([`crate::dds_health`]). Needs a running tokio runtime.
     pub fn on_signals() -> std::io::Result<Shutdown> {
         use tokio::signal::unix::{signal, SignalKind};
         let s = Shutdown::new();
+        crate::dds_health::on_fault(s.clone());
         let mut int = signal(SignalKind::interrupt())?;
         let mut term = signal(SignalKind::terminate())?;
         let flag = s.clone();

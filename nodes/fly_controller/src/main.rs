@@ -7,5 +7,6 @@ async fn main() -> anyhow::Result<()> {
     let (config, settings) =
         fly_controller::node::configure(None).context("fly_controller: bad configuration")?;
     let node = config.start().context("fly_controller cannot start")?;
-    fly_controller::node::run(node, settings).await
+    fly_controller::node::run(node, settings).await?;
+    Ok(fly_node::dds_health::check()?)
 }

@@ -8,5 +8,6 @@ async fn main() -> anyhow::Result<()> {
     let (config, settings) =
         fly_drive::node::configure(None).context("fly_drive: bad configuration")?;
     let node = config.start().context("fly_drive cannot start")?;
-    fly_drive::node::run(node, settings).await
+    fly_drive::node::run(node, settings).await?;
+    Ok(fly_node::dds_health::check()?)
 }

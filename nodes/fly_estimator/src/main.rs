@@ -8,5 +8,6 @@ async fn main() -> anyhow::Result<()> {
     let (config, settings) =
         fly_estimator::node::configure(None).context("fly_estimator: bad configuration")?;
     let node = config.start().context("fly_estimator cannot start")?;
-    fly_estimator::node::run(node, settings).await
+    fly_estimator::node::run(node, settings).await?;
+    Ok(fly_node::dds_health::check()?)
 }

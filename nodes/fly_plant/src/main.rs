@@ -7,5 +7,6 @@ async fn main() -> anyhow::Result<()> {
     let (config, settings) =
         fly_plant::node::configure(None).context("fly_plant: bad configuration")?;
     let node = config.start().context("fly_plant cannot start")?;
-    fly_plant::node::run(node, settings).await
+    fly_plant::node::run(node, settings).await?;
+    Ok(fly_node::dds_health::check()?)
 }

@@ -7,5 +7,6 @@ async fn main() -> anyhow::Result<()> {
     let (config, settings) =
         fly_torque_sensor::node::configure(None).context("fly_torque_sensor: bad configuration")?;
     let node = config.start().context("fly_torque_sensor cannot start")?;
-    fly_torque_sensor::node::run(node, settings).await
+    fly_torque_sensor::node::run(node, settings).await?;
+    Ok(fly_node::dds_health::check()?)
 }

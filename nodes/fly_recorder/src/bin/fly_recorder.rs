@@ -16,7 +16,9 @@ struct Cli {
 fn main() -> std::process::ExitCode {
     let (ours, ros) = fly_recorder::cli::split_ros_args(std::env::args().collect());
     let cli = Cli::parse_from(ours);
-    match fly_recorder::cli::run_record(cli.record, ros) {
+    let result = fly_recorder::cli::run_record(cli.record, ros)
+        .and_then(|()| Ok(fly_node::dds_health::check()?));
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("fly_recorder: error: {e:#}");
