@@ -5,7 +5,8 @@ use std::time::Duration;
 use fly_msgs::topics::{Durability, History, Liveliness, Qos, Reliability};
 use ros2_client::qos::{self as rq, QosProfile, WhenFull};
 
-/// How long a reliable `publish` may wait for room in a full send window before it fails.
+/// How long a reliable `publish` may wait for room in a full send window before it fails (a
+/// keep-all writer, or a congested local socket: a keep-last writer never waits for readers).
 pub const RELIABLE_MAX_BLOCKING: Duration = Duration::from_millis(100);
 
 /// Convert a table QoS to a ros2-client profile (which ros2-client turns into rustdds

@@ -140,7 +140,7 @@ impl<T: RosMessage> Pub<T> {
         }
     }
 
-    /// Publish one message (a reliable writer waits up to 100 ms for send-window room).
+    /// Publish one message (a reliable keep-all writer waits up to 100 ms for send-window room).
     pub fn publish(&self, msg: T) -> Result<(), PublishError> {
         self.account(self.inner.publish(msg))
     }

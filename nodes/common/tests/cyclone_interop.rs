@@ -4,7 +4,6 @@
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --offline --test cyclone_interop'`.
 
 use std::{
-    path::PathBuf,
     process::{Child, Command, Stdio},
     time::{Duration, Instant},
 };
@@ -23,21 +22,10 @@ use fly_node::{
 };
 use serde_json::Value;
 
+mod peers;
+use peers::{python, repo};
+
 const TIMEOUT: Duration = Duration::from_secs(40);
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The venv python with cyclonedds (the script creates the venv on first call).
-fn python() -> String {
-    let out = Command::new(repo().join("scripts/python-env"))
-        .stderr(Stdio::inherit())
-        .output()
-        .expect("run scripts/python-env");
-    assert!(out.status.success(), "scripts/python-env failed");
-    String::from_utf8(out.stdout).unwrap().trim().to_string()
-}
 
 fn peer(py: &str, args: &[&str]) -> Child {
     Command::new(py)

@@ -89,6 +89,12 @@ struct Shared {
   // (TRANSIENT_LOCAL / TRANSIENT / PERSISTENT) the writer must retain samples for
   // late-joining readers, so pre-match trimming is disabled.
   volatile: bool,
+  // flystand patch: History KEEP_LAST (set by `with_keep_last`). A reliable
+  // KEEP_LAST writer never waits for acknowledgements (DDS v1.4 2.2.3.18
+  // HISTORY, 2.2.2.4.2.11 write: only KEEP_ALL blocks): it keeps its newest
+  // `max_retain` samples and a slow reader loses the older ones (it is sent a
+  // GAP), instead of one stalled reader throttling the writer for every reader.
+  keep_last: bool,
   topic_name: String,
 }
 
@@ -137,9 +143,19 @@ impl WriterSendBuffer {
         reliable_writer,
         is_builtin,
         volatile,
+        keep_last: false,
         topic_name,
       }),
     }
+  }
+
+  /// flystand patch: mark the writer's History as KEEP_LAST (see `Shared::keep_last`).
+  /// Call before the buffer is cloned.
+  pub fn with_keep_last(mut self, keep_last: bool) -> Self {
+    Arc::get_mut(&mut self.shared)
+      .expect("with_keep_last before the send buffer is shared")
+      .keep_last = keep_last;
+    self
   }
 
   // --- predicates (must be called while holding the lock) ---
@@ -171,7 +187,9 @@ impl WriterSendBuffer {
       return false;
     }
 
-    if !shared.reliable_writer || !inner.reliable_readers_present {
+    // flystand patch: a KEEP_LAST writer is not throttled by acknowledgements
+    // (it evicts its oldest samples on insert instead, see `insert_locked`).
+    if !shared.reliable_writer || !inner.reliable_readers_present || shared.keep_last {
       // Best-effort and "no reliable reader yet" writers have no acknowledgement
       // window to wait on; the backlog limit above is their only throttle.
       return true;
@@ -288,8 +306,11 @@ impl WriterSendBuffer {
     //    durability); once a reliable reader matches, `reliable_readers_present`
     //    flips true and we retain everything again for repair.
     // Built-in (discovery) writers are always exempt to never lose discovery data.
+    // flystand patch: and KEEP_LAST writers always (newest `max_retain` win,
+    // acknowledged or not), since they no longer block on acknowledgements.
     let trim_keep_last = !shared.is_builtin
       && (!may_block
+        || shared.keep_last
         || (shared.reliable_writer && shared.volatile && !inner.reliable_readers_present));
     if trim_keep_last {
       while inner.changes.len() > inner.max_retain {
