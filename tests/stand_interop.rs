@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use fly_msgs::fly::{ControllerStatus, StrokeEstimate};
 use fly_msgs::topics;
 use harness::stand_set::{self, Limits};
-use harness::{expect, python, repo_root, Stand};
+use harness::{expect, Stand};
 use serde_json::Value;
 
 fn num(v: &Value, key: &str) -> f64 {
@@ -34,25 +34,13 @@ fn cyclone_peer_decodes_the_stand_and_its_setpoint_is_tracked() {
     let status = stand_set::probe::<ControllerStatus>(&stand, &topics::CONTROLLER_STATUS);
     let strokes = stand_set::probe::<StrokeEstimate>(&stand, &topics::STROKE);
     stand_set::launch(&mut stand, &[]);
-    let script = repo_root().join("tests/python/stand_cyclone_peer.py");
-    let domain = stand.domain_id.to_string();
     let yaw = yaw_sp.to_string();
-    let py = python();
     let t0 = Instant::now();
-    let peer = stand.spawn(
+    let peer = stand_set::spawn_python_peer(
+        &mut stand,
         "cyclone_peer",
-        &py,
-        &[
-            script.to_str().unwrap(),
-            "--domain",
-            &domain,
-            "--ns",
-            stand_set::NS,
-            "--yaw-nm",
-            &yaw,
-            "--timeout-s",
-            "90",
-        ],
+        "stand_cyclone_peer.py",
+        &["--yaw-nm", &yaw, "--timeout-s", "90"],
     );
     let st = peer.wait_exit(Duration::from_secs(120)).unwrap();
     let log = peer.log();

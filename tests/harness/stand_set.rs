@@ -105,6 +105,27 @@ pub fn launch<'a>(stand: &'a mut Stand, extra: &[&str]) -> &'a mut Proc {
     stand.spawn("launch", bin_path("flystand"), &args)
 }
 
+/// Starts Python peer `tests/python/<script>` (the venv's python, [`super::python`]) as child
+/// `name` in the stand's domain and [`NS`] (`--domain D --ns NS`), with `args` after those.
+pub fn spawn_python_peer<'a>(
+    stand: &'a mut Stand,
+    name: &str,
+    script: &str,
+    args: &[&str],
+) -> &'a mut Proc {
+    let script = repo_root().join("tests/python").join(script);
+    let domain = stand.domain_id.to_string();
+    let mut all = vec![
+        script.to_str().expect("utf-8 path"),
+        "--domain",
+        &domain,
+        "--ns",
+        NS,
+    ];
+    all.extend_from_slice(args);
+    stand.spawn(name, super::python(), &all)
+}
+
 /// A probe of a topic-table entry with its generated message type.
 pub fn probe<T>(stand: &Stand, t: &Topic) -> Probe<T>
 where
