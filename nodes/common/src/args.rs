@@ -3,7 +3,9 @@
 //! Supported inside `--ros-args`: `-r`/`--remap [node:]from:=to` (including `__ns` and `__node`),
 //! `-p`/`--param [node:]name:=value` (value parsed as a YAML scalar, as rcl does),
 //! `--params-file FILE`, `--log-level [name:=]LEVEL`. Everything outside `--ros-args` sections is
-//! handed back as user arguments. Any other ROS flag is an error (never silently ignored).
+//! handed back as user arguments; a node takes none ([`RosArgs::no_user_args`]: a `-p x:=y` or
+//! `--params-file F` before `--ros-args` is an error, not ignored). Any other ROS flag is an
+//! error (never silently ignored).
 
 use std::path::PathBuf;
 
@@ -71,6 +73,12 @@ pub enum ArgsError {
         "unsupported ROS argument `{flag}` (supported: -r/--remap, -p/--param, --params-file, --log-level)"
     )]
     Unsupported { flag: String },
+    /// An argument outside `--ros-args` given to a node, which takes none.
+    #[error(
+        "unknown argument `{arg}`: a node takes only ROS arguments, after --ros-args \
+         (e.g. `--ros-args --params-file FILE -p name:=value`)"
+    )]
+    UnknownArgument { arg: String },
 }
 
 impl RosArgs {
@@ -132,6 +140,14 @@ impl RosArgs {
             }
         }
         Ok(out)
+    }
+
+    /// Refuses user arguments (a node's command line is ROS arguments only), naming the first.
+    pub fn no_user_args(&self) -> Result<(), ArgsError> {
+        match self.user_args.first() {
+            Some(arg) => Err(ArgsError::UnknownArgument { arg: arg.clone() }),
+            None => Ok(()),
+        }
     }
 }
 
@@ -242,5 +258,26 @@ mod tests {
         ));
         let e = parse("--ros-args --enclave /x").unwrap_err();
         assert!(e.to_string().contains("--enclave"), "{e}");
+    }
+
+    #[test]
+    fn user_args_outside_ros_args_are_refused_naming_the_first() {
+        for (line, culprit) in [
+            ("--params-file bad.yaml", "--params-file"),
+            ("-p x:=y --ros-args -p a:=1", "-p"),
+            ("--ros-args -p a:=1 -- stray", "stray"),
+        ] {
+            let e = parse(line).unwrap().no_user_args().unwrap_err();
+            assert_eq!(
+                e,
+                ArgsError::UnknownArgument {
+                    arg: culprit.into()
+                },
+                "{line}"
+            );
+            assert!(e.to_string().contains("after --ros-args"), "{e}");
+        }
+        assert!(parse("--ros-args -p a:=1").unwrap().no_user_args().is_ok());
+        assert!(parse("").unwrap().no_user_args().is_ok());
     }
 }

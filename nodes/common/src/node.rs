@@ -230,12 +230,14 @@ impl NodeBuilder {
         Ok((config, s))
     }
 
-    /// Parse the command line, read parameter files and check every value; no DDS yet.
+    /// Parse the command line (ROS arguments only: any other is an error), read parameter files
+    /// and check every value; no DDS yet.
     pub fn configure(self) -> Result<NodeConfig, NodeError> {
         let argv = self
             .args
             .unwrap_or_else(|| std::env::args().skip(1).collect());
         let args = RosArgs::parse(argv)?;
+        args.no_user_args()?;
         let names = NodeNames::new(&self.name, &self.namespace, &args.remaps)?;
         let mut specs = self.specs;
         if !specs.iter().any(|s| s.name == USE_SIM_TIME) {
@@ -420,10 +422,6 @@ impl FlyNode {
     /// The configuration it started with.
     pub fn config(&self) -> &NodeConfig {
         &self.config
-    }
-    /// Arguments outside `--ros-args`.
-    pub fn user_args(&self) -> &[String] {
-        &self.config.args.user_args
     }
     /// Resolve a topic name in this node's namespace, with remaps.
     pub fn resolve(&self, name: &str) -> Result<String, NodeError> {

@@ -148,6 +148,8 @@ pub struct ParamSpec {
     pub description: String,
     /// Changeable while running through the parameter services.
     pub live: bool,
+    /// Integers only: the value must be odd (a grid with a point at zero).
+    pub odd: bool,
 }
 
 impl ParamSpec {
@@ -159,6 +161,7 @@ impl ParamSpec {
             range: None,
             description: String::new(),
             live: false,
+            odd: false,
         }
     }
     /// A double parameter.
@@ -197,6 +200,11 @@ impl ParamSpec {
         self.live = true;
         self
     }
+    /// Require an odd integer.
+    pub fn odd(mut self) -> ParamSpec {
+        self.odd = true;
+        self
+    }
 
     /// Check a candidate value's type, finiteness and range.
     pub fn check(&self, value: &ParamValue, source: &Source) -> Result<(), ParamError> {
@@ -217,6 +225,15 @@ impl ParamSpec {
                     min,
                     max,
                     unit: self.unit.clone(),
+                    origin: source.clone(),
+                });
+            }
+        }
+        if let (true, ParamValue::I64(n)) = (self.odd, value) {
+            if n % 2 == 0 {
+                return Err(ParamError::NotOdd {
+                    name: self.name.clone(),
+                    value: *n,
                     origin: source.clone(),
                 });
             }
@@ -293,6 +310,13 @@ pub enum ParamError {
         min: f64,
         max: f64,
         unit: String,
+        origin: Source,
+    },
+    /// An even value for a parameter that must be odd.
+    #[error("parameter `{name}` ({origin}): {value} is even; it must be an odd integer")]
+    NotOdd {
+        name: String,
+        value: i64,
         origin: Source,
     },
     /// A live set of a parameter that is fixed at start-up.
@@ -698,6 +722,21 @@ mod tests {
         let f = file("/**:\n  ros__parameters:\n    frequency_hz: abc\n");
         let e = run(&[f], "").unwrap_err();
         assert!(e.to_string().contains("stand.yaml"), "{e}");
+    }
+
+    #[test]
+    fn odd_parameters_refuse_even_values_naming_them() {
+        let spec = [ParamSpec::i64("points", 21).range(3.0, 1001.0).odd()];
+        let args = RosArgs::parse("--ros-args -p points:=4".split_whitespace()).unwrap();
+        let e = resolve(&spec, &[], &args.params, "/n", "n", "n").unwrap_err();
+        assert!(matches!(e, ParamError::NotOdd { value: 4, .. }), "{e}");
+        assert!(
+            e.to_string().contains("`points`") && e.to_string().contains("odd"),
+            "{e}"
+        );
+        let args = RosArgs::parse("--ros-args -p points:=5".split_whitespace()).unwrap();
+        let v = resolve(&spec, &[], &args.params, "/n", "n", "n").unwrap();
+        assert_eq!(v.i64("points").unwrap(), 5);
     }
 
     #[test]

@@ -61,6 +61,16 @@ impl LogLimiter {
             }
         }
     }
+
+    /// Logs `line` at `level` if [`admit`](Self::admit) lets it through now, saying how many
+    /// were held back since the last one: the one way a shell reports a repeated rejection.
+    pub fn log(&mut self, level: log::Level, line: impl std::fmt::Display) {
+        match self.admit(Instant::now()) {
+            Some(0) => log::log!(level, "{line}"),
+            Some(held) => log::log!(level, "{line} ({held} more since the last report)"),
+            None => {}
+        }
+    }
 }
 
 impl TopicStats {

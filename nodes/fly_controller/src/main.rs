@@ -6,6 +6,8 @@ use anyhow::Context as _;
 async fn main() -> anyhow::Result<()> {
     let (config, settings) =
         fly_controller::node::configure(None).context("fly_controller: bad configuration")?;
+    let prepared =
+        fly_controller::node::prepare(&settings).context("fly_controller: bad configuration")?;
     let node = config.start().context("fly_controller cannot start")?;
-    fly_controller::node::run(node, settings).await
+    fly_controller::node::run(node, settings, prepared).await
 }

@@ -199,6 +199,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ),
         ParamSpec::i64("map_control_points", g.control_points as i64)
             .range(3.0, 1001.0)
+            .odd()
             .describe("grid points on the control axis (odd)"),
         f(
             "map_offset_max_m",
@@ -210,11 +211,12 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ),
         ParamSpec::i64("map_offset_points", g.offset_points as i64)
             .range(3.0, 1001.0)
+            .odd()
             .describe("grid points on the offset axis (odd)"),
     ]
 }
 
-/// Settings checked before any DDS endpoint exists (the map is built in [`load_map`]).
+/// Settings checked before any DDS endpoint exists (the map is built in [`prepare`], also before).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
     /// The core's configuration (validated).
@@ -502,10 +504,19 @@ impl Stage {
 }
 
 /// Runs the node until SIGINT/SIGTERM.
-pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
+/// The controller built from checked settings, before any DDS: its torque map (loaded from
+/// `torque_map_file` or computed) and the line describing it (logged once the node is up).
+pub struct Prepared {
+    pub controller: Controller,
+    pub map_note: String,
+}
+
+/// Loads or computes the torque map and builds the core: a missing or invalid
+/// `torque_map_file` stops the node here, before it opens DDS.
+pub fn prepare(settings: &Settings) -> anyhow::Result<Prepared> {
     let t0 = Instant::now();
-    let map = load_map(&settings)?;
-    log::info!(
+    let map = load_map(settings)?;
+    let map_note = format!(
         "torque map from {} ({} Hz, {} m): yaw {:?} N m, pitch {:?} N m; built in {:.2} s",
         map.source,
         map.frequency_hz,
@@ -514,9 +525,18 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         map.pitch.torque_range_nm(),
         t0.elapsed().as_secs_f64()
     );
-    let mut stage = Stage::new(
-        Controller::new(settings.controller.clone(), map).context("controller configuration")?,
-    );
+    let controller =
+        Controller::new(settings.controller.clone(), map).context("controller configuration")?;
+    Ok(Prepared {
+        controller,
+        map_note,
+    })
+}
+
+/// The node: [`prepare`]d core, then DDS.
+pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> anyhow::Result<()> {
+    log::info!("{}", prepared.map_note);
+    let mut stage = Stage::new(prepared.controller);
     let setpoints = node.subscription::<Vector3Stamped>(&topics::TORQUE_SETPOINT)?;
     let strokes = node.subscription::<StrokeEstimate>(&topics::STROKE)?;
     let actuator = node.subscription::<DriveCommand>(&topics::ACTUATOR_SETPOINT)?;
@@ -531,6 +551,8 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut reject_log = LogLimiter::new(Duration::from_secs(1));
+    let mut actuator_log = LogLimiter::new(Duration::from_secs(1));
+    let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     let mut last_drive: Option<DriveState> = None;
     let mut commands_sent: u64 = 0;
     let wire_rejected = || setpoints.stats().rejected();
@@ -542,16 +564,14 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 if let Some(m) = stage.command(clock.now()) {
                     match command_pub.publish(m) {
                         Ok(()) => commands_sent += 1,
-                        Err(e) => log::warn!("{e}"),
+                        Err(e) => publish_log.log(log::Level::Warn, e),
                     }
                 }
             }
             r = setpoints.recv() => {
                 let (m, _) = r.context("torque_setpoint subscription closed")?;
                 if let Err(e) = stage.setpoint(&m, Some(clock.now_ns())) {
-                    if let Some(held) = reject_log.admit(Instant::now()) {
-                        log::warn!("torque_setpoint rejected: {e} ({held} more rejected since the last report)");
-                    }
+                    reject_log.log(log::Level::Warn, format_args!("torque_setpoint rejected: {e}"));
                 }
             }
             r = strokes.recv() => {
@@ -560,7 +580,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                     log::debug!("stroke not used: {e}");
                 }
                 if let Err(e) = status_pub.publish(status_msg(&stage.ctl, m.header.stamp, wire_rejected())) {
-                    log::warn!("{e}");
+                    publish_log.log(log::Level::Warn, e);
                 }
             }
             r = actuator.recv() => {
@@ -568,7 +588,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 match stage.actuator(&m) {
                     Ok(()) => {}
                     Err(e @ ActuatorError::NotOpenLoop) => log::debug!("{e}"),
-                    Err(e) => log::warn!("{e}"),
+                    Err(e) => actuator_log.log(log::Level::Warn, format_args!("actuator_setpoint rejected: {e}")),
                 }
             }
             r = drive_state.recv() => {

@@ -18,6 +18,7 @@ use fly_msgs::{
 };
 use fly_node::{
     diagnostics::{Diagnostics, Level},
+    topic::LogLimiter,
     FlyNode, NodeConfig, ParamSpec, ParamValues,
 };
 
@@ -489,6 +490,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     );
     publish_diag(&diagnostics, &stage.drive, &counts, 0.0);
 
+    // Repeated rejections and publish errors: one line per second each.
+    let mut reject_log = LogLimiter::new(Duration::from_secs(1));
+    let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     loop {
         let wait = match pacer.decide(wall_s(), block_k) {
             pacing::Decision::Wait(s) => Duration::from_secs_f64(s),
@@ -517,7 +521,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 match stage.command(&msg) {
                     Ok(o) if o.limited => log::debug!("command clamped to the limits"),
                     Ok(_) => {}
-                    Err(e) => log::warn!("drive/command rejected: {e}"),
+                    Err(e) => reject_log.log(log::Level::Warn, format_args!("drive/command rejected: {e}")),
                 }
             }
             Ok(()) = updates.changed() => {
@@ -532,7 +536,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 let t0 = out.samples.header.stamp.clone();
                 if let Err(e) = samples_pub.publish(out.samples) {
                     counts.publish_errors += 1;
-                    log::warn!("{e}");
+                    publish_log.log(log::Level::Warn, e);
                 }
                 if let Err(e) = clock_pub.publish(Clock { clock: t0 }) {
                     counts.publish_errors += 1;
@@ -549,7 +553,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                     }
                     if let Err(e) = state_pub.publish(msg) {
                         counts.publish_errors += 1;
-                        log::warn!("{e}");
+                        publish_log.log(log::Level::Warn, e);
                     }
                 }
                 let (mark_t, mark_blocks) = wall_rate_mark;

@@ -9,7 +9,7 @@
 //! dropped by a reorder buffer. A stream that jumps back in time (the stand restarted) restarts
 //! the estimator.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context as _;
 use fly_msgs::{
@@ -369,6 +369,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let shutdown = node.shutdown();
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut limiter = LogLimiter::new(Duration::from_secs(1));
+    let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     let mut unusable: u64 = 0;
     let mut last_valid: Option<bool> = None;
     log::info!(
@@ -411,14 +412,12 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
         };
         if let Some(n) = note {
-            if limiter.admit(Instant::now()).is_some() {
-                log::warn!("input not used: {n}");
-            }
+            limiter.log(log::Level::Warn, format_args!("input not used: {n}"));
         }
         for e in stage.out.drain(..) {
             last_valid = Some(e.valid);
             if let Err(err) = stroke_pub.publish(stroke_msg(&e)) {
-                log::warn!("{err}");
+                publish_log.log(log::Level::Warn, err);
             }
         }
     }

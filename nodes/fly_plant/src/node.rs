@@ -8,7 +8,7 @@
 //! back (the drive restarted) restarts the plant.
 
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context as _;
 use fly_model::{params::PARAMETERS, FlyOutput, FlyParams};
@@ -367,10 +367,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 let (block, _) = r.context("drive/samples subscription closed")?;
                 let (msgs, note) = stepper.push(&block);
                 if let Some(n) = note {
-                    if let Some(held) = limiter.admit(Instant::now()) {
-                        let more = if held > 0 { format!(" ({held} similar messages suppressed)") } else { String::new() };
-                        log::warn!("{n}{more}");
-                    }
+                    limiter.log(log::Level::Warn, n);
                 }
                 for (js, wf) in msgs {
                     if angle_pub.publish(js).is_err() | forces_pub.publish(wf).is_err() {

@@ -4,7 +4,7 @@
 //! on `torque_sensor/tare` (std_msgs/Empty) or on any new value of the `tare_request` parameter.
 //! Its own node so that a real sensor driver can replace it.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context as _;
 use fly_msgs::{
@@ -363,9 +363,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 }
                 last_stamp = m.header.stamp;
                 if let Some(n) = note {
-                    if limiter.admit(Instant::now()).is_some() {
-                        log::warn!("{n}");
-                    }
+                    limiter.log(log::Level::Warn, n);
                 }
             }
             r = tare.recv() => {
