@@ -112,6 +112,17 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         force: a.force,
         run_parameters: params,
     };
+    // Everything that needs no DDS is checked before the participant opens: the ROS arguments,
+    // the topics (resolved in the node's namespace), the split options and the output folder.
+    let config = fly_node::NodeBuilder::new("fly_recorder")
+        .args(ros_args)
+        .configure()?;
+    crate::topics::select(&cfg.topics, &config.names.namespace)?;
+    crate::writer::check_options(&crate::writer::WriterOptions {
+        max_file_bytes: cfg.max_file_bytes,
+        max_file_duration_ns: cfg.max_file_duration_s.map(|s| (s * 1e9).round() as u64),
+        ..Default::default()
+    })?;
     if let Some(o) = &cfg.output {
         if o.exists() && !cfg.force {
             anyhow::bail!(
@@ -119,12 +130,13 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
                 o.display()
             );
         }
+        if o.exists() {
+            crate::writer::check_replaceable(o)?;
+        }
     }
     let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
     let outcome = rt.block_on(async {
-        let node = fly_node::NodeBuilder::new("fly_recorder")
-            .args(ros_args)
-            .build()?;
+        let node = config.start()?;
         let shutdown = node.shutdown();
         dds::record(&node, cfg, shutdown).await
     })?;

@@ -9,6 +9,12 @@ pub enum BagError {
     /// The output directory exists and overwriting was not asked for.
     #[error("output {path} already exists; choose another -o DIR or pass --force to replace it")]
     OutputExists { path: PathBuf },
+    /// `--force` asked to replace something that is not a bag flystand wrote; nothing deleted.
+    #[error(
+        "--force refuses to replace {path}: {reason}; nothing was deleted (only a bag directory \
+         flystand wrote is replaced: metadata.yaml with flystand_version, and .mcap files)"
+    )]
+    NotReplaceable { path: PathBuf, reason: String },
     /// The bag directory (or file) does not exist.
     #[error("bag {path} does not exist")]
     NotFound { path: PathBuf },

@@ -185,7 +185,8 @@ pub struct BagWriter {
     finished: bool,
 }
 
-fn check_options(o: &WriterOptions) -> BagResult<()> {
+/// Checks the options' ranges (what [`BagWriter::create`] checks first; callable before it).
+pub fn check_options(o: &WriterOptions) -> BagResult<()> {
     if let Some(b) = o.max_file_bytes {
         if b < 1024 {
             return Err(BagError::BadOption {
@@ -219,9 +220,68 @@ fn check_options(o: &WriterOptions) -> BagResult<()> {
     Ok(())
 }
 
+/// Files a bag directory of this writer holds: metadata.yaml, its temporary copy, `.mcap` files.
+fn is_bag_file(name: &str) -> bool {
+    name == METADATA_FILE || name == ".metadata.yaml.tmp" || name.ends_with(".mcap")
+}
+
+/// Whether `--force` may delete `dir`: only a bag directory flystand wrote, i.e. a real directory
+/// (not a symlink) whose metadata.yaml reads as rosbag2 metadata carrying `flystand_version`,
+/// holding nothing but regular files named metadata.yaml, .metadata.yaml.tmp or `*.mcap`.
+/// Anything else is [`BagError::NotReplaceable`] naming the folder and why.
+pub fn check_replaceable(dir: &Path) -> BagResult<()> {
+    let refuse = |reason: String| BagError::NotReplaceable {
+        path: dir.to_path_buf(),
+        reason,
+    };
+    let meta = std::fs::symlink_metadata(dir).map_err(|e| BagError::io(dir, e))?;
+    if !meta.is_dir() {
+        let what = if meta.file_type().is_symlink() {
+            "a symbolic link"
+        } else {
+            "not a directory"
+        };
+        return Err(refuse(format!("it is {what}")));
+    }
+    let md = BagMetadata::read_dir(dir).map_err(|e| match e {
+        BagError::MissingMetadata { .. } => refuse("it has no metadata.yaml".into()),
+        other => refuse(format!("its metadata.yaml is not a bag's ({other})")),
+    })?;
+    let ours = md
+        .custom_data
+        .as_ref()
+        .is_some_and(|c| c.contains_key("flystand_version"));
+    if !ours {
+        return Err(refuse(
+            "its metadata.yaml was not written by flystand (no flystand_version in custom_data)"
+                .into(),
+        ));
+    }
+    for entry in std::fs::read_dir(dir).map_err(|e| BagError::io(dir, e))? {
+        let entry = entry.map_err(|e| BagError::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let file = entry
+            .file_type()
+            .map_err(|e| BagError::io(entry.path(), e))?;
+        if !file.is_file() || !is_bag_file(&name) {
+            let kind = if file.is_dir() {
+                "directory"
+            } else if file.is_symlink() {
+                "symbolic link"
+            } else {
+                "file"
+            };
+            return Err(refuse(format!(
+                "it holds the {kind} {name:?}, which is not part of a flystand bag"
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl BagWriter {
-    /// Creates the bag directory `dir` (which must not exist unless `opts.overwrite`) and its
-    /// first file.
+    /// Creates the bag directory `dir` (which must not exist unless `opts.overwrite`, and then
+    /// only a bag flystand wrote: [`check_replaceable`]) and its first file.
     pub fn create(dir: impl AsRef<Path>, opts: WriterOptions) -> BagResult<Self> {
         check_options(&opts)?;
         let dir = dir.as_ref().to_path_buf();
@@ -229,6 +289,7 @@ impl BagWriter {
             if !opts.overwrite {
                 return Err(BagError::OutputExists { path: dir });
             }
+            check_replaceable(&dir)?;
             std::fs::remove_dir_all(&dir).map_err(|e| BagError::io(&dir, e))?;
         }
         if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {

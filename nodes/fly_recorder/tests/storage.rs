@@ -139,6 +139,90 @@ fn existing_output_is_never_overwritten_without_the_flag() {
     assert_eq!(BagReader::open(&dir).unwrap().message_count(), 2);
 }
 
+/// All files below `dir` with their bytes (to prove nothing was touched).
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            for (k, v) in snapshot(&p) {
+                out.insert(format!("{}/{k}", p.display()), v);
+            }
+        } else {
+            out.insert(p.display().to_string(), std::fs::read(&p).unwrap());
+        }
+    }
+    out
+}
+
+#[test]
+fn overwrite_replaces_only_a_bag_flystand_wrote_and_deletes_nothing_else() {
+    let tmp = tempfile::tempdir().unwrap();
+    let force = || WriterOptions {
+        overwrite: true,
+        ..Default::default()
+    };
+    // A bag of ours with one foreign file beside it; a folder without metadata.yaml; a bag whose
+    // metadata.yaml another tool wrote; a plain file; a subfolder in an otherwise good bag.
+    let extra = tmp.path().join("extra");
+    write_sample(&extra, 2, WriterOptions::default())
+        .finish()
+        .unwrap();
+    std::fs::write(extra.join("notes.txt"), "my notes").unwrap();
+    let plain = tmp.path().join("plain");
+    std::fs::create_dir(&plain).unwrap();
+    std::fs::write(plain.join("thesis.tex"), "chapter 1").unwrap();
+    let foreign = tmp.path().join("foreign");
+    write_sample(&foreign, 2, WriterOptions::default())
+        .finish()
+        .unwrap();
+    let md = std::fs::read_to_string(foreign.join("metadata.yaml")).unwrap();
+    let md: String = md
+        .lines()
+        .filter(|l| !l.contains("flystand_version"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(foreign.join("metadata.yaml"), md).unwrap();
+    let file = tmp.path().join("file.txt");
+    std::fs::write(&file, "data").unwrap();
+    let nested = tmp.path().join("nested");
+    write_sample(&nested, 2, WriterOptions::default())
+        .finish()
+        .unwrap();
+    std::fs::create_dir(nested.join("plots")).unwrap();
+    let before = snapshot(tmp.path());
+    for (dir, why) in [
+        (&extra, "\"notes.txt\""),
+        (&plain, "no metadata.yaml"),
+        (&foreign, "not written by flystand"),
+        (&file, "not a directory"),
+        (&nested, "directory \"plots\""),
+    ] {
+        let e = BagWriter::create(dir, force()).err().unwrap();
+        assert!(matches!(e, BagError::NotReplaceable { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&dir.display().to_string()) && msg.contains(why),
+            "{msg}"
+        );
+        assert!(msg.contains("nothing was deleted"), "{msg}");
+    }
+    assert_eq!(
+        snapshot(tmp.path()),
+        before,
+        "a refused --force touched files"
+    );
+    // A bag of ours (split into several files) is replaced.
+    let ours = tmp.path().join("ours");
+    let opts = WriterOptions {
+        max_file_bytes: Some(2048),
+        ..Default::default()
+    };
+    write_sample(&ours, 200, opts).finish().unwrap();
+    write_sample(&ours, 1, force()).finish().unwrap();
+    assert_eq!(BagReader::open(&ours).unwrap().message_count(), 2);
+}
+
 #[test]
 fn bad_options_are_rejected_with_the_range() {
     let tmp = tempfile::tempdir().unwrap();
