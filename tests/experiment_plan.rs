@@ -155,3 +155,20 @@ fn impossible_schedules_are_rejected() {
         &["500 Hz", "[1, 200] Hz", "line 6"],
     );
 }
+
+/// Plan and section names become file names (plots, report): `/`, `\`, `..`, NUL and a leading
+/// `.` are refused by `--check`, naming the line (a section `a/b` passed and the run then failed
+/// at its plots).
+#[test]
+fn names_with_path_characters_are_rejected_with_their_line() {
+    for name in ["a/b", "..", ".hidden", "a\\\\b"] {
+        rejected(
+            &PLAN.replace("  - name: pitch", &format!("  - name: \"{name}\"")),
+            &["section `", "line 7"],
+        );
+    }
+    rejected(
+        &PLAN.replace("name: t\n", "name: runs/t\n"),
+        &["plan name `runs/t`", "path separator", "line 1"],
+    );
+}

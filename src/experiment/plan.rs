@@ -531,6 +531,22 @@ struct RawSection {
     closed_loop: Option<ClosedLoop>,
 }
 
+/// Why `name` cannot be part of a file name (plots and reports are named after sections):
+/// `/`, `\\`, `..`, NUL or another control character, or a leading `.`.
+pub fn path_problem(name: &str) -> Option<&'static str> {
+    if name.contains(['/', '\\']) {
+        Some("contains a path separator (`/` or `\\`)")
+    } else if name.contains("..") {
+        Some("contains `..`")
+    } else if name.contains(|c: char| c.is_control()) {
+        Some("contains NUL or another control character")
+    } else if name.starts_with('.') {
+        Some("starts with `.` (a hidden file)")
+    } else {
+        None
+    }
+}
+
 impl TryFrom<RawSection> for Section {
     type Error = String;
     fn try_from(r: RawSection) -> Result<Self, String> {
@@ -538,6 +554,12 @@ impl TryFrom<RawSection> for Section {
         if name.trim().is_empty() || name.contains(|c: char| c.is_whitespace() || c == ',') {
             return Err(format!(
                 "section name `{name}` must be non-empty, without spaces or commas"
+            ));
+        }
+        if let Some(why) = path_problem(&name) {
+            return Err(format!(
+                "section `{}`: the name {why}; it names files, so use letters, digits, `_` or `-`",
+                name.escape_debug()
             ));
         }
         let body = match (r.sweep, r.closed_loop) {
@@ -689,6 +711,12 @@ impl TryFrom<RawPlan> for Plan {
         if let Err(e) = fly_model::FlyParams::preset(&r.plant.model_preset) {
             return Err(format!("plant.model_preset: {e}"));
         }
+        if let Some(why) = path_problem(&r.name) {
+            return Err(format!(
+                "name: the plan name `{}` {why}; use letters, digits, `_` or `-`",
+                r.name.escape_debug()
+            ));
+        }
         let mut names = std::collections::BTreeSet::new();
         let mut yaw_map = false;
         let mut pitch_map = false;
@@ -766,9 +794,15 @@ impl Plan {
         r.map_err(|e| {
             let mut message = e.to_string();
             // serde_yaml hides the location of errors raised at the document's top level
-            // (line 1 column 1): point at the section or key the message names instead.
-            if e.location().is_none_or(|l| l.line() <= 1) {
+            // (line 1 column 1), and puts those raised for one section at the start of the
+            // list: point at the section or key the message names instead.
+            let names_section = message.contains("section `");
+            if names_section || e.location().is_none_or(|l| l.line() <= 1) {
                 if let Some(line) = locate(text, &message) {
+                    if let (true, Some(l)) = (names_section, e.location()) {
+                        let serde_at = format!(" at line {} column {}", l.line(), l.column());
+                        message = message.replace(&serde_at, "");
+                    }
                     message = format!("{message} at line {line}");
                 }
             }
@@ -961,6 +995,24 @@ sections:
 
     fn err_of(text: &str) -> String {
         parse(text).expect_err("plan should be rejected")
+    }
+
+    #[test]
+    fn names_with_path_characters_are_refused_naming_the_line() {
+        for (bad, why) in [
+            ("a/b", "path separator"),
+            ("a\\\\b", "path separator"),
+            ("x..y", "`..`"),
+            (".hidden", "starts with `.`"),
+        ] {
+            let text = GOOD.replace("  - name: pitch", &format!("  - name: \"{bad}\""));
+            let e = err_of(&text);
+            assert!(e.contains("line 7") && e.contains(why), "{bad}: {e}");
+        }
+        let e = err_of(&GOOD.replace("  - name: pitch", "  - name: \"a\\0b\""));
+        assert!(e.contains("control character"), "{e}");
+        let e = err_of(&GOOD.replace("name: t\n", "name: ../t\n"));
+        assert!(e.contains("line 1") && e.contains("plan name"), "{e}");
     }
 
     #[test]
