@@ -31,6 +31,20 @@ fn fake_nodes(dir: &Path, body: &dyn Fn(&str) -> String) {
     }
 }
 
+/// `flystand launch --exe-dir DIR --params-file config/stand.yaml EXTRA...` as child `launch`.
+fn launch_fakes<'a>(stand: &'a mut Stand, dir: &Path, extra: &[&str]) -> &'a mut harness::Proc {
+    let params = harness::repo_root().join("config/stand.yaml");
+    let mut args = vec![
+        "launch",
+        "--exe-dir",
+        dir.to_str().unwrap(),
+        "--params-file",
+        params.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    stand.spawn("launch", bin_path("flystand"), &args)
+}
+
 fn pid_alive(pid: i32) -> bool {
     // A zombie still has /proc/<pid>; treat state Z as dead.
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
@@ -192,19 +206,7 @@ fn record_starts_the_recorder_first_with_its_own_flags() {
     });
     let params = harness::repo_root().join("config/stand.yaml");
     let bag = stand.dir.path().join("run_bag");
-    let p = stand.spawn(
-        "launch",
-        bin_path("flystand"),
-        &[
-            "launch",
-            "--exe-dir",
-            dir.to_str().unwrap(),
-            "--params-file",
-            params.to_str().unwrap(),
-            "--record",
-            bag.to_str().unwrap(),
-        ],
-    );
+    let p = launch_fakes(&mut stand, &dir, &["--record", bag.to_str().unwrap()]);
     p.wait_log(Duration::from_secs(10), "[fly_recorder")
         .unwrap();
     p.wait_log(
@@ -223,4 +225,79 @@ fn record_starts_the_recorder_first_with_its_own_flags() {
         p.wait_exit(Duration::from_secs(10)).unwrap().code(),
         Some(0)
     );
+}
+
+/// `--on-recorder-failure`: the recorder exits 1 after the set is up. `safe` (the default) sends
+/// fly_drive SIGUSR1 and keeps every other node running; `continue` keeps all running and sends
+/// nothing; `stop` stops all at once. Launch names the failure and, at Ctrl-C (or at once for
+/// `stop`), exits non-zero.
+#[test]
+fn a_failed_recorder_is_handled_as_the_operator_chose() {
+    for policy in ["safe", "continue", "stop"] {
+        let mut stand = Stand::new_without_dds(&format!("launch_recfail_{policy}"));
+        let dir = stand.dir.path().join("bin");
+        std::fs::create_dir(&dir).unwrap();
+        let usr1 = dir.join("drive.usr1");
+        let usr1_s = usr1.display().to_string();
+        fake_nodes(&dir, &|n| match n {
+            "fly_recorder" => "sleep 0.5; echo 'error: disk full' >&2; exit 1".into(),
+            "fly_drive" => format!(
+                "trap 'echo usr1 > {usr1_s}' USR1\ntrap 'exit 0' INT\nwhile :; do sleep 0.05; done"
+            ),
+            _ => "trap 'exit 0' INT\nwhile :; do sleep 0.05; done".into(),
+        });
+        let bag = stand.dir.path().join("bag");
+        let p = launch_fakes(
+            &mut stand,
+            &dir,
+            &[
+                "--record",
+                bag.to_str().unwrap(),
+                "--on-recorder-failure",
+                policy,
+            ],
+        );
+        p.wait_log(Duration::from_secs(10), "fly_recorder exited with code 1")
+            .unwrap();
+        let drive = read_pid(&dir, "fly_drive").unwrap();
+        if policy == "stop" {
+            let st = p.wait_exit(Duration::from_secs(10)).unwrap();
+            assert_eq!(st.code(), Some(1), "{}", p.log());
+            assert!(p.log().contains("stopping the others"), "{}", p.log());
+            assert!(!pid_alive(drive), "fly_drive alive after stop");
+            continue;
+        }
+        if policy == "safe" {
+            wait_until(Duration::from_secs(5), "SIGUSR1 at fly_drive", || {
+                usr1.exists()
+            })
+            .unwrap();
+            assert!(p.log().contains("fly_drive held safe"), "{}", p.log());
+        } else {
+            assert!(p.log().contains("runs on unrecorded"), "{}", p.log());
+        }
+        // The others keep running (checked twice, some time apart, to see they are not dying).
+        for _ in 0..2 {
+            for n in ["fly_plant", "fly_controller", "fly_drive"] {
+                let pid = read_pid(&dir, n).unwrap();
+                assert!(pid_alive(pid), "{policy}: {n} died: {}", p.log());
+            }
+            assert!(
+                p.try_status().is_none(),
+                "{policy}: launch ended: {}",
+                p.log()
+            );
+            // An observation window: a set being stopped is gone well within it.
+            std::thread::sleep(Duration::from_millis(300));
+        }
+        assert_eq!(usr1.exists(), policy == "safe", "{policy}");
+        p.signal(libc::SIGINT);
+        let st = p.wait_exit(Duration::from_secs(10)).unwrap();
+        assert_eq!(st.code(), Some(1), "{policy}: {}", p.log());
+        assert!(
+            p.log().contains("recording stopped") && p.log().contains("stopped on request"),
+            "{}",
+            p.log()
+        );
+    }
 }

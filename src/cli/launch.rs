@@ -1,6 +1,8 @@
 //! `flystand launch`: starts the node set as separate processes from one parameter file (like
 //! `ros2 launch`), prefixes their logs, restarts none, and stops all of them on Ctrl-C or SIGTERM,
-//! or as soon as one exits (saying which and why).
+//! or as soon as one exits (saying which and why), except the recorder: when it fails,
+//! `--on-recorder-failure` says what happens (default: the drive is held safe, the other nodes
+//! keep running, and launch exits non-zero at the end naming the failure).
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -30,6 +32,19 @@ pub const ALL_NODES: [&str; 6] = [
     "fly_recorder",
 ];
 
+/// What `launch` does when fly_recorder exits while the stand runs (a full disk, a write error).
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnRecorderFailure {
+    /// Hold fly_drive safe (SIGUSR1: SAFE, no command taken until restarted); the other nodes
+    /// keep running.
+    #[default]
+    Safe,
+    /// Stop every node, like any other node's death.
+    Stop,
+    /// Keep every node running, unrecorded.
+    Continue,
+}
+
 #[derive(clap::Args, Debug, Clone)]
 pub struct Args {
     /// ROS 2 parameter file given to every node (`--params-file`).
@@ -44,6 +59,11 @@ pub struct Args {
     /// Also start fly_recorder, recording every topic into this bag directory.
     #[arg(long, value_name = "BAG_DIR")]
     pub record: Option<PathBuf>,
+    /// When fly_recorder fails: hold the drive safe and keep the rest running (safe), stop
+    /// every node (stop), or keep everything running unrecorded (continue). Launch says what
+    /// happened and exits non-zero at the end in every case.
+    #[arg(long, value_enum, default_value_t = OnRecorderFailure::Safe)]
+    pub on_recorder_failure: OnRecorderFailure,
     /// Folder holding the node executables (default: the folder of this executable).
     #[arg(long)]
     pub exe_dir: Option<PathBuf>,
@@ -65,13 +85,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "[launch] started {}; Ctrl-C stops all",
         set.names().join(", ")
     );
-    let outcome = set.supervise(&stop);
+    let outcome = set.supervise(&stop, args.on_recorder_failure);
     set.stop_all();
     match outcome {
-        Outcome::Interrupted => {
-            eprintln!("[launch] all nodes stopped");
-            Ok(())
-        }
+        Outcome::Interrupted => match set.recorder_failure() {
+            Some(what) => bail!("{what}; all nodes stopped on request"),
+            None => {
+                eprintln!("[launch] all nodes stopped");
+                Ok(())
+            }
+        },
         Outcome::Died { name, status } => {
             bail!("{name} {}; stopped the other nodes", describe(status))
         }
@@ -112,12 +135,16 @@ fn signal_name(sig: i32) -> &'static str {
 struct Running {
     name: String,
     child: Child,
+    /// Exited and already handled (the recorder under a policy other than stop).
+    ended: bool,
 }
 
 /// The started node processes.
 pub struct NodeSet {
     nodes: Vec<Running>,
     log_threads: Vec<std::thread::JoinHandle<()>>,
+    /// What launch did when the recorder failed, for the final report.
+    recorder_failure: Option<String>,
 }
 
 /// The command line of one node:
@@ -191,6 +218,7 @@ impl NodeSet {
         let mut set = NodeSet {
             nodes: Vec::new(),
             log_threads: Vec::new(),
+            recorder_failure: None,
         };
         for name in &names {
             let exe = exe_dir.join(name);
@@ -256,6 +284,7 @@ impl NodeSet {
             set.nodes.push(Running {
                 name: name.clone(),
                 child,
+                ended: false,
             });
         }
         Ok(set)
@@ -266,9 +295,9 @@ impl NodeSet {
         self.nodes.iter().map(|n| n.name.clone()).collect()
     }
 
-    /// The first node found to have exited, if any (does not block).
+    /// The first node found to have exited, if any (does not block); a handled one is skipped.
     pub fn poll(&mut self) -> Option<(String, ExitStatus)> {
-        for n in &mut self.nodes {
+        for n in self.nodes.iter_mut().filter(|n| !n.ended) {
             if let Ok(Some(st)) = n.child.try_wait() {
                 return Some((n.name.clone(), st));
             }
@@ -276,18 +305,63 @@ impl NodeSet {
         None
     }
 
-    /// Blocks until `stop` is set or a node exits.
-    pub fn supervise(&mut self, stop: &AtomicBool) -> Outcome {
+    /// What was done when the recorder failed (None: it did not).
+    pub fn recorder_failure(&self) -> Option<&str> {
+        self.recorder_failure.as_deref()
+    }
+
+    /// Blocks until `stop` is set or a node exits; a failed recorder is handled by `policy`
+    /// (and supervision goes on unless it is [`OnRecorderFailure::Stop`]).
+    pub fn supervise(&mut self, stop: &AtomicBool, policy: OnRecorderFailure) -> Outcome {
         loop {
             if stop.load(Ordering::Relaxed) {
                 return Outcome::Interrupted;
             }
             if let Some((name, status)) = self.poll() {
+                if name == "fly_recorder" && policy != OnRecorderFailure::Stop {
+                    self.recorder_failed(status, policy);
+                    continue;
+                }
                 eprintln!("[launch] {name} {}; stopping the others", describe(status));
                 return Outcome::Died { name, status };
             }
             std::thread::sleep(Duration::from_millis(20));
         }
+    }
+
+    /// The recorder exited: say so, hold the drive safe if asked, keep the rest running.
+    fn recorder_failed(&mut self, status: ExitStatus, policy: OnRecorderFailure) {
+        for n in self.nodes.iter_mut().filter(|n| n.name == "fly_recorder") {
+            n.ended = true;
+        }
+        let done = match policy {
+            OnRecorderFailure::Safe => match self.running("fly_drive") {
+                Some(pid) => {
+                    // SAFETY: kill(2) on our own running child's pid.
+                    unsafe { libc::kill(pid, libc::SIGUSR1) };
+                    "fly_drive held safe (SIGUSR1; restart it to resume)"
+                }
+                None => "no running fly_drive to hold safe",
+            },
+            OnRecorderFailure::Continue | OnRecorderFailure::Stop => "the stand runs on unrecorded",
+        };
+        let what = format!(
+            "fly_recorder {}: recording stopped (the bag keeps what was flushed); {done}",
+            describe(status)
+        );
+        eprintln!("[launch] {what}; the other nodes keep running (--on-recorder-failure)");
+        self.recorder_failure = Some(what);
+    }
+
+    /// The pid of node `name` if it is still running.
+    fn running(&mut self, name: &str) -> Option<i32> {
+        self.nodes
+            .iter_mut()
+            .filter(|n| n.name == name && !n.ended)
+            .find_map(|n| match n.child.try_wait() {
+                Ok(None) => Some(n.child.id() as i32),
+                _ => None,
+            })
     }
 
     /// SIGINT to every node still running (last started first), SIGKILL to any still alive after

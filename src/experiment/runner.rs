@@ -90,6 +90,7 @@ struct CtlConfig {
 /// fly_recorder, started here with its own command line (`-o BAG -a --ros-args ...`).
 struct Recorder {
     child: std::process::Child,
+    log: PathBuf,
 }
 
 impl Recorder {
@@ -107,7 +108,8 @@ impl Recorder {
         }
         let log_dir = a.log_dir.clone().unwrap_or_else(|| PathBuf::from("."));
         std::fs::create_dir_all(&log_dir)?;
-        let log = std::fs::File::create(log_dir.join("fly_recorder.log"))?;
+        let log_path = log_dir.join("fly_recorder.log");
+        let log = std::fs::File::create(&log_path)?;
         let mut cmd = std::process::Command::new(&exe);
         cmd.arg("-o")
             .arg(bag)
@@ -126,12 +128,22 @@ impl Recorder {
         let child = cmd
             .spawn()
             .with_context(|| format!("starting {}", exe.display()))?;
-        Ok(Recorder { child })
+        Ok(Recorder {
+            child,
+            log: log_path,
+        })
     }
 
+    /// How it ended, with its error line (a full disk, ...) if it logged one.
     fn poll(&mut self) -> Option<String> {
         match self.child.try_wait() {
-            Ok(Some(st)) => Some(format!("fly_recorder {}", describe(st))),
+            Ok(Some(st)) => {
+                let text = std::fs::read_to_string(&self.log).unwrap_or_default();
+                Some(match text.lines().rev().find(|l| l.contains("error:")) {
+                    Some(e) => format!("fly_recorder {} ({})", describe(st), e.trim()),
+                    None => format!("fly_recorder {}", describe(st)),
+                })
+            }
             _ => None,
         }
     }
@@ -773,6 +785,9 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
             .collect(),
         namespace: opts.namespace.clone(),
         record: None,
+        // The runner starts and watches the recorder itself: a run without it has no data, so
+        // its failure ends the run (naming the recorder's error), which stops the stand.
+        on_recorder_failure: launch::OnRecorderFailure::Stop,
         exe_dir: opts.exe_dir.clone(),
         log_dir: Some(opts.out.join("logs")),
         ros_args,

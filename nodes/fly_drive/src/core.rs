@@ -202,6 +202,9 @@ pub enum CommandError {
     /// The command time is NaN or infinite.
     #[error("command time {value} s is not finite")]
     NonFiniteTime { value: f64 },
+    /// The drive is held safe ([`Drive::hold_safe`]) and takes no command until restarted.
+    #[error("the drive is held safe ({reason}); it takes no command until it is restarted")]
+    HeldSafe { reason: String },
 }
 
 /// Why a block could not be generated.
@@ -287,6 +290,8 @@ pub struct Drive {
     commands_accepted: u64,
     commands_rejected: u64,
     next_index: u64,
+    /// Why the drive is held safe, if it is ([`Drive::hold_safe`]).
+    held: Option<String>,
 }
 
 /// Moves `from` toward `to` by at most `max_step`.
@@ -322,7 +327,30 @@ impl Drive {
             commands_accepted: 0,
             commands_rejected: 0,
             next_index: 0,
+            held: None,
         })
+    }
+
+    /// Goes SAFE (ramping to neutral like a tripped watchdog) and stays there: every later
+    /// command is rejected ([`CommandError::HeldSafe`]) until the drive is restarted. The
+    /// operator's stop, e.g. `launch` after the recorder failed.
+    pub fn hold_safe(&mut self, reason: &str) {
+        self.go_safe();
+        self.held = Some(reason.to_string());
+    }
+
+    /// Why the drive is held safe, if it is.
+    pub fn held(&self) -> Option<&str> {
+        self.held.as_deref()
+    }
+
+    /// SAFE, targets neutral (the frequency kept: amplitude zero stops the wings).
+    fn go_safe(&mut self) {
+        self.state = RunState::Safe;
+        self.target = Channels {
+            power_frequency_hz: self.target.power_frequency_hz,
+            ..Channels::default()
+        };
     }
 
     pub fn config(&self) -> &Config {
@@ -394,6 +422,11 @@ impl Drive {
         if !now_s.is_finite() {
             return Err(CommandError::NonFiniteTime { value: now_s });
         }
+        if let Some(reason) = &self.held {
+            return Err(CommandError::HeldSafe {
+                reason: reason.clone(),
+            });
+        }
         if cmd.fields == 0 {
             return Err(CommandError::NoFields);
         }
@@ -434,11 +467,7 @@ impl Drive {
         }
         if let Some(last) = self.last_command_s {
             if t_s - last > self.cfg.watchdog_timeout_s {
-                self.state = RunState::Safe;
-                self.target = Channels {
-                    power_frequency_hz: self.target.power_frequency_hz,
-                    ..Channels::default()
-                };
+                self.go_safe();
             }
         }
     }

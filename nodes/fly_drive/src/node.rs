@@ -490,6 +490,10 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     );
     publish_diag(&diagnostics, &stage.drive, &counts, 0.0);
 
+    // SIGUSR1: the operator's (or launch's) stop: SAFE, and held there until restarted.
+    let mut hold_signal =
+        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::user_defined1())
+            .context("SIGUSR1 handler")?;
     // Repeated rejections and publish errors: one line per second each.
     let mut reject_log = LogLimiter::new(Duration::from_secs(1));
     let mut publish_log = LogLimiter::new(Duration::from_secs(1));
@@ -516,6 +520,11 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         tokio::select! {
             biased;
             _ = shutdown.wait() => break,
+            Some(()) = hold_signal.recv() => {
+                stage.drive.hold_safe(HOLD_REASON);
+                log::warn!("SIGUSR1 received: the drive goes SAFE and takes no command until it is restarted");
+                publish_diag(&diagnostics, &stage.drive, &counts, 0.0);
+            }
             r = commands.recv() => {
                 let (msg, _) = r.context("drive/command subscription closed")?;
                 match stage.command(&msg) {
@@ -619,9 +628,16 @@ fn apply_param_changes(
     }
 }
 
+/// Why a drive that got SIGUSR1 is held safe (in its rejections and `/diagnostics`).
+pub const HOLD_REASON: &str = "SIGUSR1: held safe by the operator";
+
 fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz: f64) {
     let s = drive.snapshot(drive.next_index() as f64 / drive.config().sample_rate_hz);
     let (level, msg) = match s.state {
+        RunState::Safe if drive.held().is_some() => (
+            Level::Warn,
+            "SAFE: held (SIGUSR1); restart the drive to resume",
+        ),
         RunState::Safe => (Level::Warn, "SAFE: watchdog tripped (no command in time)"),
         RunState::Idle => (Level::Ok, "IDLE: waiting for a first command"),
         RunState::Running if s.limited => {
@@ -631,6 +647,7 @@ fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz:
     };
     d.set_status(level, msg);
     d.set_value("state", state_name(s.state));
+    d.set_value("held_safe", drive.held().is_some().to_string());
     d.set_value(
         "watchdog",
         if s.state == RunState::Safe {

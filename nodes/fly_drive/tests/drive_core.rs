@@ -492,3 +492,31 @@ fn config_errors_name_the_parameter_and_range() {
     assert!(drive.step_block(0.0, 10, 0.0).is_err());
     assert!(drive.step_block(f64::NAN, 10, FS).is_err());
 }
+
+/// `hold_safe` (what `launch` asks for when the recorder fails): SAFE at once, targets neutral,
+/// the outputs ramp there, and every later command (the controller keeps sending) is rejected
+/// and counted, so the drive stays SAFE.
+#[test]
+fn a_held_drive_goes_safe_and_refuses_every_command() {
+    let mut drive = Drive::new(Config::default()).unwrap();
+    let mut t = 0.0;
+    let cmd = DriveCommand::all(80.0, 300e-6, 20e-6, 50e-6, -50e-6);
+    drive.apply_command(t, &cmd).unwrap();
+    run(&mut drive, &mut t, 2000);
+    assert_eq!(drive.run_state(), RunState::Running);
+    drive.hold_safe("recorder failed");
+    assert_eq!(drive.run_state(), RunState::Safe);
+    assert_eq!(drive.held(), Some("recorder failed"));
+    for _ in 0..50 {
+        let e = drive.apply_command(t, &cmd).unwrap_err();
+        assert!(matches!(e, CommandError::HeldSafe { .. }), "{e}");
+        assert!(e.to_string().contains("recorder failed"), "{e}");
+        run(&mut drive, &mut t, 100);
+    }
+    let s = drive.snapshot(t);
+    assert_eq!(s.state, RunState::Safe);
+    assert_eq!(s.commands_rejected, 50);
+    assert_eq!(s.present.power_amplitude_m, 0.0, "{s:?}");
+    assert_eq!((s.present.delta2_m, s.present.delta3_m), (0.0, 0.0));
+    assert_eq!(s.present.power_offset_m, 0.0);
+}
