@@ -229,3 +229,43 @@ fn repeated_rejections_are_logged_at_most_once_per_second() {
     );
     stand.assert_all_running();
 }
+
+/// `flystand bag play` checks the bag and its options before DDS opens: a missing bag, a topic
+/// the bag lacks, a subscriber wait on a topic not played.
+#[test]
+fn bag_play_checks_its_bag_before_dds_opens() {
+    let mut stand = Stand::new("careless_play");
+    let bag = stand.dir.path().join("bag");
+    let mut w = fly_recorder::BagWriter::create(&bag, Default::default()).unwrap();
+    let id = w
+        .add_topic(fly_recorder::topics::spec_for(
+            &fly_msgs::topics::EXPERIMENT_EVENT,
+            "/fly",
+        ))
+        .unwrap();
+    w.write(id, 1_000_000_000, 1_000_000_000, &[0, 1, 0, 0])
+        .unwrap();
+    w.finish().unwrap();
+    let bag = bag.to_str().unwrap();
+    refused_before_dds(
+        &mut stand,
+        "play_missing",
+        "flystand",
+        &["bag", "play", "/nonexistent/bag"],
+        &["/nonexistent/bag", "does not exist"],
+    );
+    refused_before_dds(
+        &mut stand,
+        "play_topic",
+        "flystand",
+        &["bag", "play", bag, "--topics", "/fly/nope"],
+        &["/fly/nope", "not in the bag", "/fly/experiment/event"],
+    );
+    refused_before_dds(
+        &mut stand,
+        "play_wait",
+        "flystand",
+        &["bag", "play", bag, "--wait-for-subscribers", "/fly/nope=1"],
+        &["/fly/nope"],
+    );
+}

@@ -176,11 +176,14 @@ pub fn run_play(a: PlayArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         "--wait-timeout {} is out of range (seconds >= 0)",
         cfg.wait_timeout_s
     );
+    // Checked before DDS opens: the ROS arguments, then the bag and the options against it.
+    let config = fly_node::NodeBuilder::new("fly_player")
+        .args(ros_args)
+        .configure()?;
+    dds::check_play(&cfg)?;
     let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
     let published = rt.block_on(async {
-        let node = fly_node::NodeBuilder::new("fly_player")
-            .args(ros_args)
-            .build()?;
+        let node = config.start()?;
         let shutdown = node.shutdown();
         dds::play(&node, cfg, shutdown).await
     })?;

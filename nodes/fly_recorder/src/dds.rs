@@ -536,13 +536,40 @@ fn clock_cdr(ns: u64) -> Vec<u8> {
     v
 }
 
+/// Everything [`play`] checks that needs no DDS (so `bag play` checks it before the participant
+/// opens): the rate, the bag, the start offset, the clock rate, the topics asked for (each must
+/// be in the bag) and the subscriber waits (each must name a played topic).
+pub fn check_play(cfg: &PlayConfig) -> anyhow::Result<()> {
+    pacing::check_rate(cfg.rate)?;
+    let reader = BagReader::open(&cfg.bag)?;
+    let (start, end) = reader.time_range().unwrap_or((0, 0));
+    pacing::start_time_ns(start, end, cfg.start_offset_s)?;
+    if let Some(hz) = cfg.clock_hz {
+        pacing::clock_period_bag_ns(hz, 1.0)?;
+    }
+    let names: Vec<&str> = reader.topics().iter().map(|t| t.name.as_str()).collect();
+    for n in &cfg.topics {
+        if !names.contains(&n.as_str()) {
+            bail!("topic {n} is not in the bag; it has: {}", names.join(", "));
+        }
+    }
+    let mut played: Vec<String> = names
+        .iter()
+        .filter(|n| cfg.topics.is_empty() || cfg.topics.iter().any(|t| t == *n))
+        .map(|n| n.to_string())
+        .collect();
+    played.sort();
+    readers_needed(&cfg.wait_for_subscribers, &played).map_err(anyhow::Error::msg)?;
+    Ok(())
+}
+
 /// Plays a bag with the recorded QoS until its end (or forever with `looped`) or `shutdown`.
 pub async fn play(
     node: &FlyNode,
     cfg: PlayConfig,
     shutdown: Shutdown,
 ) -> anyhow::Result<PlayOutcome> {
-    pacing::check_rate(cfg.rate)?;
+    check_play(&cfg)?;
     let reader = BagReader::open(&cfg.bag)?;
     let (start, end) = reader.time_range().unwrap_or((0, 0));
     let first = pacing::start_time_ns(start, end, cfg.start_offset_s)?;
@@ -567,19 +594,6 @@ pub async fn play(
             .with_context(|| format!("topic {}: bad type name {:?}", t.name, t.type_name))?;
         let topic = fly_node::raw::topic(&participant, &t.name, &dds_type, &q)?;
         writers.insert(t.name.clone(), PlayWriter::new(&participant, &topic, &q)?);
-    }
-    for n in &cfg.topics {
-        if !writers.contains_key(n) {
-            bail!(
-                "topic {n} is not in the bag; it has: {}",
-                reader
-                    .topics()
-                    .iter()
-                    .map(|t| t.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
     }
     let clock_writer = match clock_period {
         Some(_) => {
