@@ -269,3 +269,45 @@ fn bag_play_checks_its_bag_before_dds_opens() {
         &["/fly/nope"],
     );
 }
+
+/// `flystand topic pub|echo|hz` check the topic name and, for a table topic, the given type
+/// before their participant: with an invalid `ROS_DOMAIN_ID` (which the participant's set-up
+/// refuses) the error is still the topic's, so nothing of DDS was set up first.
+#[test]
+fn topic_tools_check_the_topic_before_dds() {
+    let mut stand = Stand::new("careless_topic");
+    let env = [("ROS_DOMAIN_ID", "999")];
+    for (name, args, needle) in [
+        (
+            "pub_type",
+            vec![
+                "topic",
+                "pub",
+                "/fly/wing_angle",
+                "geometry_msgs/msg/Vector3Stamped",
+                "{}",
+                "--once",
+            ],
+            "carries sensor_msgs/msg/JointState",
+        ),
+        (
+            "echo_name",
+            vec!["topic", "echo", "/fly/bad name"],
+            "bad name",
+        ),
+        ("hz_name", vec!["topic", "hz", "/fly//x"], "/fly//x"),
+    ] {
+        let p = stand.spawn_env(name, bin_path("flystand"), &args, &env);
+        let st = p.wait_exit(Duration::from_secs(10)).unwrap();
+        let log = p.log();
+        assert_ne!(st.code(), Some(0), "{name}: {log}");
+        assert!(
+            log.contains(needle),
+            "{name}: expected `{needle}` in:\n{log}"
+        );
+        assert!(
+            !log.contains("ROS_DOMAIN_ID"),
+            "{name}: DDS set-up came first:\n{log}"
+        );
+    }
+}

@@ -231,24 +231,32 @@ fn discovered_qos(p: &rustdds::DomainParticipant, full: &str) -> Qos {
 }
 
 /// Find name, type and QoS: the table first, then discovery (waiting up to `wait`).
+/// What [`resolve_topic`] checks without DDS (so a command fails before its participant opens):
+/// the name, and for a table topic the given type.
+fn check_topic(name: &str, given_type: Option<&str>) -> Result<(), ToolError> {
+    let full = expand(name)?;
+    if let (Some(t), Some(given)) = (table_entry(&full), given_type) {
+        let g = fly_msgs::lookup_or_err(given)?;
+        if g.type_name != t.type_name {
+            return Err(ToolError::TypeMismatch {
+                topic: full,
+                expected: t.type_name.into(),
+                given: given.into(),
+            });
+        }
+    }
+    Ok(())
+}
+
 async fn resolve_topic(
     p: &rustdds::DomainParticipant,
     name: &str,
     given_type: Option<&str>,
     wait: Duration,
 ) -> Result<Resolved, ToolError> {
+    check_topic(name, given_type)?;
     let full = expand(name)?;
     if let Some(t) = table_entry(&full) {
-        if let Some(given) = given_type {
-            let g = fly_msgs::lookup_or_err(given)?;
-            if g.type_name != t.type_name {
-                return Err(ToolError::TypeMismatch {
-                    topic: full,
-                    expected: t.type_name.into(),
-                    given: given.into(),
-                });
-            }
-        }
         return Ok(Resolved {
             name: full,
             info: fly_msgs::lookup_or_err(t.type_name)?,
@@ -336,6 +344,7 @@ async fn open_reader(
 
 /// Subscribe and print messages to `out`; returns how many were printed.
 pub fn echo(args: &EchoArgs, out: &mut dyn Write) -> Result<u64, ToolError> {
+    check_topic(&args.topic, None)?;
     let p = participant()?;
     let rt = runtime()?;
     rt.block_on(async {
@@ -477,6 +486,7 @@ pub struct HzArgs {
 
 /// Print a rate report once per second; returns the last report.
 pub fn hz(args: &HzArgs, out: &mut dyn Write) -> Result<Option<HzReport>, ToolError> {
+    check_topic(&args.topic, None)?;
     let p = participant()?;
     let rt = runtime()?;
     rt.block_on(async {
@@ -537,6 +547,7 @@ pub fn publish(args: &PubArgs, out: &mut dyn Write) -> Result<u64, ToolError> {
     let info = fly_msgs::lookup_or_err(&args.type_name)?;
     // Parse once up front, so a bad value fails before any DDS traffic.
     dynamic::from_yaml(info.type_name, &args.values, crate::clock::wall_now())?;
+    check_topic(&args.topic, Some(info.type_name))?;
     let p = participant()?;
     let rt = runtime()?;
     rt.block_on(async {
