@@ -65,11 +65,18 @@ impl LogLimiter {
     /// Logs `line` at `level` if [`admit`](Self::admit) lets it through now, saying how many
     /// were held back since the last one: the one way a shell reports a repeated rejection.
     pub fn log(&mut self, level: log::Level, line: impl std::fmt::Display) {
-        match self.admit(Instant::now()) {
-            Some(0) => log::log!(level, "{line}"),
-            Some(held) => log::log!(level, "{line} ({held} more since the last report)"),
-            None => {}
+        if let Some(held) = self.admit(Instant::now()) {
+            log::log!(level, "{line}{}", held_note(held));
         }
+    }
+}
+
+/// ` (N more since the last report)`, or nothing when none was held back.
+fn held_note(held: u64) -> String {
+    if held > 0 {
+        format!(" ({held} more since the last report)")
+    } else {
+        String::new()
     }
 }
 
@@ -98,14 +105,10 @@ impl TopicStats {
             .ok()
             .and_then(|mut l| l.admit(Instant::now()));
         if let Some(held) = admitted {
-            let more = if held > 0 {
-                format!(" ({held} more since the last report)")
-            } else {
-                String::new()
-            };
             log::warn!(
-                "{}: rejected a message: {what}{more}; {} rejected in total",
+                "{}: rejected a message: {what}{}; {} rejected in total",
                 self.topic,
+                held_note(held),
                 self.rejected()
             );
         }
@@ -243,8 +246,13 @@ impl<T: RosMessage + Validate> Sub<T> {
                 reason: "reader closed".into(),
             }),
             Err(e) => {
-                // Transient middleware trouble: report, keep going.
-                log::warn!("{}: read error: {e}", self.stats.topic);
+                // Transient middleware trouble: report (once per second), keep going.
+                if let Ok(mut l) = self.stats.limiter.lock() {
+                    l.log(
+                        log::Level::Warn,
+                        format_args!("{}: read error: {e}", self.stats.topic),
+                    );
+                }
                 Ok(None)
             }
         }

@@ -10,7 +10,7 @@ use std::time::Duration;
 use anyhow::{bail, Context as _};
 use fly_msgs::topics::{self as table, Durability, History, Qos, Reliability};
 use fly_node::raw::{RawAdapter, RawSample, RawWriter};
-use fly_node::{FlyNode, Shutdown};
+use fly_node::{topic::LogLimiter, FlyNode, Shutdown};
 use futures::StreamExt;
 use rustdds::QosPolicies;
 
@@ -306,6 +306,7 @@ pub async fn record(
 
 async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, sink: TopicSink) {
     let mut gaps = GapCounter::default();
+    let mut read_log = LogLimiter::new(Duration::from_secs(1));
     let mut stream = std::pin::pin!(reader.as_async_stream());
     while let Some(item) = stream.next().await {
         match item {
@@ -321,7 +322,10 @@ async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, 
                     return;
                 }
             }
-            Err(e) => log::warn!("{}: read error: {e}", sink.name()),
+            Err(e) => read_log.log(
+                log::Level::Warn,
+                format_args!("{}: read error: {e}", sink.name()),
+            ),
         }
     }
 }
@@ -636,6 +640,7 @@ pub async fn play(
         end_ns: None,
     };
     let wait = Duration::from_secs_f64(cfg.wait_timeout_s.max(0.0));
+    let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     // Topics whose first sample is still to be acknowledged (see below).
     let mut unprimed: std::collections::HashSet<String> = needed
         .iter()
@@ -715,7 +720,10 @@ pub async fn play(
                             c.fetch_add(1, Ordering::Relaxed);
                         }
                     }
-                    Err(e) => log::warn!("{}: publish failed: {e}", m.topic),
+                    Err(e) => publish_log.log(
+                        log::Level::Warn,
+                        format_args!("{}: publish failed: {e}", m.topic),
+                    ),
                 }
                 if unprimed.remove(&*m.topic) {
                     // A reader matches our writer a little after we match it and drops what we
