@@ -10,7 +10,7 @@ use std::time::Duration;
 use anyhow::{bail, Context as _};
 use fly_msgs::topics::{self as table, Durability, History, Qos, Reliability};
 use fly_node::raw::{RawAdapter, RawSample, RawWriter};
-use fly_node::{FlyNode, Shutdown};
+use fly_node::{topic::LogLimiter, FlyNode, Shutdown};
 use futures::StreamExt;
 use rustdds::QosPolicies;
 
@@ -306,6 +306,7 @@ pub async fn record(
 
 async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, sink: TopicSink) {
     let mut gaps = GapCounter::default();
+    let mut read_log = LogLimiter::new(Duration::from_secs(1));
     let mut stream = std::pin::pin!(reader.as_async_stream());
     while let Some(item) = stream.next().await {
         match item {
@@ -321,7 +322,10 @@ async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, 
                     return;
                 }
             }
-            Err(e) => log::warn!("{}: read error: {e}", sink.name()),
+            Err(e) => read_log.log(
+                log::Level::Warn,
+                format_args!("{}: read error: {e}", sink.name()),
+            ),
         }
     }
 }
@@ -536,13 +540,40 @@ fn clock_cdr(ns: u64) -> Vec<u8> {
     v
 }
 
+/// Everything [`play`] checks that needs no DDS (so `bag play` checks it before the participant
+/// opens): the rate, the bag, the start offset, the clock rate, the topics asked for (each must
+/// be in the bag) and the subscriber waits (each must name a played topic).
+pub fn check_play(cfg: &PlayConfig) -> anyhow::Result<()> {
+    pacing::check_rate(cfg.rate)?;
+    let reader = BagReader::open(&cfg.bag)?;
+    let (start, end) = reader.time_range().unwrap_or((0, 0));
+    pacing::start_time_ns(start, end, cfg.start_offset_s)?;
+    if let Some(hz) = cfg.clock_hz {
+        pacing::clock_period_bag_ns(hz, 1.0)?;
+    }
+    let names: Vec<&str> = reader.topics().iter().map(|t| t.name.as_str()).collect();
+    for n in &cfg.topics {
+        if !names.contains(&n.as_str()) {
+            bail!("topic {n} is not in the bag; it has: {}", names.join(", "));
+        }
+    }
+    let mut played: Vec<String> = names
+        .iter()
+        .filter(|n| cfg.topics.is_empty() || cfg.topics.iter().any(|t| t == *n))
+        .map(|n| n.to_string())
+        .collect();
+    played.sort();
+    readers_needed(&cfg.wait_for_subscribers, &played).map_err(anyhow::Error::msg)?;
+    Ok(())
+}
+
 /// Plays a bag with the recorded QoS until its end (or forever with `looped`) or `shutdown`.
 pub async fn play(
     node: &FlyNode,
     cfg: PlayConfig,
     shutdown: Shutdown,
 ) -> anyhow::Result<PlayOutcome> {
-    pacing::check_rate(cfg.rate)?;
+    check_play(&cfg)?;
     let reader = BagReader::open(&cfg.bag)?;
     let (start, end) = reader.time_range().unwrap_or((0, 0));
     let first = pacing::start_time_ns(start, end, cfg.start_offset_s)?;
@@ -567,19 +598,6 @@ pub async fn play(
             .with_context(|| format!("topic {}: bad type name {:?}", t.name, t.type_name))?;
         let topic = fly_node::raw::topic(&participant, &t.name, &dds_type, &q)?;
         writers.insert(t.name.clone(), PlayWriter::new(&participant, &topic, &q)?);
-    }
-    for n in &cfg.topics {
-        if !writers.contains_key(n) {
-            bail!(
-                "topic {n} is not in the bag; it has: {}",
-                reader
-                    .topics()
-                    .iter()
-                    .map(|t| t.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
     }
     let clock_writer = match clock_period {
         Some(_) => {
@@ -622,6 +640,7 @@ pub async fn play(
         end_ns: None,
     };
     let wait = Duration::from_secs_f64(cfg.wait_timeout_s.max(0.0));
+    let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     // Topics whose first sample is still to be acknowledged (see below).
     let mut unprimed: std::collections::HashSet<String> = needed
         .iter()
@@ -701,7 +720,10 @@ pub async fn play(
                             c.fetch_add(1, Ordering::Relaxed);
                         }
                     }
-                    Err(e) => log::warn!("{}: publish failed: {e}", m.topic),
+                    Err(e) => publish_log.log(
+                        log::Level::Warn,
+                        format_args!("{}: publish failed: {e}", m.topic),
+                    ),
                 }
                 if unprimed.remove(&*m.topic) {
                     // A reader matches our writer a little after we match it and drops what we
