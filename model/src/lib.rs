@@ -12,6 +12,7 @@ pub mod dynamics;
 pub mod kinematics;
 pub mod params;
 pub mod range;
+pub mod reach;
 pub mod reproduce;
 pub mod steady;
 
