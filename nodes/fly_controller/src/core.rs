@@ -3,7 +3,9 @@
 //! Closed loop, per axis, in torque space: `tau_cmd = r + kp e + ki I`, `e = r - y` (y the measured
 //! cycle-averaged torque), `I` the integral of `e` over the measurement intervals. The feedforward is
 //! the torque map's inverse of `r`; the command the inverse of `tau_cmd` (so the feedback part is their
-//! difference), clipped to the map's range and to the configured actuator limits. Anti-windup:
+//! difference), clipped to the map's range, to the configured actuator limits and to the linkage's
+//! reach at the map's amplitude (`fly_model::reach::stand_reach`, the drive's own bound), so a
+//! setpoint the reach cannot give is reported saturated. Anti-windup:
 //! conditional integration (the integral does not grow while the command is saturated in the
 //! direction of the error) plus a bound `|ki I| <= integral_limit_nm`. Step hold: after a setpoint
 //! change the feedback sees no error (no P, no I) for at least `step_hold_strokes` measurements
@@ -81,6 +83,9 @@ pub struct Config {
     /// Most measurements the feedback waits for a stroke run under a command sent after the
     /// change (then it resumes whatever the strokes say).
     pub step_hold_max_strokes: u32,
+    /// The transmission (eq. (1)) whose reach bounds the offset at the map's amplitude.
+    /// Default: the paper's linkage (both `fly_model` presets share it).
+    pub linkage: fly_model::params::Linkage,
 }
 
 impl Default for Config {
@@ -99,6 +104,7 @@ impl Default for Config {
             max_dt_s: 0.05,
             step_hold_strokes: 2,
             step_hold_max_strokes: 25,
+            linkage: fly_model::FlyParams::paper().linkage,
         }
     }
 }
@@ -470,7 +476,7 @@ impl Controller {
         let c = &self.cfg;
         let r = [self.setpoint.yaw_nm, self.setpoint.pitch_nm];
         let ff = self.map.feedforward(r[0], r[1]);
-        self.feedforward = self.limit(ff.delta2_m, ff.delta3_m, ff.offset_m).0;
+        self.feedforward = self.within_reach(self.limit(ff.delta2_m, ff.delta3_m, ff.offset_m).0);
         let tau = if c.mode == Mode::ClosedLoop {
             let (kp, ki) = ([c.kp_yaw, c.kp_pitch], [c.ki_yaw_per_s, c.ki_pitch_per_s]);
             [0, 1].map(|k| r[k] + kp[k] * e[k] + ki[k] * self.integral[k])
@@ -478,7 +484,7 @@ impl Controller {
             r
         };
         let cmd = self.map.feedforward(tau[0], tau[1]);
-        self.command = self.limit(cmd.delta2_m, cmd.delta3_m, cmd.offset_m).0;
+        self.command = self.within_reach(self.limit(cmd.delta2_m, cmd.delta3_m, cmd.offset_m).0);
         // Saturated: the torque the map gives for the (clipped, clamped) command, cross-coupling
         // included as the feedforward solved for it, falls short of `tau`. (The control coordinate
         // is delta2 in both differential modes.) The tolerance covers the feedforward's fixed-point
@@ -514,6 +520,24 @@ impl Controller {
             cmd.offset_m != off,
         ];
         (cmd, hit)
+    }
+
+    /// The offset clamped into the linkage's reach at the command's delta2, delta3 and the map's
+    /// amplitude (the drive would clamp it there anyway; here the torque it falls short by shows
+    /// as saturation).
+    fn within_reach(&self, cmd: Command) -> Command {
+        let Ok(reach) =
+            fly_model::reach::stand_reach(&self.cfg.linkage, cmd.delta2_m, cmd.delta3_m)
+        else {
+            return cmd;
+        };
+        let (lo, hi) = reach
+            .offset_range_m(self.map.amplitude_m)
+            .unwrap_or((reach.power_min_m, reach.power_max_m));
+        Command {
+            offset_m: cmd.offset_m.clamp(lo.min(hi), hi),
+            ..cmd
+        }
     }
 
     /// Open-loop mode: forwards `cmd` unchanged except for clamping to the limits.

@@ -251,6 +251,7 @@ pub fn core_config(p: &ParamValues) -> anyhow::Result<Config> {
         max_dt_s: p.f64("max_dt_s")?,
         step_hold_strokes: p.i64("step_hold_strokes")? as u32,
         step_hold_max_strokes: p.i64("step_hold_max_strokes")? as u32,
+        ..Config::default()
     };
     c.validate()?;
     Ok(c)

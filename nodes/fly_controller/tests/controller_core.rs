@@ -97,9 +97,16 @@ fn closed_loop_settles_as_the_loop_model_predicts() {
         p,
         y: (0.0, 0.0),
     };
-    // LoopModel is the PI law alone: no step hold (that is tested on a delayed plant below).
+    // LoopModel is the PI law alone: no step hold (that is tested on a delayed plant below),
+    // and a linkage whose reach does not clip the synthetic map's offsets.
     let cfg = Config {
         step_hold_strokes: 0,
+        linkage: fly_model::params::Linkage {
+            l1_m: 600e-6,
+            l2_m: 300e-6,
+            l3_m: 300e-6,
+            l4_m: 800e-6,
+        },
         ..Config::default()
     };
     let mut ctl = Controller::new(cfg.clone(), map).unwrap();
@@ -717,4 +724,43 @@ fn the_step_hold_cap_may_not_be_below_the_count() {
         e.contains("step_hold_max_strokes") && e.contains("[4, 1000]"),
         "{e}"
     );
+}
+
+#[test]
+fn an_accepted_setpoint_past_the_linkage_reach_is_commanded_inside_it_and_reported_saturated() {
+    let cfg = Config {
+        mode: Mode::FeedforwardOnly,
+        ..Config::default()
+    };
+    let mut ctl = Controller::new(cfg.clone(), synthetic_map()).unwrap();
+    let reach =
+        |c: &Command| fly_model::reach::stand_reach(&cfg.linkage, c.delta2_m, c.delta3_m).unwrap();
+    // Inside the map's range and the reach: no saturation.
+    let c = ctl
+        .set_setpoint(
+            Setpoint {
+                yaw_nm: 0.0,
+                pitch_nm: -1e-6,
+            },
+            None,
+        )
+        .unwrap();
+    assert!(reach(&c).contains(300e-6, c.offset_m), "{c:?}");
+    assert!(!ctl.status().saturated_pitch && (c.offset_m + 34.66e-6).abs() < 0.1e-6);
+    // A large yaw moves delta2 to +88 um, where -35 um of offset at 300 um is past the toggle
+    // point: the offset stops at the reach and pitch reports saturation.
+    let c = ctl
+        .set_setpoint(
+            Setpoint {
+                yaw_nm: 1.6e-6,
+                pitch_nm: -1e-6,
+            },
+            None,
+        )
+        .unwrap();
+    let r = reach(&c);
+    assert!(r.contains(300e-6, c.offset_m), "{c:?} {r:?}");
+    assert!(c.delta2_m > 80e-6 && c.offset_m > -20e-6, "{c:?}");
+    let s = ctl.status();
+    assert!(s.saturated_pitch && !s.saturated_yaw, "{s:?}");
 }

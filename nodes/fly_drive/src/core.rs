@@ -4,10 +4,15 @@
 //! sample from the (ramped) frequency, so it stays continuous when the frequency changes.
 //! Control channels `delta2` (left) and `delta3` (right) follow their targets with a slew-rate limit.
 //! Limits (Table I of the paper, or narrower configured ones) are enforced on the targets and on
-//! every output sample, including `amplitude + |offset| <= power_limit_m` during ramps.
+//! every output sample, including `amplitude + |offset| <= power_limit_m` during ramps; so is
+//! the linkage's reach (`fly_model::reach::stand_reach`: eq. (1) kept short of its toggle point
+//! at the present delta2 and delta3, with its margin).
 //! No clock, threads or I/O: the caller passes stand time in seconds.
 
 use std::f64::consts::TAU;
+
+use fly_model::params::Linkage;
+use fly_model::reach::{stand_reach, Reach};
 
 /// Table I: power actuator displacement range, +-415 um.
 pub const TABLE_I_POWER_LIMIT_M: f64 = 415e-6;
@@ -41,6 +46,9 @@ pub struct Config {
     pub control_slew_m_per_s: f64,
     /// No accepted command for longer than this -> SAFE [s].
     pub watchdog_timeout_s: f64,
+    /// The transmission the drive moves (eq. (1)); its reach bounds amplitude and offset.
+    /// Default: the paper's linkage (both `fly_model` presets share it).
+    pub linkage: Linkage,
 }
 
 impl Default for Config {
@@ -58,6 +66,7 @@ impl Default for Config {
             offset_rate_m_per_s: 10e-3,
             control_slew_m_per_s: 20e-3,
             watchdog_timeout_s: 0.5,
+            linkage: fly_model::FlyParams::paper().linkage,
         }
     }
 }
@@ -144,6 +153,19 @@ impl Config {
             3600.0,
             "s",
         )?;
+        // The reach must hold at rest anywhere in the control range.
+        let lc = self.control_limit_m;
+        for (d2, d3) in [(-lc, -lc), (lc, lc)] {
+            if stand_reach(&self.linkage, d2, d3).is_err() {
+                return Err(ConfigError::OutOfRange {
+                    parameter: "control_limit_m",
+                    value: lc,
+                    min: 0.0,
+                    max: TABLE_I_CONTROL_LIMIT_M,
+                    unit: "m (the linkage has no reach at rest there)",
+                });
+            }
+        }
         Ok(())
     }
 }
@@ -246,8 +268,16 @@ pub struct DriveState {
     pub present: Channels,
     /// Targets after clamping.
     pub target: Channels,
-    /// The last accepted command was clamped to the limits.
+    /// The last accepted command was clamped to the limits (Table I or the reach).
     pub limited: bool,
+    /// The last accepted command was clamped to the linkage's reach.
+    pub reach_limited: bool,
+    /// Accepted commands clamped to the linkage's reach, since start.
+    pub reach_clamps: u64,
+    /// Output samples whose ramping amplitude or offset was held back to stay in the reach.
+    pub reach_held_samples: u64,
+    /// The reach at the present control displacements.
+    pub reach: Reach,
     pub commands_accepted: u64,
     pub commands_rejected: u64,
     pub samples_emitted: u64,
@@ -269,8 +299,32 @@ pub struct SampleBlock {
 /// What an accepted command did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CommandOutcome {
-    /// Some value was clamped to the limits.
+    /// Some value was clamped to the limits (Table I or the reach).
     pub limited: bool,
+    /// Amplitude or offset was clamped to the linkage's reach.
+    pub reach_limited: bool,
+}
+
+/// The reach at (delta2, delta3); `Config::validate` checked it exists over the control range,
+/// so the fallback (rest only) is never used.
+fn reach_at(l: &Linkage, delta2_m: f64, delta3_m: f64) -> Reach {
+    stand_reach(l, delta2_m, delta3_m).unwrap_or(Reach {
+        power_min_m: 0.0,
+        power_max_m: 0.0,
+        amplitude_factor: 1.0,
+    })
+}
+
+/// (amplitude, offset) moved into `reach`: the offset alone if `offset_yields` and the
+/// amplitude leaves room, else the amplitude first (`Reach::clamp`).
+fn into_reach(reach: &Reach, amplitude_m: f64, offset_m: f64, offset_yields: bool) -> (f64, f64) {
+    match reach.offset_range_m(amplitude_m) {
+        // Only toward zero, so that amplitude + |offset| stays within the Table I limit.
+        Some((lo, hi)) if offset_yields && offset_m.clamp(lo, hi).abs() <= offset_m.abs() => {
+            (amplitude_m, offset_m.clamp(lo, hi))
+        }
+        _ => reach.clamp(amplitude_m, offset_m),
+    }
 }
 
 /// The drive core. See the module docs.
@@ -284,6 +338,11 @@ pub struct Drive {
     phase_rad: f64,
     last_command_s: Option<f64>,
     limited: bool,
+    reach_limited: bool,
+    reach_clamps: u64,
+    reach_held_samples: u64,
+    /// The reach at `present`'s (delta2, delta3), and those.
+    reach: ((f64, f64), Reach),
     commands_accepted: u64,
     commands_rejected: u64,
     next_index: u64,
@@ -307,6 +366,7 @@ impl Drive {
     /// A drive at rest (IDLE, amplitude zero) after validating `cfg`.
     pub fn new(cfg: Config) -> Result<Self, ConfigError> {
         cfg.validate()?;
+        let reach0 = reach_at(&cfg.linkage, 0.0, 0.0);
         let neutral = Channels {
             power_frequency_hz: cfg.initial_frequency_hz,
             ..Channels::default()
@@ -319,6 +379,10 @@ impl Drive {
             phase_rad: 0.0,
             last_command_s: None,
             limited: false,
+            reach_limited: false,
+            reach_clamps: 0,
+            reach_held_samples: 0,
+            reach: ((0.0, 0.0), reach0),
             commands_accepted: 0,
             commands_rejected: 0,
             next_index: 0,
@@ -339,7 +403,10 @@ impl Drive {
         let result = self.check_command(now_s, cmd);
         if result.is_err() {
             self.commands_rejected += 1;
-            return result.map(|_| CommandOutcome { limited: false });
+            return result.map(|_| CommandOutcome {
+                limited: false,
+                reach_limited: false,
+            });
         }
         let c = &self.cfg;
         let l = c.power_limit_m;
@@ -382,12 +449,30 @@ impl Drive {
         if cmd.fields & DriveCommand::SET_DELTA3 != 0 {
             t.delta3_m = clamp_flag(cmd.delta3_m, -lc, lc, &mut limited);
         }
+        // The reach at the target control displacements: the field this command sets yields;
+        // if both (or neither), the amplitude.
+        let reach = reach_at(&c.linkage, t.delta2_m, t.delta3_m);
+        let reach_limited = !reach.contains(t.power_amplitude_m, t.power_offset_m);
+        if reach_limited {
+            (t.power_amplitude_m, t.power_offset_m) = into_reach(
+                &reach,
+                t.power_amplitude_m,
+                t.power_offset_m,
+                set_o && !set_a,
+            );
+            limited = true;
+            self.reach_clamps += 1;
+        }
         self.target = t;
         self.limited = limited;
+        self.reach_limited = reach_limited;
         self.state = RunState::Running;
         self.last_command_s = Some(now_s);
         self.commands_accepted += 1;
-        Ok(CommandOutcome { limited })
+        Ok(CommandOutcome {
+            limited,
+            reach_limited,
+        })
     }
 
     fn check_command(&self, now_s: f64, cmd: &DriveCommand) -> Result<(), CommandError> {
@@ -486,9 +571,11 @@ impl Drive {
             c.control_slew_m_per_s * dt,
         );
         let l = c.power_limit_m;
+        let linkage = c.linkage;
         for i in 0..n_samples {
             self.watchdog(now_s + i as f64 * dt);
             let (t, p) = (self.target, &mut self.present);
+            let previous = *p;
             p.power_frequency_hz = ramp(p.power_frequency_hz, t.power_frequency_hz, df);
             // Keep amplitude + |offset| <= l at every sample: each may only use the room the other leaves.
             p.power_amplitude_m = ramp(p.power_amplitude_m, t.power_amplitude_m, da)
@@ -496,8 +583,37 @@ impl Drive {
                 .max(0.0);
             let room = l - p.power_amplitude_m;
             p.power_offset_m = ramp(p.power_offset_m, t.power_offset_m, dof).clamp(-room, room);
-            p.delta2_m = ramp(p.delta2_m, t.delta2_m, dc);
-            p.delta3_m = ramp(p.delta3_m, t.delta3_m, dc);
+            let d = (
+                ramp(p.delta2_m, t.delta2_m, dc),
+                ramp(p.delta3_m, t.delta3_m, dc),
+            );
+            // Stay in the reach at the present control displacements: a step that would leave
+            // it holds back the control channels, else the power ramps, else both (the previous
+            // sample was inside, and less amplitude never leaves it).
+            let (a0, o0) = (previous.power_amplitude_m, previous.power_offset_m);
+            let (a1, o1) = (p.power_amplitude_m, p.power_offset_m);
+            let here = self.reach.1;
+            let next = if d == self.reach.0 {
+                here
+            } else {
+                reach_at(&linkage, d.0, d.1)
+            };
+            let (ap, op, dp, rp) = if next.contains(a1, o1) {
+                (a1, o1, d, next)
+            } else if here.contains(a1, o1) {
+                (a1, o1, self.reach.0, here)
+            } else if next.contains(a1.min(a0), o0) {
+                (a1.min(a0), o0, d, next)
+            } else {
+                let (a, o) = into_reach(&here, a1.min(a0), o0, true);
+                (a, o, self.reach.0, here)
+            };
+            if (ap, op, dp) != (a1, o1, d) {
+                self.reach_held_samples += 1;
+            }
+            (p.power_amplitude_m, p.power_offset_m) = (ap, op);
+            (p.delta2_m, p.delta3_m) = dp;
+            self.reach = (dp, rp);
             let d1 = (p.power_offset_m + p.power_amplitude_m * self.phase_rad.sin()).clamp(-l, l);
             out.delta1_m.push(d1);
             out.delta2_m.push(p.delta2_m);
@@ -526,6 +642,10 @@ impl Drive {
             present: self.present,
             target: self.target,
             limited: self.limited,
+            reach_limited: self.reach_limited,
+            reach_clamps: self.reach_clamps,
+            reach_held_samples: self.reach_held_samples,
+            reach: self.reach.1,
             commands_accepted: self.commands_accepted,
             commands_rejected: self.commands_rejected,
             samples_emitted: self.next_index,

@@ -222,6 +222,7 @@ impl Settings {
             offset_rate_m_per_s: p.f64("offset_rate_m_per_s")?,
             control_slew_m_per_s: p.f64("control_slew_m_per_s")?,
             watchdog_timeout_s: p.f64("watchdog_timeout_s")?,
+            ..Config::default()
         };
         drive.validate().map_err(|e| match e {
             // The core names its own field; the ROS parameter of the start frequency differs.
@@ -480,6 +481,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         settings.max_lag_s,
     );
     let mut counts = ShellCounts::default();
+    let mut reach_log = fly_node::topic::LogLimiter::new(Duration::from_secs(1));
     let mut block_k: u64 = 0;
     let mut wall_rate_mark = (Instant::now(), 0u64);
     log::info!(
@@ -515,6 +517,11 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             r = commands.recv() => {
                 let (msg, _) = r.context("drive/command subscription closed")?;
                 match stage.command(&msg) {
+                    Ok(o) if o.reach_limited => {
+                        if let Some(held) = reach_log.admit(Instant::now()) {
+                            log::warn!("{}", reach_clamp_line(&stage.drive.snapshot(0.0), held));
+                        }
+                    }
                     Ok(o) if o.limited => log::debug!("command clamped to the limits"),
                     Ok(_) => {}
                     Err(e) => log::warn!("drive/command rejected: {e}"),
@@ -615,11 +622,34 @@ fn apply_param_changes(
     }
 }
 
+/// The log line of a command clamped to the linkage's reach (`held`: clamps not logged since).
+fn reach_clamp_line(s: &DriveState, held: u64) -> String {
+    let t = &s.target;
+    let r = &s.reach;
+    format!(
+        "drive/command past the linkage's reach (eq. (1) toggle point, margin included): \
+         clamped to amplitude {:.1} um, offset {:.1} um at delta2 {:.1} um, delta3 {:.1} um \
+         (reachable: offset - {f} amplitude >= {:.1} um, offset + {f} amplitude <= {:.1} um at the \
+         present delta2/delta3); {held} more clamped since the last line",
+        t.power_amplitude_m * 1e6,
+        t.power_offset_m * 1e6,
+        t.delta2_m * 1e6,
+        t.delta3_m * 1e6,
+        r.power_min_m * 1e6,
+        r.power_max_m * 1e6,
+        f = r.amplitude_factor,
+    )
+}
+
 fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz: f64) {
     let s = drive.snapshot(drive.next_index() as f64 / drive.config().sample_rate_hz);
     let (level, msg) = match s.state {
         RunState::Safe => (Level::Warn, "SAFE: watchdog tripped (no command in time)"),
         RunState::Idle => (Level::Ok, "IDLE: waiting for a first command"),
+        RunState::Running if s.reach_limited => (
+            Level::Warn,
+            "RUNNING, last command clamped to the linkage's reach",
+        ),
         RunState::Running if s.limited => {
             (Level::Warn, "RUNNING, last command clamped to the limits")
         }
@@ -638,6 +668,11 @@ fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz:
         },
     );
     d.set_value("limited", s.limited.to_string());
+    d.set_value("reach_limited", s.reach_limited.to_string());
+    d.set_value("reach_clamps", s.reach_clamps.to_string());
+    d.set_value("reach_held_samples", s.reach_held_samples.to_string());
+    d.set_value("reach_power_min_m", format!("{:.4e}", s.reach.power_min_m));
+    d.set_value("reach_power_max_m", format!("{:.4e}", s.reach.power_max_m));
     d.set_value("command_age_s", format!("{:.3}", s.command_age_s));
     d.set_value("commands_accepted", s.commands_accepted.to_string());
     d.set_value("commands_rejected", s.commands_rejected.to_string());

@@ -2,7 +2,20 @@
 //! exact watchdog timing, gapless indices, rejection of bad commands.
 
 use fly_drive::core::{CommandError, Config, Drive, DriveCommand, RunState, SampleBlock};
+use fly_model::params::Linkage;
+use fly_model::reach::stand_reach;
 use std::f64::consts::TAU;
+
+/// A linkage whose reach holds everything Table I allows (L4 longer, L1 longer than the
+/// paper's): the tests of Table I's limits alone run on it.
+fn roomy() -> Linkage {
+    Linkage {
+        l1_m: 600e-6,
+        l2_m: 300e-6,
+        l3_m: 300e-6,
+        l4_m: 800e-6,
+    }
+}
 
 const FS: f64 = 10_000.0;
 const DT: f64 = 1.0 / FS;
@@ -40,9 +53,21 @@ fn hostile(rng: &mut Rng, scale: f64) -> f64 {
 
 #[test]
 fn limits_and_slew_hold_under_adversarial_commands() {
+    adversarial(roomy());
+}
+
+#[test]
+fn adversarial_commands_never_take_the_paper_linkage_past_its_reach() {
+    adversarial(fly_model::FlyParams::paper().linkage);
+}
+
+/// Hostile commands: every sample within Table I, the slew and ramp rates, and the linkage's
+/// reach (eq. (1) short of its toggle point by the stated margin).
+fn adversarial(linkage: Linkage) {
     let cfg = Config {
-        control_limit_m: 80e-6,
-        power_limit_m: 350e-6,
+        control_limit_m: 110e-6,
+        linkage,
+        power_limit_m: 415e-6,
         watchdog_timeout_s: 0.05,
         ..Config::default()
     };
@@ -76,6 +101,11 @@ fn limits_and_slew_hold_under_adversarial_commands() {
         for i in 0..n {
             let (d1, d2, d3) = (b.delta1_m[i], b.delta2_m[i], b.delta3_m[i]);
             assert!(d1.abs() <= cfg.power_limit_m + eps, "delta1 {d1}");
+            let r = stand_reach(&cfg.linkage, d2, d3).unwrap();
+            assert!(
+                r.power_min_m - eps <= d1 && d1 <= r.power_max_m + eps,
+                "delta1 {d1} past the reach {r:?} at delta2 {d2}, delta3 {d3}"
+            );
             assert!(d2.abs() <= cfg.control_limit_m + eps && d3.abs() <= cfg.control_limit_m + eps);
             assert!(
                 (d2 - prev2).abs() <= cfg.control_slew_m_per_s * DT + eps,
@@ -112,6 +142,17 @@ fn limits_and_slew_hold_under_adversarial_commands() {
         );
         let tg = s.target;
         assert!(tg.power_amplitude_m + tg.power_offset_m.abs() <= cfg.power_limit_m + eps);
+        let r = stand_reach(&cfg.linkage, tg.delta2_m, tg.delta3_m).unwrap();
+        assert!(
+            r.contains((tg.power_amplitude_m - eps).max(0.0), tg.power_offset_m)
+                || r.contains(0.0, tg.power_offset_m),
+            "target {tg:?} past the reach {r:?}"
+        );
+        let here = stand_reach(&cfg.linkage, p.delta2_m, p.delta3_m).unwrap();
+        assert!(
+            here.contains((p.power_amplitude_m - 1e-12).max(0.0), p.power_offset_m),
+            "present {p:?} past the reach {here:?}"
+        );
         prev_state = s;
     }
     let s = drive.snapshot(t);
@@ -202,6 +243,7 @@ fn phase_is_continuous_across_frequency_changes() {
 fn combined_amplitude_and_offset_stay_within_power_limit_while_ramping() {
     let cfg = Config {
         watchdog_timeout_s: 10.0,
+        linkage: roomy(),
         ..Config::default()
     };
     let mut drive = Drive::new(cfg.clone()).unwrap();
@@ -415,7 +457,11 @@ fn bad_commands_are_rejected_and_counted() {
 
 #[test]
 fn over_limit_commands_are_clamped_and_flagged() {
-    let mut drive = Drive::new(Config::default()).unwrap();
+    let mut drive = Drive::new(Config {
+        linkage: roomy(),
+        ..Config::default()
+    })
+    .unwrap();
     let out = drive
         .apply_command(0.0, &DriveCommand::all(500.0, 1.0, 0.0, 200e-6, -200e-6))
         .unwrap();
@@ -429,6 +475,102 @@ fn over_limit_commands_are_clamped_and_flagged() {
         .apply_command(0.0, &DriveCommand::all(80.0, 300e-6, 10e-6, 50e-6, 0.0))
         .unwrap();
     assert!(!out.limited && !drive.snapshot(0.0).limited);
+}
+
+#[test]
+fn commands_past_the_linkage_reach_are_clamped_into_it_and_flagged() {
+    let mut drive = Drive::new(Config::default()).unwrap();
+    let l = drive.config().linkage;
+    // What the controller sent for a -4 uN m pitch setpoint, and a -400 um offset (Table I
+    // allows both).
+    for (cmd, offset_kept) in [
+        (
+            DriveCommand::all(80.0, 300e-6, -65e-6, 100e-6, 100e-6),
+            true,
+        ),
+        (DriveCommand::all(80.0, 0.0, -400e-6, 100e-6, 0.0), false),
+        (DriveCommand::all(80.0, 415e-6, 0.0, 0.0, 0.0), true),
+    ] {
+        let out = drive.apply_command(0.0, &cmd).unwrap();
+        assert!(out.reach_limited && out.limited, "{cmd:?}");
+        let s = drive.snapshot(0.0);
+        assert!(s.reach_limited && s.limited);
+        let tg = s.target;
+        let r = stand_reach(&l, tg.delta2_m, tg.delta3_m).unwrap();
+        assert!(
+            r.contains(tg.power_amplitude_m, tg.power_offset_m),
+            "{tg:?} {r:?}"
+        );
+        assert_eq!(
+            tg.power_offset_m == cmd.power_offset_m,
+            offset_kept,
+            "{tg:?}"
+        );
+        assert_eq!(s.reach, stand_reach(&l, 0.0, 0.0).unwrap(), "present reach");
+    }
+    assert_eq!(drive.snapshot(0.0).reach_clamps, 3);
+    // An offset-only command: the offset yields, the amplitude stays.
+    drive
+        .apply_command(0.0, &DriveCommand::all(80.0, 300e-6, 0.0, 100e-6, 100e-6))
+        .unwrap();
+    let out = drive
+        .apply_command(
+            0.0,
+            &DriveCommand {
+                fields: DriveCommand::SET_OFFSET,
+                power_offset_m: -65e-6,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    let tg = drive.snapshot(0.0).target;
+    assert!(
+        out.reach_limited && tg.power_amplitude_m == 300e-6,
+        "{tg:?}"
+    );
+    assert!(
+        tg.power_offset_m > -65e-6 && tg.power_offset_m < 0.0,
+        "{tg:?}"
+    );
+    // Inside the reach: not flagged.
+    let out = drive
+        .apply_command(0.0, &DriveCommand::all(80.0, 300e-6, 0.0, 100e-6, -100e-6))
+        .unwrap();
+    assert!(!out.reach_limited && !out.limited);
+    assert!(!drive.snapshot(0.0).reach_limited);
+}
+
+#[test]
+fn the_present_values_wait_at_the_reach_while_the_control_channels_slew() {
+    // 340 um at delta2 = -100 um; then 250 um at delta2 = +100 um with a -55 um offset: both
+    // reachable, but not on the way, as the amplitude ramps down slowly (1 mm/s) and the
+    // offset and delta2 fast.
+    let cfg = Config {
+        watchdog_timeout_s: 10.0,
+        ..Config::default()
+    };
+    let mut drive = Drive::new(cfg.clone()).unwrap();
+    let l = cfg.linkage;
+    let mut t = 0.0;
+    drive
+        .apply_command(0.0, &DriveCommand::all(80.0, 340e-6, 0.0, -100e-6, -100e-6))
+        .unwrap();
+    run(&mut drive, &mut t, 6000);
+    let before = drive.snapshot(t).reach_held_samples;
+    drive
+        .apply_command(t, &DriveCommand::all(80.0, 250e-6, -55e-6, 100e-6, 100e-6))
+        .unwrap();
+    assert!(!drive.snapshot(t).reach_limited, "the target is reachable");
+    let b = run(&mut drive, &mut t, 3000);
+    for i in 0..b.delta1_m.len() {
+        let r = stand_reach(&l, b.delta2_m[i], b.delta3_m[i]).unwrap();
+        assert!(r.power_min_m <= b.delta1_m[i] + 1e-15, "sample {i}: {r:?}");
+    }
+    let s = drive.snapshot(t);
+    assert!(s.reach_held_samples > before, "the ramps were held");
+    assert_eq!(s.present.delta2_m, 100e-6, "and arrive: {:?}", s.present);
+    assert!((s.present.power_offset_m + 55e-6).abs() < 1e-12);
+    assert!((s.present.power_amplitude_m - 250e-6).abs() < 1e-12);
 }
 
 #[test]
