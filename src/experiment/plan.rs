@@ -575,6 +575,65 @@ impl TryFrom<RawSection> for Section {
     }
 }
 
+/// `Err` naming the section and the reachable offsets if a sweep point takes the linkage past
+/// its reach (`fly_model::reach::stand_reach`, the drive's bound: it would clamp the point).
+fn check_reach(section: &str, p: &Point) -> Result<(), String> {
+    let linkage = fly_drive::core::Config::default().linkage;
+    let reach = fly_model::reach::stand_reach(&linkage, p.delta2_m, p.delta3_m)
+        .map_err(|e| format!("section `{section}`: {e}"))?;
+    if reach.contains(p.amplitude_m, p.offset_m) {
+        return Ok(());
+    }
+    let range = match reach.offset_range_m(p.amplitude_m) {
+        Some((lo, hi)) => format!("offsets in [{}, {}]", um(lo), um(hi)),
+        None => format!(
+            "amplitudes up to {} (at offset 0)",
+            um(reach.max_amplitude_m(0.0))
+        ),
+    };
+    Err(format!(
+        "section `{section}`: offset_m {} at amplitude_m {}, delta2 {}, delta3 {} is past the linkage's reach (eq. (1) short of its toggle point by 40 um + 7 % of the amplitude); reachable there: {range}",
+        um(p.offset_m),
+        um(p.amplitude_m),
+        um(p.delta2_m),
+        um(p.delta3_m)
+    ))
+}
+
+/// The pitch torques the stand's fly gives at the plan's drive with delta2 = delta3 = 0 over
+/// the offsets the reach allows (the most room there is) [N m]: the model's settled cycle at
+/// both ends.
+fn reachable_pitch_nm(plan: &Plan) -> Result<(f64, f64), String> {
+    let fly = fly_model::FlyParams::preset(&plan.plant.model_preset)
+        .map_err(|e| format!("plant.model_preset: {e}"))?;
+    let d = &plan.drive;
+    let reach =
+        fly_model::reach::stand_reach(&fly_drive::core::Config::default().linkage, 0.0, 0.0)
+            .map_err(|e| format!("drive: {e}"))?;
+    let room = limits().power_limit_m - d.amplitude_m.0;
+    let Some((lo, hi)) = reach.offset_range_m(d.amplitude_m.0) else {
+        return Err(format!(
+            "drive: amplitude_m {} is past the linkage's reach (up to {})",
+            um(d.amplitude_m.0),
+            um(reach.max_amplitude_m(0.0))
+        ));
+    };
+    let pitch = |offset_m: f64| {
+        let sp = fly_model::DriveSetpoint {
+            frequency_hz: d.frequency_hz.0,
+            amplitude_m: d.amplitude_m.0,
+            offset_m,
+            delta2_m: 0.0,
+            delta3_m: 0.0,
+        };
+        fly_model::steady_state(&fly, &sp, &fly_model::SteadyOptions::default())
+            .map(|c| c.torque_pitch_nm)
+            .map_err(|e| format!("drive: the model at offset {}: {e}", um(offset_m)))
+    };
+    let (a, b) = (pitch(lo.max(-room))?, pitch(hi.min(room))?);
+    Ok((a.min(b), a.max(b)))
+}
+
 /// The 1-based line a top-level error message refers to: the section it names
 /// (`section \`x\``), or the top-level key it starts with.
 fn locate(text: &str, message: &str) -> Option<usize> {
@@ -690,6 +749,7 @@ impl TryFrom<RawPlan> for Plan {
             return Err(format!("plant.model_preset: {e}"));
         }
         let mut names = std::collections::BTreeSet::new();
+        let mut pitch_reach = None;
         let mut yaw_map = false;
         let mut pitch_map = false;
         let plan = Plan {
@@ -728,6 +788,7 @@ impl TryFrom<RawPlan> for Plan {
                                 s.name, um(p.amplitude_m), um(p.offset_m.abs()), um(lim.power_limit_m)
                             ));
                         }
+                        check_reach(&s.name, &p)?;
                     }
                     let (varies, _) = plan.varying(s);
                     yaw_map |= varies
@@ -736,6 +797,19 @@ impl TryFrom<RawPlan> for Plan {
                     pitch_map |= varies.contains(&"offset");
                 }
                 SectionBody::ClosedLoop(c) => {
+                    for st in &c.steps {
+                        let v = st.pitch_nm.0;
+                        let (lo, hi) = match pitch_reach {
+                            Some(r) => r,
+                            None => *pitch_reach.insert(reachable_pitch_nm(&plan)?),
+                        };
+                        if !(lo..=hi).contains(&v) {
+                            return Err(format!(
+                                "section `{}`: steps: pitch_nm = {v:e} N m is past the linkage's reach: at {} Hz, amplitude {} the stand's fly (`{}`) gives pitch torques of [{lo:.3e}, {hi:.3e}] N m with the offsets the reach allows (eq. (1) short of its toggle point by its margin; the controller would report saturation)",
+                                s.name, plan.drive.frequency_hz.0, um(plan.drive.amplitude_m.0), plan.plant.model_preset
+                            ));
+                        }
+                    }
                     if c.hold_strokes.0 < plan.measure_of(s).0 {
                         return Err(format!(
                             "section `{}`: hold_strokes = {} is shorter than measure_strokes = {}",
@@ -961,6 +1035,41 @@ sections:
 
     fn err_of(text: &str) -> String {
         parse(text).expect_err("plan should be rejected")
+    }
+
+    #[test]
+    fn points_and_setpoints_past_the_linkage_reach_are_rejected_naming_line_and_range() {
+        // The pitch offset at delta2 = +100 um, and -400 um (inside Table I).
+        let bad = GOOD.replace(
+            "      offset_m: [-50e-6, 0.0, 50e-6]",
+            "      offset_m: [-65e-6, 0.0]\n      delta2_m: 100e-6\n      delta3_m: 100e-6",
+        );
+        let e = err_of(&bad);
+        assert!(
+            e.contains("section `pitch`")
+                && e.contains("line 7")
+                && e.contains("offset_m -65.0 um")
+                && e.contains("reach")
+                && e.contains("[-6."),
+            "{e}"
+        );
+        let e = err_of(&GOOD.replace(
+            "      offset_m: [-50e-6, 0.0, 50e-6]",
+            "      amplitude_m: 0.0\n      offset_m: -400e-6",
+        ));
+        assert!(
+            e.contains("offset_m -400.0 um") && e.contains("line 7"),
+            "{e}"
+        );
+        // A pitch setpoint the controller accepts (|pitch| <= 5 uN m) but the reach cannot give.
+        let e = err_of(&GOOD.replace("{pitch_nm: -0.5e-6}", "{pitch_nm: -4.0e-6}"));
+        assert!(
+            e.contains("section `cl`")
+                && e.contains("line 14")
+                && e.contains("pitch_nm = -4e-6")
+                && e.contains("N m"),
+            "{e}"
+        );
     }
 
     #[test]
