@@ -283,6 +283,11 @@ pub struct Run {
     pub strokes_invalid: usize,
     /// Bag damage (a killed recorder): what could not be read.
     pub damage: Vec<String>,
+    /// Model failures fly_plant counted (its `/diagnostics` `model_failures`; each one reset
+    /// the wings, e.g. driven past the linkage singularity).
+    pub plant_model_failures: u64,
+    /// Commands fly_drive clamped to the linkage's reach (`/diagnostics` `reach_clamps`).
+    pub drive_reach_clamps: u64,
 }
 
 /// `key=value` pairs of an event's detail text.
@@ -373,10 +378,33 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
     let stroke_topic = format!("{prefix}/stroke");
     let mut events = Vec::new();
     let mut strokes: BTreeMap<u64, StrokeEstimate> = BTreeMap::new();
-    let filter = MessageFilter::topics([event_topic.clone(), stroke_topic.clone()]);
+    let diag_topic = fly_msgs::topics::DIAGNOSTICS.name.to_string();
+    let (mut plant_model_failures, mut drive_reach_clamps) = (0u64, 0u64);
+    let filter = MessageFilter::topics([
+        event_topic.clone(),
+        stroke_topic.clone(),
+        diag_topic.clone(),
+    ]);
     for m in bag.messages(&filter)? {
         let m = m?;
-        if *m.topic == *event_topic {
+        if *m.topic == *diag_topic {
+            if let Ok(a) = fly_msgs::decode::<fly_msgs::diagnostic_msgs::DiagnosticArray>(&m.data) {
+                for st in &a.status {
+                    let counter = |key: &str| {
+                        st.values
+                            .iter()
+                            .find(|kv| kv.key == key)
+                            .and_then(|kv| kv.value.parse::<u64>().ok())
+                            .unwrap_or(0)
+                    };
+                    if st.name.contains("fly_plant") {
+                        plant_model_failures = plant_model_failures.max(counter("model_failures"));
+                    } else if st.name.contains("fly_drive") {
+                        drive_reach_clamps = drive_reach_clamps.max(counter("reach_clamps"));
+                    }
+                }
+            }
+        } else if *m.topic == *event_topic {
             let e: ExperimentEvent = fly_msgs::decode(&m.data)
                 .with_context(|| format!("decoding {event_topic} at {} ns", m.log_time_ns))?;
             events.push(e);
@@ -406,6 +434,8 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
         strokes_total: strokes.len(),
         strokes_invalid: strokes.values().filter(|s| !s.valid).count(),
         damage: bag.damage().iter().map(|d| d.to_string()).collect(),
+        plant_model_failures,
+        drive_reach_clamps,
     };
     let mut fly = Some(fly_model::FlyParams::paper());
     let mut open: Option<(String, u32)> = None;

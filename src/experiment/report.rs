@@ -389,13 +389,29 @@ fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
 fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::TorqueMap>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Experiment report: `{}`\n", run.plan);
-    let status = if run.complete {
+    let mut status = if run.complete && run.plant_model_failures == 0 {
         "complete".to_string()
+    } else if run.complete {
+        "**plant failed**: the schedule ran to its end".to_string()
     } else if let Some(r) = &run.aborted {
         format!("**stopped early**: {r}")
     } else {
         "**incomplete** (no plan-end mark: the run was killed)".to_string()
     };
+    if run.plant_model_failures > 0 {
+        let _ = write!(
+            status,
+            ", but fly_plant's model failed {} times (each reset the wings, e.g. driven past the linkage singularity; its `/diagnostics` `model_failures`): the strokes around them are not the fly's",
+            run.plant_model_failures
+        );
+    }
+    if run.drive_reach_clamps > 0 {
+        let _ = write!(
+            status,
+            "; fly_drive clamped {} commands to the linkage's reach (`reach_clamps`)",
+            run.drive_reach_clamps
+        );
+    }
     let _ = writeln!(
         s,
         "Status: {status}. Completed points: {} (started but not completed: {}). Strokes recorded: {} ({} flagged invalid by the estimator). Namespace `{}`.\n",
@@ -782,6 +798,69 @@ mod tests {
         }
         w.finish().unwrap();
         points
+    }
+
+    #[test]
+    fn a_run_in_which_the_plant_failed_is_not_reported_complete() {
+        use fly_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+        let tmp = tempfile::tempdir().unwrap();
+        let bag = tmp.path().join("bag");
+        let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+        let ev = w
+            .add_topic(fly_recorder::topics::spec_for(
+                &fly_msgs::topics::EXPERIMENT_EVENT,
+                "/fly",
+            ))
+            .unwrap();
+        let diag = w
+            .add_topic(fly_recorder::topics::spec_for(
+                &fly_msgs::topics::DIAGNOSTICS,
+                "/fly",
+            ))
+            .unwrap();
+        for (t, kind) in [
+            (1u64, ExperimentEvent::KIND_PLAN_START),
+            (3, ExperimentEvent::KIND_PLAN_END),
+        ] {
+            let e = ExperimentEvent {
+                kind,
+                plan: "p".into(),
+                detail: "name: p\n".into(),
+                ..Default::default()
+            };
+            w.write(ev, t, t, &fly_msgs::encode(&e).unwrap()).unwrap();
+        }
+        let status = |name: &str, key: &str, v: &str| DiagnosticStatus {
+            name: name.into(),
+            values: vec![KeyValue {
+                key: key.into(),
+                value: v.into(),
+            }],
+            ..Default::default()
+        };
+        for (t, failures) in [(2u64, "23"), (4, "0")] {
+            let a = DiagnosticArray {
+                status: vec![
+                    status("fly_plant", "model_failures", failures),
+                    status("fly_drive", "reach_clamps", "5"),
+                ],
+                ..Default::default()
+            };
+            w.write(diag, t, t, &fly_msgs::encode(&a).unwrap()).unwrap();
+        }
+        w.finish().unwrap();
+        let run = analysis::analyse(&bag, false).unwrap();
+        assert!(run.complete);
+        assert_eq!((run.plant_model_failures, run.drive_reach_clamps), (23, 5));
+        let md = markdown(&run, &Written::default(), None);
+        let line = md.lines().find(|l| l.starts_with("Status:")).unwrap();
+        assert!(
+            line.contains("**plant failed**")
+                && line.contains("failed 23 times")
+                && line.contains("clamped 5 commands")
+                && !line.starts_with("Status: complete"),
+            "{line}"
+        );
     }
 
     #[test]

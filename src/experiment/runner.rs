@@ -494,6 +494,8 @@ impl Runner<'_> {
             strokes_total: 0,
             strokes_invalid: 0,
             damage: Vec::new(),
+            plant_model_failures: 0,
+            drive_reach_clamps: 0,
         }
     }
 
