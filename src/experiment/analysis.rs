@@ -354,7 +354,6 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
         bag_dir,
         OpenOptions {
             allow_unindexed: true,
-            allow_missing_metadata: true,
         },
     )
     .with_context(|| format!("opening bag {}", bag_dir.display()))?;

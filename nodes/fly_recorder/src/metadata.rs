@@ -1,4 +1,6 @@
-//! `metadata.yaml` of a rosbag2 bag, version 9 (Jazzy), field for field and in rosbag2's order.
+//! `metadata.yaml` of a rosbag2 bag: writes version 9 (Jazzy), field for field and in rosbag2's
+//! order; reads versions 1 to 9 as rosbag2's `yaml.hpp` does (a field a version lacks takes
+//! rosbag2's default: empty string, list or map).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -39,12 +41,21 @@ pub struct BagMetadata {
     pub starting_time: TimeSinceEpoch,
     pub message_count: u64,
     pub topics_with_message_count: Vec<TopicWithCount>,
+    /// Version 3 on.
+    #[serde(default)]
     pub compression_format: String,
+    /// Version 3 on.
+    #[serde(default)]
     pub compression_mode: String,
     pub relative_file_paths: Vec<String>,
+    /// Version 5 on.
+    #[serde(default)]
     pub files: Vec<FileInformation>,
-    /// `~` when empty, as rosbag2 writes it.
+    /// Version 6 on; `~` when empty, as rosbag2 writes it.
+    #[serde(default)]
     pub custom_data: Option<BTreeMap<String, String>>,
+    /// Version 8 on.
+    #[serde(default)]
     pub ros_distro: String,
 }
 
@@ -62,8 +73,11 @@ pub struct TopicMetadata {
     #[serde(rename = "type")]
     pub type_name: String,
     pub serialization_format: String,
-    /// Version 9: a YAML list of QoS maps (version 8 and older: a YAML string).
+    /// Version 9: a YAML list of QoS maps (versions 4 to 8: a YAML string; absent before 4).
+    #[serde(default)]
     pub offered_qos_profiles: serde_yaml::Value,
+    /// Version 7 on.
+    #[serde(default)]
     pub type_description_hash: String,
 }
 
@@ -93,19 +107,33 @@ impl BagMetadata {
 
     /// Parses metadata.yaml text; `path` only names the culprit in errors.
     pub fn from_yaml(text: &str, path: &Path) -> BagResult<Self> {
-        let file: MetadataFile = serde_yaml::from_str(text).map_err(|e| BagError::BadMetadata {
+        let bad = |reason: String| BagError::BadMetadata {
             path: path.to_owned(),
-            reason: e.to_string(),
-        })?;
-        let m = file.rosbag2_bagfile_information;
-        if m.version == 0 || m.version > METADATA_VERSION {
+            reason,
+        };
+        let value: serde_yaml::Value =
+            serde_yaml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let info = &value["rosbag2_bagfile_information"];
+        let version = info["version"].as_u64().unwrap_or(0);
+        if version == 0 || version > u64::from(METADATA_VERSION) {
             return Err(BagError::Unsupported {
                 path: path.to_owned(),
                 field: "version",
-                value: m.version.to_string(),
+                value: serde_yaml::to_string(&info["version"])
+                    .unwrap_or_default()
+                    .trim()
+                    .to_string(),
                 expected: "1 to 9",
             });
         }
+        let version = version as u32;
+        if let Some(missing) = missing_field(info, version) {
+            return Err(bad(format!(
+                "missing field `{missing}` (version {version})"
+            )));
+        }
+        let file: MetadataFile = serde_yaml::from_value(value).map_err(|e| bad(e.to_string()))?;
+        let m = file.rosbag2_bagfile_information;
         if m.storage_identifier != "mcap" {
             return Err(BagError::Unsupported {
                 path: path.to_owned(),
@@ -173,6 +201,49 @@ impl BagMetadata {
     pub fn end_ns(&self) -> u64 {
         self.starting_time.nanoseconds_since_epoch + self.duration.nanoseconds
     }
+}
+
+/// Fields rosbag2's reader requires at the top level from the given version on.
+const REQUIRED_FIELDS: [(u32, &str); 12] = [
+    (1, "version"),
+    (1, "storage_identifier"),
+    (1, "relative_file_paths"),
+    (1, "duration"),
+    (1, "starting_time"),
+    (1, "message_count"),
+    (1, "topics_with_message_count"),
+    (3, "compression_format"),
+    (3, "compression_mode"),
+    (5, "files"),
+    (6, "custom_data"),
+    (8, "ros_distro"),
+];
+
+/// Fields rosbag2's reader requires in each `topic_metadata` from the given version on.
+const REQUIRED_TOPIC_FIELDS: [(u32, &str); 5] = [
+    (1, "name"),
+    (1, "type"),
+    (1, "serialization_format"),
+    (4, "offered_qos_profiles"),
+    (7, "type_description_hash"),
+];
+
+/// The first field `version` requires that `info` (`rosbag2_bagfile_information`) lacks, as
+/// rosbag2's `yaml.hpp` decodes it; later fields take rosbag2's defaults.
+fn missing_field(info: &serde_yaml::Value, version: u32) -> Option<&'static str> {
+    let lacks = |node: &serde_yaml::Value, table: &[(u32, &'static str)]| {
+        table
+            .iter()
+            .find(|(since, key)| version >= *since && node.get(key).is_none())
+            .map(|(_, key)| *key)
+    };
+    lacks(info, &REQUIRED_FIELDS).or_else(|| {
+        info["topics_with_message_count"]
+            .as_sequence()
+            .into_iter()
+            .flatten()
+            .find_map(|t| lacks(&t["topic_metadata"], &REQUIRED_TOPIC_FIELDS))
+    })
 }
 
 /// Number of `.mcap` files directly inside `dir` (0 if unreadable).
@@ -274,6 +345,52 @@ mod tests {
         let text = sample().to_yaml().replace("  ros_distro: jazzy\n", "");
         let e = BagMetadata::from_yaml(&text, Path::new("x/metadata.yaml")).unwrap_err();
         assert!(e.to_string().contains("ros_distro"), "{e}");
+    }
+
+    /// `text` without the lines of `keys`, and with `version: 9` replaced by `version`.
+    fn as_version(text: &str, version: u32, keys: &[&str]) -> String {
+        text.lines()
+            .filter(|l| {
+                !keys
+                    .iter()
+                    .any(|k| l.trim_start().starts_with(&format!("{k}:")))
+            })
+            .map(|l| l.replace("version: 9", &format!("version: {version}")) + "\n")
+            .collect()
+    }
+
+    #[test]
+    fn older_versions_take_rosbag2_defaults_and_name_what_they_require() {
+        let v9 = sample().to_yaml();
+        let older = [
+            "ros_distro",
+            "custom_data",
+            "files",
+            "type_description_hash",
+        ];
+        let v4 = as_version(&v9, 4, &older);
+        assert!(!v4.contains("ros_distro") && !v4.contains("type_description_hash"));
+        let m = BagMetadata::from_yaml(&v4, Path::new("m")).unwrap();
+        assert_eq!((m.version, m.ros_distro.as_str()), (4, ""));
+        assert_eq!(
+            m.topics_with_message_count[0]
+                .topic_metadata
+                .type_description_hash,
+            ""
+        );
+        assert!(
+            BagMetadata::from_yaml(&as_version(&v9, 7, &["ros_distro"]), Path::new("m")).is_ok()
+        );
+        for (version, key) in [
+            (8, "ros_distro"),
+            (7, "type_description_hash"),
+            (5, "files"),
+        ] {
+            let e = BagMetadata::from_yaml(&as_version(&v9, version, &[key]), Path::new("m"))
+                .unwrap_err();
+            let want = format!("`{key}` (version {version})");
+            assert!(e.to_string().contains(&want), "{e}");
+        }
     }
 
     #[test]

@@ -54,8 +54,6 @@ pub struct TopicInfo {
 pub struct OpenOptions {
     /// Read files without summary by streaming their complete chunks (else: an error).
     pub allow_unindexed: bool,
-    /// Open a directory without metadata.yaml from its `.mcap` files (for `reindex`).
-    pub allow_missing_metadata: bool,
 }
 
 /// What could not be read of a damaged file.
@@ -256,22 +254,29 @@ impl BagReader {
             dir,
             OpenOptions {
                 allow_unindexed: true,
-                allow_missing_metadata: false,
             },
         )
     }
 
-    /// Opens a bag with the given leniency.
+    /// Opens a bag with the given leniency: a bag directory, a directory of `.mcap` files
+    /// without metadata.yaml, or one bare `.mcap` file (as rosbag2's MCAP plugin opens them).
     pub fn open_with(dir: impl AsRef<Path>, opts: OpenOptions) -> BagResult<Self> {
         let dir = dir.as_ref().to_path_buf();
         if !dir.exists() {
             return Err(BagError::NotFound { path: dir });
         }
         if dir.is_file() {
-            return Err(BagError::BadMetadata {
-                path: dir,
-                reason: "a bag is a directory (holding metadata.yaml); give the directory".into(),
-            });
+            if dir.extension().is_none_or(|x| x != "mcap") {
+                return Err(BagError::BadMetadata {
+                    path: dir,
+                    reason: "a bag is a directory (holding metadata.yaml) or a .mcap file".into(),
+                });
+            }
+            let parent = match dir.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            return Self::open_files(parent, None, vec![dir], opts);
         }
         let (metadata, paths) = match BagMetadata::read_dir(&dir) {
             Ok(m) => {
@@ -282,7 +287,7 @@ impl BagReader {
                     .collect();
                 (Some(m), paths)
             }
-            Err(BagError::MissingMetadata { .. }) if opts.allow_missing_metadata => {
+            Err(BagError::MissingMetadata { .. }) => {
                 let paths = mcap_files(&dir);
                 if paths.is_empty() {
                     return Err(BagError::MissingMetadata { dir, mcap_files: 0 });
@@ -291,6 +296,15 @@ impl BagReader {
             }
             Err(e) => return Err(e),
         };
+        Self::open_files(dir, metadata, paths, opts)
+    }
+
+    fn open_files(
+        dir: PathBuf,
+        metadata: Option<BagMetadata>,
+        paths: Vec<PathBuf>,
+        opts: OpenOptions,
+    ) -> BagResult<Self> {
         let mut reader = BagReader {
             dir,
             metadata,
@@ -540,6 +554,12 @@ impl BagReader {
         let mut add = |a: u64, b: u64| {
             range = Some(range.map_or((a, b), |(s, e)| (s.min(a), e.max(b))));
         };
+        // metadata.yaml's start too: some writers' statistics skip a message at log time 0
+        // (rosbag2's `convert_a` test bag: statistics start 1 ms, first message at 0).
+        if let Some(m) = self.metadata.as_ref().filter(|m| m.message_count > 0) {
+            let t = m.starting_time.nanoseconds_since_epoch;
+            add(t, t);
+        }
         for f in &self.files {
             if let Some(s) = f.summary.as_ref().and_then(|s| s.stats.as_ref()) {
                 if s.message_count > 0 {

@@ -52,8 +52,13 @@ impl std::fmt::Display for ReindexReport {
 }
 
 fn default_output(bag: &Path) -> PathBuf {
-    let name = bag
-        .file_name()
+    // A bare `.mcap` file: `<stem>_reindexed` beside it.
+    let name = if bag.is_file() {
+        bag.file_stem()
+    } else {
+        bag.file_name()
+    };
+    let name = name
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "bag".into());
     bag.with_file_name(format!("{name}_reindexed"))
@@ -62,11 +67,19 @@ fn default_output(bag: &Path) -> PathBuf {
 /// Rebuilds `bag` (see [`ReindexOptions`]).
 pub fn reindex(bag: impl AsRef<Path>, opts: &ReindexOptions) -> BagResult<ReindexReport> {
     let bag = bag.as_ref();
+    if opts.in_place && bag.is_file() {
+        return Err(BagError::Io {
+            path: bag.to_owned(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "--in-place replaces a bag directory; give --output DIR for a bare .mcap file",
+            ),
+        });
+    }
     let reader = BagReader::open_with(
         bag,
         OpenOptions {
             allow_unindexed: true,
-            allow_missing_metadata: true,
         },
     )?;
     let name = bag
@@ -105,6 +118,7 @@ pub fn reindex(bag: impl AsRef<Path>, opts: &ReindexOptions) -> BagResult<Reinde
             .as_ref()
             .map(|m| m.ros_distro.clone())
             .unwrap_or_else(|| "jazzy".into()),
+        relative_topic_names: true,
         ..WriterOptions::default()
     };
     let mut writer = BagWriter::create(&out_dir, wopts)?;

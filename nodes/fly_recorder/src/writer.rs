@@ -76,6 +76,8 @@ pub struct WriterOptions {
     pub ros_distro: String,
     /// Fault injection for tests: fail like a full disk once the bag holds this many bytes.
     pub io_byte_limit: Option<u64>,
+    /// Accept relative topic names (`reindex` keeps a rosbag2 bag's names as they are).
+    pub relative_topic_names: bool,
 }
 
 impl Default for WriterOptions {
@@ -92,6 +94,7 @@ impl Default for WriterOptions {
             custom_data: BTreeMap::new(),
             ros_distro: "jazzy".into(),
             io_byte_limit: None,
+            relative_topic_names: false,
         }
     }
 }
@@ -363,7 +366,9 @@ impl BagWriter {
                 reason: "added twice".into(),
             });
         }
-        if !spec.name.starts_with('/') {
+        let allowed =
+            spec.name.starts_with('/') || (self.opts.relative_topic_names && !spec.name.is_empty());
+        if !allowed {
             return Err(BagError::Topic {
                 topic: spec.name,
                 reason: "topic names in a bag must be absolute (start with '/')".into(),

@@ -478,15 +478,21 @@ fn foreign_bags_are_named_as_such() {
     std::fs::write(dir.join("f1_0.mcap"), b"hello, this is not a bag").unwrap();
     let e = BagReader::open(&dir).err().unwrap();
     assert!(e.to_string().contains("not a rosbag2 MCAP file"), "{e}");
-    // Missing metadata.yaml: error says so and how to rebuild; reindex rebuilds it.
+    // Missing metadata.yaml: the .mcap files open alone (as rosbag2's MCAP plugin opens them);
+    // no .mcap file either: the error says so; reindex rebuilds metadata.yaml.
     let dir = tmp.path().join("f2");
     write_sample(&dir, 5, WriterOptions::default())
         .finish()
         .unwrap();
     std::fs::remove_file(dir.join("metadata.yaml")).unwrap();
-    let e = BagReader::open(&dir).err().unwrap();
+    let r = BagReader::open(&dir).unwrap();
+    assert!(r.metadata().is_none());
+    assert_eq!(r.message_count(), 10);
+    let empty = tmp.path().join("f2_empty");
+    std::fs::create_dir(&empty).unwrap();
+    let e = BagReader::open(&empty).err().unwrap();
     assert!(
-        e.to_string().contains("has no metadata.yaml") && e.to_string().contains("1 .mcap"),
+        e.to_string().contains("has no metadata.yaml") && e.to_string().contains("0 .mcap"),
         "{e}"
     );
     let report = reindex(&dir, &ReindexOptions::default()).unwrap();
