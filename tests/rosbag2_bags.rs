@@ -1,0 +1,167 @@
+//! Bags nobody here wrote: rosbag2's own MCAP test bags, metadata versions 4 to 9
+//! (nodes/fly_recorder/tests/fixtures/rosbag2/README.md), open in `flystand bag info` and
+//! `bag reindex` with the topics, types and counts the independent readers (`rosbags`, `mcap`)
+//! report; so do their `.mcap` files without metadata.yaml, as a directory or a bare file.
+//! No DDS: nothing is started.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+mod harness;
+
+const FIXTURES: [&str; 6] = [
+    "v4_talker",
+    "v5_convert_a",
+    "v6_test_bag_for_seek",
+    "v7_cdr_test",
+    "v8_bag_with_topics_and_service_events",
+    "v9_cdr_test",
+];
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("nodes/fly_recorder/tests/fixtures/rosbag2")
+        .join(name)
+}
+
+/// Runs `flystand ARGS`, asserting success; returns stdout.
+fn flystand(args: &[&std::ffi::OsStr]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_flystand"))
+        .args(args)
+        .output()
+        .expect("run flystand");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "flystand {args:?} failed:\n{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+/// topic -> (type, count) from `flystand bag info BAG`.
+fn info_topics(bag: &Path) -> BTreeMap<String, (String, u64)> {
+    let text = flystand(&["bag".as_ref(), "info".as_ref(), bag.as_os_str()]);
+    let field = |part: &str, key: &str| {
+        part.trim()
+            .strip_prefix(key)
+            .unwrap_or_else(|| panic!("{key} in {part:?}"))
+            .trim()
+            .to_string()
+    };
+    text.lines()
+        .filter_map(|l| l.split_once("Topic: ").map(|(_, rest)| rest))
+        .map(|rest| {
+            let parts: Vec<&str> = rest.split('|').collect();
+            let count = field(parts[2], "Count:").parse().unwrap();
+            (
+                parts[0].trim().to_string(),
+                (field(parts[1], "Type:"), count),
+            )
+        })
+        .collect()
+}
+
+/// topic -> (type, count) for each bag, from tests/python/rosbag2_topics.py; asserts that
+/// rosbags (metadata.yaml) and mcap (the files' messages) agree.
+fn python_topics(bags: &[PathBuf]) -> Vec<BTreeMap<String, (String, u64)>> {
+    let out = Command::new(harness::python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/rosbag2_topics.py"))
+        .args(bags)
+        .output()
+        .expect("run rosbag2_topics.py");
+    assert!(
+        out.status.success(),
+        "rosbag2_topics.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    bags.iter()
+        .map(|b| {
+            let bag = &v[b.to_str().unwrap()];
+            let topics: BTreeMap<String, (String, u64)> = bag["topics"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(name, t)| {
+                    let ty = t["type"].as_str().unwrap().to_string();
+                    let n = t["count"].as_u64().unwrap();
+                    assert_eq!(
+                        (
+                            t["mcap_type"].as_str().unwrap(),
+                            t["mcap_count"].as_u64().unwrap()
+                        ),
+                        (ty.as_str(), n),
+                        "{}: rosbags and mcap disagree on {name}",
+                        b.display()
+                    );
+                    (name.clone(), (ty, n))
+                })
+                .collect();
+            let total: u64 = topics.values().map(|t| t.1).sum();
+            assert_eq!(
+                bag["message_count"].as_u64(),
+                Some(total),
+                "{}",
+                b.display()
+            );
+            topics
+        })
+        .collect()
+}
+
+#[test]
+fn rosbag2_test_bags_of_every_version_open_as_the_independent_readers_see_them() {
+    let bags: Vec<PathBuf> = FIXTURES.iter().map(|f| fixture(f)).collect();
+    let expected = python_topics(&bags);
+    let tmp = tempfile::tempdir().unwrap();
+    for (bag, want) in bags.iter().zip(&expected) {
+        assert!(!want.is_empty(), "{}", bag.display());
+        assert_eq!(&info_topics(bag), want, "bag info {}", bag.display());
+        // reindex rebuilds it (version 9) with the same topics, readable by the others too.
+        let out = tmp.path().join(bag.file_name().unwrap());
+        flystand(&[
+            "bag".as_ref(),
+            "reindex".as_ref(),
+            bag.as_os_str(),
+            "-o".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert_eq!(&info_topics(&out), want, "reindexed {}", bag.display());
+        assert_eq!(
+            &python_topics(&[out])[0],
+            want,
+            "reindexed {}",
+            bag.display()
+        );
+    }
+}
+
+#[test]
+fn mcap_files_without_metadata_open_as_a_directory_or_a_bare_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    for name in ["v4_talker", "v8_bag_with_topics_and_service_events"] {
+        let bag = fixture(name);
+        let want = python_topics(std::slice::from_ref(&bag)).remove(0);
+        let dir = tmp.path().join(name);
+        std::fs::create_dir(&dir).unwrap();
+        for e in std::fs::read_dir(&bag).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "mcap") {
+                std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
+                assert_eq!(info_topics(&p), want, "bare {}", p.display());
+            }
+        }
+        assert_eq!(info_topics(&dir), want, "no metadata.yaml: {name}");
+        let out = tmp.path().join(format!("{name}_rebuilt"));
+        flystand(&[
+            "bag".as_ref(),
+            "reindex".as_ref(),
+            dir.as_os_str(),
+            "-o".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert_eq!(python_topics(&[out]).remove(0), want, "reindexed {name}");
+    }
+}
