@@ -14,6 +14,7 @@ pub mod params;
 pub mod range;
 pub mod reach;
 pub mod reproduce;
+pub mod rng;
 pub mod steady;
 
 pub use dynamics::{

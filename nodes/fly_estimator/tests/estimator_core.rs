@@ -5,7 +5,7 @@
 use fly_estimator::core::{
     Config, DriveCommands, Estimator, InputError, StrokeEstimate, TorqueSample, WingSample,
 };
-use fly_torque_sensor::core::NormalRng;
+use fly_model::rng::NormalRng;
 use std::f64::consts::TAU;
 
 const FS: f64 = 2000.0;

@@ -1,5 +1,5 @@
-//! Investigation runs of the pure stand chain (tests/support/stand_sim.rs).
-#[path = "../tests/support/stand_sim.rs"]
+//! Investigation runs of the pure stand chain (tests/stand_sim/mod.rs).
+#[path = "../tests/stand_sim/mod.rs"]
 mod stand_sim;
 use stand_sim::*;
 

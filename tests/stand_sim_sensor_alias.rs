@@ -5,10 +5,10 @@
 //! the sample grid falls on the strokes, so the grid is moved over one half sample period (the
 //! pattern's period). Figures quoted in docs/nodes.md.
 
-mod support;
+mod stand_sim;
 
 use fly_torque_sensor::core::{Config, Sensor};
-use support::stand_sim::{point, StandSim};
+use stand_sim::{point, StandSim};
 
 /// Mean and standard deviation over 60 settled strokes of the pitch torque [N m], noise off,
 /// the sensor's grid moved by `shift_s`.

@@ -4,11 +4,11 @@
 //! tracks torque steps better than the prior: as a feedforward alone by a wide margin (all
 //! strokes and settled), in closed loop slightly over all strokes (the PI corrects the prior).
 
-mod support;
+mod stand_sim;
 
 use fly_controller::core::{Config, Controller, Mode, Setpoint};
 use fly_controller::torque_map::{Curve, Differential, ModelGrid, TorqueMap};
-use support::stand_sim::{point, StandSim, STEPS};
+use stand_sim::{point, StandSim, STEPS};
 
 const HOLD: usize = 60;
 const SETTLED: usize = 20;

@@ -4,13 +4,13 @@
 //! Regression: with the estimator's former `frequency_min_hz` of 5 Hz no 1 Hz cycle was ever
 //! closed, and the experiment measured strokes of the 140 -> 1 Hz ramp instead (+7.4 deg).
 
-mod support;
+mod stand_sim;
 
-use support::stand_sim::{point, StandSim};
+use stand_sim::{point, StandSim};
 
 /// `fly_estimator`'s parameter `name` in config/stand.yaml.
 fn estimator_param(name: &str) -> f64 {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/stand.yaml");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/stand.yaml");
     let text = std::fs::read_to_string(path).expect("config/stand.yaml");
     let doc: serde_yaml::Value = serde_yaml::from_str(&text).expect("stand.yaml is YAML");
     doc["fly_estimator"]["ros__parameters"][name]

@@ -3,11 +3,11 @@
 //! feedback integrates strokes that ran before the step's command reached the drive and
 //! overshoots; waiting for a stroke that ran under a command sent after the step does not.
 
-mod support;
+mod stand_sim;
 
 use fly_controller::core::{Config, Controller, Setpoint};
 use fly_controller::torque_map::{ModelGrid, TorqueMap};
-use support::stand_sim::{Backlog, StandSim, STEPS};
+use stand_sim::{Backlog, StandSim, STEPS};
 
 const HOLD: usize = 60;
 
