@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DriveCommand.msg"
   "msg/DriveState.msg"
   "msg/ExperimentEvent.msg"
+  "msg/StandProgress.msg"
   "msg/StrokeEstimate.msg"
   "msg/TorqueSensorStatus.msg"
   "msg/WingForce.msg"

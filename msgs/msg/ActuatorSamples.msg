@@ -12,6 +12,10 @@ uint64 first_index
 # recording applies the recorded commands up to that one before this block.
 uint64 commands_received
 builtin_interfaces/Time last_command_stamp
+# Commands applied within this block, in order: the header stamp of each and the offset of the
+# sample it took effect at (lockstep: the first sample at or after stamp + the loop delay).
+builtin_interfaces/Time[] applied_command_stamps
+uint32[] applied_at
 # Power actuator commanded unloaded displacement [m], one per sample.
 float64[] delta1_m
 # Left control actuator displacement [m], one per sample.

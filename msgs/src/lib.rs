@@ -219,6 +219,47 @@ pub mod fixed_array {
     }
 }
 
+/// Stand time on the wire (docs/stand-time.md). Inside the cores stand time is seconds since the
+/// drive's first sample; every stamp on the wire is that plus [`stand_time::EPOCH_NS`], so tools
+/// show ordinary dates and every run of a plan carries the same stamps.
+pub mod stand_time {
+    use crate::builtin_interfaces::Time;
+
+    /// The stand's time origin, 2000-01-01T00:00:00Z, in ns since the Unix epoch: the stamp of
+    /// the drive's first sample in every run (fixed, so two runs of a plan stamp alike).
+    pub const EPOCH_NS: i64 = 946_684_800_000_000_000;
+
+    /// The stamp of drive sample `index` at `rate_hz` (exact to the ns for integer ns periods).
+    pub fn of_sample(index: u64, rate_hz: f64) -> Time {
+        Time::from_nanos(EPOCH_NS + ns_of_sample(index, rate_hz))
+    }
+
+    /// Nanoseconds of stand time at drive sample `index` (since the first sample).
+    pub fn ns_of_sample(index: u64, rate_hz: f64) -> i64 {
+        let period_ns = 1e9 / rate_hz;
+        if period_ns.fract() == 0.0 {
+            index as i64 * period_ns as i64
+        } else {
+            (index as f64 * period_ns).round() as i64
+        }
+    }
+
+    /// The stamp of `s` seconds of stand time.
+    pub fn stamp(s: f64) -> Time {
+        Time::from_nanos(EPOCH_NS + (s * 1e9).round() as i64)
+    }
+
+    /// Seconds of stand time of a stamp (negative before the stand started).
+    pub fn seconds(t: &Time) -> f64 {
+        (t.to_nanos() - EPOCH_NS) as f64 * 1e-9
+    }
+
+    /// Nanoseconds of stand time of a stamp.
+    pub fn nanos(t: &Time) -> i64 {
+        t.to_nanos() - EPOCH_NS
+    }
+}
+
 /// Time helpers for `builtin_interfaces/msg/Time`.
 impl builtin_interfaces::Time {
     /// From nanoseconds since the epoch (or since the stand started); negative values allowed.

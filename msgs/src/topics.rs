@@ -416,7 +416,7 @@ pub const TORQUE_SENSOR_TARE: Topic = Topic {
 pub const STROKE: Topic = Topic {
     name: "stroke",
     type_name: "fly_msgs/msg/StrokeEstimate",
-    qos: Qos::reliable(100),
+    qos: Qos::latched(100),
     rate: Rate::PerStroke,
     rate_text: "once per stroke (~80 Hz)",
     publishers: &["fly_estimator"],
@@ -464,6 +464,20 @@ pub const EXPERIMENT_EVENT: Topic = Topic {
     purpose: "Experiment plan marks: plan and point start, settled, end, abort.",
 };
 
+/// `stand/progress`: lockstep progress of every node in stand time (docs/stand-time.md).
+pub const STAND_PROGRESS: Topic = Topic {
+    name: "stand/progress",
+    type_name: "fly_msgs/msg/StandProgress",
+    // Transient-local: a node that joins (or restarts) learns every live node's last progress.
+    qos: Qos::latched(1),
+    rate: Rate::Hz(100.0),
+    rate_text: "per drive block, per node (lockstep)",
+    publishers: &["every lockstep node", EXPERIMENT],
+    subscribers: &["every lockstep node", EXPERIMENT],
+    units: "s",
+    purpose: "Lockstep: how far in stand time each node has taken its inputs and published its outputs; fly_drive generates no sample past what they allow.",
+};
+
 /// `/clock`: simulated stand time.
 pub const CLOCK: Topic = Topic {
     name: "/clock",
@@ -504,7 +518,7 @@ pub const ROSOUT: Topic = Topic {
 };
 
 /// Every topic, in table order.
-pub const ALL: [&Topic; 16] = [
+pub const ALL: [&Topic; 17] = [
     &DRIVE_COMMAND,
     &ACTUATOR_SETPOINT,
     &DRIVE_SAMPLES,
@@ -518,6 +532,7 @@ pub const ALL: [&Topic; 16] = [
     &TORQUE_SETPOINT,
     &CONTROLLER_STATUS,
     &EXPERIMENT_EVENT,
+    &STAND_PROGRESS,
     &CLOCK,
     &DIAGNOSTICS,
     &ROSOUT,

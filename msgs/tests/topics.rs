@@ -27,7 +27,7 @@ fn every_topic_type_is_registered_and_names_are_unique() {
             t.name
         );
     }
-    assert_eq!(names.len(), 16);
+    assert_eq!(names.len(), 17);
 }
 
 #[test]
@@ -74,9 +74,15 @@ fn lookup_accepts_table_and_resolved_names_and_lists_valid_ones() {
 #[test]
 fn qos_follows_the_design() {
     // Echo-able topics: reliable volatile keep-last.
-    for t in [&topics::WING_ANGLE, &topics::BODY_TORQUE, &topics::STROKE] {
+    for t in [&topics::WING_ANGLE, &topics::BODY_TORQUE] {
         assert_eq!(t.qos.reliability, Reliability::Reliable);
         assert_eq!(t.qos.durability, Durability::Volatile);
+    }
+    // A restarted controller gets the strokes it must answer; a joining node every node's
+    // last progress (docs/stand-time.md).
+    for t in [&topics::STROKE, &topics::STAND_PROGRESS] {
+        assert_eq!(t.qos.reliability, Reliability::Reliable);
+        assert_eq!(t.qos.durability, Durability::TransientLocal);
     }
     assert_eq!(topics::DRIVE_SAMPLES.qos.depth(), 200);
     assert_eq!(topics::CLOCK.qos.reliability, Reliability::BestEffort);
@@ -148,7 +154,7 @@ fn offered_qos_yaml_parses_as_yaml_with_the_same_values() {
 #[test]
 fn markdown_table_has_a_row_per_topic() {
     let t = topics::markdown_table();
-    assert_eq!(t.lines().count(), 2 + 16);
+    assert_eq!(t.lines().count(), 2 + 17);
     assert!(t.contains("| `/fly/wing_angle` | `sensor_msgs/msg/JointState` | reliable, volatile, keep-last 200 | 2 kHz | fly_plant |"), "{t}");
     assert!(
         t.contains("| `/clock` | `rosgraph_msgs/msg/Clock` | best-effort, volatile, keep-last 1 |"),

@@ -5,6 +5,7 @@ pub mod args;
 pub mod clock;
 pub mod dds_health;
 pub mod diagnostics;
+pub mod lockstep;
 pub mod logging;
 pub mod names;
 pub mod node;

@@ -49,6 +49,7 @@ fn block(k: u64) -> ActuatorSamples {
         delta1_m: d1,
         delta2_m: vec![50e-6; 100],
         delta3_m: vec![-50e-6; 100],
+        ..Default::default()
     }
 }
 

@@ -1,0 +1,496 @@
+//! Lockstep: one stand time for every node (docs/stand-time.md).
+//!
+//! Every node publishes its [`Progress`] on `stand/progress` (fly_msgs/StandProgress): how far in
+//! stand time it has taken its inputs, and the stamp of the last message it published on each
+//! of its topics. A reader trusts a progress only once it holds those messages ([`Tracker`]),
+//! because DDS orders messages per writer, not across topics. Each node then takes its inputs in
+//! stamp order up to the slowest of its producers ([`Inbox`]), so what it computes is a function
+//! of its input streams, never of their arrival times. fly_drive generates no sample past what
+//! the nodes allow ([`Tracker::horizon_ns`]).
+//!
+//! [`Tracker`] and [`Inbox`] are pure (no DDS, clock or threads); [`source_of`], [`to_msg`] and
+//! [`from_msg`] are the wire glue.
+
+use std::collections::{BTreeMap, HashMap};
+
+use fly_msgs::{builtin_interfaces::Time, fly::StandProgress, std_msgs::Header};
+
+/// A message's sender: its writer's GUID prefix (one per participant, i.e. per node process).
+pub type Source = [u8; 12];
+
+/// The sender of a received message.
+pub fn source_of(info: &ros2_client::MessageInfo) -> Source {
+    let mut s = [0u8; 12];
+    s.copy_from_slice(&info.publisher_gid().as_bytes()[..12]);
+    s
+}
+
+/// One node's progress (the content of a `StandProgress`), times in ns of stand time.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Progress {
+    /// The node's name.
+    pub node: String,
+    /// Inputs taken and outputs published up to here [ns].
+    pub stamp_ns: i64,
+    /// How far the node lets the drive go on its own account; 0: no limit of its own [ns].
+    pub horizon_ns: i64,
+    /// Per output topic (resolved name): the stamp of the last message published on it [ns].
+    pub last_stamps: Vec<(String, i64)>,
+    /// Inputs taken from outside the lockstep so far.
+    pub injected: u64,
+}
+
+impl Progress {
+    /// Whether the node publishes on `topic`.
+    pub fn publishes(&self, topic: &str) -> bool {
+        self.last_stamps.iter().any(|(t, _)| t == topic)
+    }
+}
+
+/// The message for `p`.
+pub fn to_msg(p: &Progress) -> StandProgress {
+    StandProgress {
+        header: Header {
+            stamp: Time::from_nanos(p.stamp_ns),
+            frame_id: String::new(),
+        },
+        node: p.node.clone(),
+        horizon: Time::from_nanos(p.horizon_ns),
+        topics: p.last_stamps.iter().map(|(t, _)| t.clone()).collect(),
+        last_stamps: p
+            .last_stamps
+            .iter()
+            .map(|(_, s)| Time::from_nanos(*s))
+            .collect(),
+        injected: p.injected,
+    }
+}
+
+/// The progress a message carries; `None` when its two lists differ in length.
+pub fn from_msg(m: &StandProgress) -> Option<Progress> {
+    if m.topics.len() != m.last_stamps.len() {
+        return None;
+    }
+    Some(Progress {
+        node: m.node.clone(),
+        stamp_ns: m.header.stamp.to_nanos(),
+        horizon_ns: m.horizon.to_nanos(),
+        last_stamps: m
+            .topics
+            .iter()
+            .cloned()
+            .zip(m.last_stamps.iter().map(|t| t.to_nanos()))
+            .collect(),
+        injected: m.injected,
+    })
+}
+
+#[derive(Debug, Default)]
+struct Producer {
+    /// Latest stamp received from this source per topic [ns].
+    seen: HashMap<String, i64>,
+    /// Progress received but not yet confirmed by the data it names, oldest first.
+    pending: Vec<Progress>,
+    /// The latest confirmed progress.
+    confirmed: Option<Progress>,
+    /// Announced a progress at all (so it is a lockstep node).
+    announced: Option<String>,
+}
+
+impl Producer {
+    fn settle(&mut self) {
+        let seen = &self.seen;
+        let ok = |p: &Progress| {
+            p.last_stamps
+                .iter()
+                .all(|(t, s)| *s <= 0 || seen.get(t).is_some_and(|got| got >= s))
+        };
+        // Progress is monotone per node: the newest confirmed one wins.
+        if let Some(i) = self.pending.iter().rposition(ok) {
+            let p = self.pending.drain(..=i).last();
+            self.confirmed = p;
+        }
+    }
+}
+
+/// What a node knows of the others' progress (pure).
+#[derive(Debug, Default)]
+pub struct Tracker {
+    producers: HashMap<Source, Producer>,
+    /// The live source of each node name (a restarted node supersedes its predecessor).
+    by_name: BTreeMap<String, Source>,
+}
+
+impl Tracker {
+    /// Knows nothing yet.
+    pub fn new() -> Tracker {
+        Tracker::default()
+    }
+
+    /// A data message stamped `stamp_ns` arrived on `topic` from `source`.
+    pub fn data(&mut self, source: Source, topic: &str, stamp_ns: i64) {
+        let p = self.producers.entry(source).or_default();
+        let e = p.seen.entry(topic.to_string()).or_insert(stamp_ns);
+        *e = (*e).max(stamp_ns);
+        p.settle();
+    }
+
+    /// A progress message arrived from `source`.
+    pub fn progress(&mut self, source: Source, p: Progress) {
+        if let Some(old) = self.by_name.insert(p.node.clone(), source) {
+            if old != source {
+                self.producers.remove(&old);
+            }
+        }
+        let e = self.producers.entry(source).or_default();
+        e.announced = Some(p.node.clone());
+        e.pending.push(p);
+        e.settle();
+    }
+
+    /// Whether `source` is a lockstep node (it announced a progress); false for an operator's
+    /// tool or a node not heard of yet.
+    pub fn is_lockstep(&self, source: &Source) -> bool {
+        self.producers
+            .get(source)
+            .is_some_and(|p| p.announced.is_some())
+    }
+
+    /// Whether every one of `nodes` has announced itself.
+    pub fn knows_all<'a>(&self, nodes: impl IntoIterator<Item = &'a str>) -> bool {
+        nodes.into_iter().all(|n| self.by_name.contains_key(n))
+    }
+
+    /// The names in `nodes` not heard of yet.
+    pub fn missing<'a>(&self, nodes: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+        nodes
+            .into_iter()
+            .filter(|n| !self.by_name.contains_key(*n))
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// The confirmed progress of the live node `name`.
+    pub fn confirmed(&self, name: &str) -> Option<&Progress> {
+        let s = self.by_name.get(name)?;
+        self.producers.get(s)?.confirmed.as_ref()
+    }
+
+    /// The latest progress received from `name`, confirmed or not.
+    pub fn latest(&self, name: &str) -> Option<&Progress> {
+        let p = self.producers.get(self.by_name.get(name)?)?;
+        p.pending.last().or(p.confirmed.as_ref())
+    }
+
+    /// The live lockstep nodes and their confirmed progress (None before it is confirmed).
+    pub fn nodes(&self) -> impl Iterator<Item = (&str, Option<&Progress>)> {
+        self.by_name.iter().map(|(n, s)| {
+            (
+                n.as_str(),
+                self.producers.get(s).and_then(|p| p.confirmed.as_ref()),
+            )
+        })
+    }
+
+    /// Up to where every live lockstep publisher of `topic` is known to have published on it
+    /// [ns]: the minimum, over them, of their confirmed progress and the last stamp received on
+    /// the topic. `None` when no live lockstep node publishes it; `Some(i64::MIN)` while one is
+    /// not confirmed yet.
+    pub fn watermark_ns(&self, topic: &str) -> Option<i64> {
+        let mut w: Option<i64> = None;
+        for s in self.by_name.values() {
+            let Some(p) = self.producers.get(s) else {
+                continue;
+            };
+            let publishes = p.confirmed.as_ref().is_some_and(|c| c.publishes(topic))
+                || p.pending.iter().any(|c| c.publishes(topic));
+            if !publishes {
+                continue;
+            }
+            let at = p
+                .confirmed
+                .as_ref()
+                .map_or(i64::MIN, |c| c.stamp_ns)
+                .max(p.seen.get(topic).copied().unwrap_or(i64::MIN));
+            w = Some(w.map_or(at, |x| x.min(at)));
+        }
+        w
+    }
+
+    /// The stand time fly_drive may generate up to [ns]: the minimum over every live node but
+    /// `me` of its horizon, or its progress plus `loop_delay_ns` when it publishes
+    /// `command_topic`, or plus `window_ns` otherwise. `None` when there is no other node; a node
+    /// not confirmed yet allows nothing (`i64::MIN`).
+    pub fn horizon_ns(
+        &self,
+        me: &str,
+        command_topic: &str,
+        loop_delay_ns: i64,
+        window_ns: i64,
+    ) -> Option<i64> {
+        let mut h: Option<i64> = None;
+        for (name, p) in self.nodes() {
+            if name == me {
+                continue;
+            }
+            let allowed = match p {
+                None => i64::MIN,
+                Some(p) if p.horizon_ns > 0 => p.horizon_ns,
+                Some(p) if p.publishes(command_topic) => p.stamp_ns.saturating_add(loop_delay_ns),
+                Some(p) => p.stamp_ns.saturating_add(window_ns),
+            };
+            h = Some(h.map_or(allowed, |x| x.min(allowed)));
+        }
+        h
+    }
+}
+
+/// Inputs of a node, taken in stamp order (pure). Ties go by input index, then arrival.
+#[derive(Debug)]
+pub struct Inbox<M> {
+    items: BTreeMap<(i64, u8, u64), M>,
+    seq: u64,
+}
+
+impl<M> Default for Inbox<M> {
+    fn default() -> Self {
+        Inbox {
+            items: BTreeMap::new(),
+            seq: 0,
+        }
+    }
+}
+
+impl<M> Inbox<M> {
+    /// Empty.
+    pub fn new() -> Inbox<M> {
+        Inbox::default()
+    }
+
+    /// Holds `m`, stamped `stamp_ns`, from input number `input`.
+    pub fn push(&mut self, stamp_ns: i64, input: u8, m: M) {
+        self.seq += 1;
+        self.items.insert((stamp_ns, input, self.seq), m);
+    }
+
+    /// The oldest held message stamped at or before `limit_ns`, with its stamp.
+    pub fn pop_until(&mut self, limit_ns: i64) -> Option<(i64, M)> {
+        let (&(s, _, _), _) = self.items.first_key_value()?;
+        if s > limit_ns {
+            return None;
+        }
+        self.items.pop_first().map(|((s, _, _), m)| (s, m))
+    }
+
+    /// Messages held.
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Nothing held.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// Stamp of the oldest held message.
+    pub fn oldest_ns(&self) -> Option<i64> {
+        self.items.first_key_value().map(|(k, _)| k.0)
+    }
+}
+
+/// The stand time up to which a node may take its inputs: the minimum of the watermarks of its
+/// `inputs` that some lockstep node publishes ([`Tracker::watermark_ns`]); `None` when none
+/// does (then it takes them as they come).
+pub fn input_limit_ns<'a>(t: &Tracker, inputs: impl IntoIterator<Item = &'a str>) -> Option<i64> {
+    inputs
+        .into_iter()
+        .filter_map(|topic| t.watermark_ns(topic))
+        .min()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A: Source = [1; 12];
+    const B: Source = [2; 12];
+
+    fn prog(node: &str, stamp: i64, topics: &[(&str, i64)]) -> Progress {
+        Progress {
+            node: node.into(),
+            stamp_ns: stamp,
+            last_stamps: topics.iter().map(|(t, s)| (t.to_string(), *s)).collect(),
+            ..Progress::default()
+        }
+    }
+
+    #[test]
+    fn a_progress_counts_only_once_the_data_it_names_has_arrived() {
+        let mut t = Tracker::new();
+        t.progress(A, prog("est", 100, &[("/fly/stroke", 90)]));
+        assert_eq!(t.confirmed("est"), None);
+        assert_eq!(t.watermark_ns("/fly/stroke"), Some(i64::MIN));
+        t.data(A, "/fly/stroke", 90);
+        assert_eq!(t.confirmed("est").map(|p| p.stamp_ns), Some(100));
+        assert_eq!(t.watermark_ns("/fly/stroke"), Some(100));
+        // A later progress naming nothing new confirms at once.
+        t.progress(A, prog("est", 150, &[("/fly/stroke", 90)]));
+        assert_eq!(t.watermark_ns("/fly/stroke"), Some(150));
+        // Data alone moves the watermark of its topic (messages arrive in order per writer).
+        t.data(A, "/fly/stroke", 170);
+        assert_eq!(t.watermark_ns("/fly/stroke"), Some(170));
+        assert_eq!(t.watermark_ns("/fly/other"), None);
+    }
+
+    #[test]
+    fn a_restarted_node_supersedes_its_predecessor() {
+        let mut t = Tracker::new();
+        t.progress(A, prog("ctl", 100, &[("/fly/drive/command", 0)]));
+        t.progress(B, prog("ctl", 40, &[("/fly/drive/command", 0)]));
+        assert_eq!(t.confirmed("ctl").map(|p| p.stamp_ns), Some(40));
+        assert!(!t.is_lockstep(&A));
+        assert!(t.is_lockstep(&B));
+    }
+
+    #[test]
+    fn the_drive_horizon_is_the_slowest_allowance() {
+        let mut t = Tracker::new();
+        assert_eq!(t.horizon_ns("drive", "/c", 20, 50), None);
+        t.progress(A, prog("ctl", 100, &[("/c", 0)]));
+        t.progress(B, prog("rec", 90, &[]));
+        assert_eq!(t.horizon_ns("drive", "/c", 20, 50), Some(120));
+        t.progress([3; 12], prog("drive", 0, &[]));
+        let mut hold = prog("exp", 10, &[]);
+        hold.horizon_ns = 105;
+        t.progress([4; 12], hold);
+        assert_eq!(t.horizon_ns("drive", "/c", 20, 50), Some(105));
+        t.progress([5; 12], prog("slow", 1, &[("/x", 5)]));
+        assert_eq!(t.horizon_ns("drive", "/c", 20, 50), Some(i64::MIN));
+    }
+
+    #[test]
+    fn the_inbox_releases_in_stamp_order_up_to_the_limit() {
+        let mut b = Inbox::new();
+        b.push(30, 0, "w30");
+        b.push(10, 1, "t10");
+        b.push(10, 0, "w10");
+        b.push(20, 1, "t20");
+        let mut got = Vec::new();
+        while let Some((_, m)) = b.pop_until(20) {
+            got.push(m);
+        }
+        assert_eq!(got, ["w10", "t10", "t20"]);
+        assert_eq!(b.oldest_ns(), Some(30));
+    }
+
+    #[test]
+    fn messages_round_trip() {
+        let mut p = prog("n", 5, &[("/a", 3), ("/b", 0)]);
+        p.horizon_ns = 9;
+        p.injected = 2;
+        assert_eq!(from_msg(&to_msg(&p)), Some(p));
+    }
+}
+
+/// `lockstep_wait_for`: the nodes whose progress a node waits for before it takes any input.
+pub const WAIT_FOR: &str = "lockstep_wait_for";
+
+/// The `lockstep_wait_for` declaration, with the node's own default (comma-separated names).
+pub fn wait_for_spec(default: &str) -> crate::ParamSpec {
+    crate::ParamSpec::string(WAIT_FOR, default).describe(
+        "comma-separated nodes (and `experiment`) whose stand/progress this node waits for \
+         before it takes any input; their inputs are then taken in stand-time order",
+    )
+}
+
+/// The names in a `lockstep_wait_for` value.
+pub fn parse_names(s: &str) -> Vec<String> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|n| !n.is_empty())
+        .map(str::to_string)
+        .collect()
+}
+
+/// A node's link to `stand/progress`: its [`Tracker`] and its own progress publisher.
+pub struct Link {
+    /// What is known of the other nodes.
+    pub tracker: Tracker,
+    name: String,
+    sub: crate::Sub<StandProgress>,
+    publisher: crate::Pub<StandProgress>,
+    last: Option<Progress>,
+}
+
+impl Link {
+    /// Subscribes to and publishes on `stand/progress` as the node.
+    pub fn new(node: &mut crate::FlyNode) -> Result<Link, crate::NodeError> {
+        let name = node.name().to_string();
+        Ok(Link {
+            tracker: Tracker::new(),
+            sub: node.subscription(&fly_msgs::topics::STAND_PROGRESS)?,
+            publisher: node.publisher(&fly_msgs::topics::STAND_PROGRESS)?,
+            name,
+            last: None,
+        })
+    }
+
+    /// The next progress received from another node, already given to the tracker; `Ok(None)`
+    /// for one that is malformed or the node's own.
+    pub async fn recv(&mut self) -> Result<Option<(Source, Progress)>, crate::topic::ReceiveError> {
+        let (m, info) = self.sub.recv().await?;
+        let Some(p) = from_msg(&m) else {
+            return Ok(None);
+        };
+        if p.node == self.name && self.publisher_source().as_ref() == Some(&source_of(&info)) {
+            return Ok(None);
+        }
+        let s = source_of(&info);
+        self.tracker.progress(s, p.clone());
+        Ok(Some((s, p)))
+    }
+
+    /// Takes every progress already received without waiting; how many.
+    pub fn drain(&mut self) -> usize {
+        let mut n = 0;
+        while let Ok(Some((m, info))) = self.sub.try_recv() {
+            if let Some(p) = from_msg(&m) {
+                if p.node != self.name
+                    || self.publisher_source().as_ref() != Some(&source_of(&info))
+                {
+                    self.tracker.progress(source_of(&info), p);
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
+    fn publisher_source(&self) -> Option<Source> {
+        let g = self.publisher.inner().gid();
+        let mut s = [0u8; 12];
+        s.copy_from_slice(&g.as_bytes()[..12]);
+        Some(s)
+    }
+
+    /// Publishes the node's progress (`node` is filled in) unless it equals the last one.
+    pub fn publish(&mut self, mut p: Progress) -> Result<bool, crate::topic::PublishError> {
+        p.node.clone_from(&self.name);
+        if self.last.as_ref() == Some(&p) {
+            return Ok(false);
+        }
+        self.publisher.publish(to_msg(&p))?;
+        self.last = Some(p);
+        Ok(true)
+    }
+
+    /// The last progress published.
+    pub fn last(&self) -> Option<&Progress> {
+        self.last.as_ref()
+    }
+
+    /// The node's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
