@@ -1,5 +1,5 @@
 //! The flystand topic table: the single source of truth for names, types, QoS, rates, endpoints
-//! and units (design: briefs/topics.md). Pure data; the nodes turn [`Qos`] into DDS QoS.
+//! and units (README.md prints it, section "Topics"). Pure data; the nodes turn [`Qos`] into DDS QoS.
 //!
 //! Names without a leading `/` are relative: they resolve in the node's namespace (default
 //! [`DEFAULT_NAMESPACE`]), so `__ns:=/fly2` moves them. Names with `/` are absolute.

@@ -1,4 +1,4 @@
-//! The topic table: consistency with the registry and topics.md, lookup, rosbag2 QoS text.
+//! The topic table: consistency with the registry and the README copy, lookup, rosbag2 QoS text.
 
 use fly_msgs::geometry_msgs::WrenchStamped;
 use fly_msgs::sensor_msgs::JointState;

@@ -2,7 +2,7 @@
 
 use fly_msgs::{builtin_interfaces::Time, sensor_msgs::JointState, std_msgs::Header};
 
-/// Joint names of `/fly/wing_angle` (topics.md), in message order.
+/// Joint names of `/fly/wing_angle` (the topic table, `fly_msgs::topics`), in message order.
 pub const WING_JOINTS: [&str; 4] = [
     "left_stroke",
     "right_stroke",
