@@ -2,7 +2,9 @@
 //! bag into a temporary copy of the repository prints the replay of the new recording (all
 //! outputs reproduced), the replay of the current golden through the current cores (no change)
 //! and the message-by-message differences; `--dry-run` leaves the golden untouched, without it
-//! the golden is replaced by a bag that replays.
+//! the golden is replaced by a bag that replays. The scratch golden is another bag (so the
+//! replacement shows); the lockstep recording that replaces it holds exactly the committed
+//! golden's messages on every topic the stand computes.
 
 mod harness;
 
@@ -11,9 +13,9 @@ use std::time::Duration;
 
 use harness::{bin_path, repo_root, stand_set, Stand};
 
-/// A repository copy with what bless reads: the manifest, one golden bag, its plan, the stand's
-/// parameters.
-fn scratch_repo(dir: &Path, name: &str) -> PathBuf {
+/// A repository copy with what bless reads: the manifest, golden bag `name` holding the files of
+/// the committed `from`, its plan, the stand's parameters.
+fn scratch_repo(dir: &Path, name: &str, from: &str) -> PathBuf {
     let root = repo_root();
     let copy = |rel: &str| {
         let to = dir.join(rel);
@@ -23,12 +25,13 @@ fn scratch_repo(dir: &Path, name: &str) -> PathBuf {
     copy("bags/golden.yaml");
     copy("config/stand.yaml");
     copy(&format!("config/experiments/golden_{name}.yaml"));
-    let bag = format!("bags/{name}");
-    for e in std::fs::read_dir(root.join(&bag)).unwrap() {
-        let f = e.unwrap().file_name();
-        copy(&format!("{bag}/{}", f.to_string_lossy()));
+    let bag = dir.join(format!("bags/{name}"));
+    std::fs::create_dir_all(&bag).unwrap();
+    for e in std::fs::read_dir(root.join("bags").join(from)).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), bag.join(e.file_name())).unwrap();
     }
-    dir.join(bag)
+    bag
 }
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
@@ -71,7 +74,7 @@ fn bless_re_records_reports_and_replaces_only_without_dry_run() {
     stand_set::assert_experiment_nodes_built();
     let mut stand = Stand::new("golden_bless");
     let tmp = tempfile::tempdir().unwrap();
-    let golden = scratch_repo(tmp.path(), "nominal_80hz");
+    let golden = scratch_repo(tmp.path(), "nominal_80hz", "delta2_sweep");
     let before = files(&golden);
 
     let log = bless(&mut stand, "bless_dry", tmp.path(), &["--dry-run"]);
@@ -89,7 +92,7 @@ fn bless_re_records_reports_and_replaces_only_without_dry_run() {
         golden_part.contains("all outputs match"),
         "the committed golden no longer replays:\n{log}"
     );
-    // The message-by-message comparison names what differs (a new run's timing differs).
+    // The message-by-message comparison names what differs (another plan's bag).
     assert!(
         log.contains("message by message against the current golden:"),
         "{log}"
@@ -102,6 +105,38 @@ fn bless_re_records_reports_and_replaces_only_without_dry_run() {
     let after = files(&golden);
     assert_ne!(after, before, "the golden bag was not replaced");
     assert!(after.iter().any(|(n, _)| n == "metadata.yaml"), "{after:?}");
+
+    // Lockstep: the new recording is the committed golden, message for message, on every topic
+    // the stand computes (the wall-clock ones, /diagnostics and /rosout, aside).
+    let d = fly_recorder::bless::diff(&repo_root().join("bags/nominal_80hz"), &golden).unwrap();
+    for t in [
+        "drive/samples",
+        "drive/state",
+        "wing_angle",
+        "wing_forces",
+        "body_torque",
+        "torque_sensor/status",
+        "stroke",
+        "controller/status",
+        "drive/command",
+        "torque_setpoint",
+        "actuator_setpoint",
+        "experiment/event",
+    ] {
+        let t = format!("/fly/{t}");
+        let c = d
+            .topics
+            .get(&t)
+            .unwrap_or_else(|| panic!("{t} in neither bag"));
+        assert!(
+            c.differing == 0 && c.golden_count == c.recorded_count,
+            "{t}: golden {} recorded {}, {} differing; first: {:?}",
+            c.golden_count,
+            c.recorded_count,
+            c.differing,
+            c.first
+        );
+    }
 
     // The blessed bag replays.
     let root_s = tmp.path().display().to_string();

@@ -1,6 +1,7 @@
-//! Regression (issue #6, item 6a): every golden bag's recorded inputs replayed in process
-//! through the pure cores reproduce its recorded outputs bit for bit; a changed parameter is
-//! caught and named (topic, field, time, both values). No DDS.
+//! Regression: every golden bag (recorded in lockstep) replayed in process through the pure
+//! cores reproduces its recorded outputs bit for bit, message by message; a changed parameter
+//! is caught and named (topic, message index, stamp, first differing field, both values). No
+//! DDS.
 
 use std::path::Path;
 
@@ -15,11 +16,14 @@ fn replay(name: &str, overrides: &Overrides) -> Report {
     check_golden(root(), &m, name, overrides).unwrap_or_else(|e| panic!("replaying {name}: {e}"))
 }
 
-/// Every node's outputs are compared, and every recorded message found its replayed twin.
+/// Every node's outputs are compared, and every recorded message is its replayed twin.
 fn assert_reproduced(name: &str) {
     let r = replay(name, &Overrides::default());
     println!("{r}");
-    let ns = "/fly";
+    assert!(
+        r.joined_apart.is_empty(),
+        "{name}: not a lockstep recording:\n{r}"
+    );
     for topic in [
         "drive/samples",
         "drive/state",
@@ -30,15 +34,14 @@ fn assert_reproduced(name: &str) {
         "controller/status",
         "drive/command",
     ] {
-        let t = format!("{ns}/{topic}");
+        let t = format!("/fly/{topic}");
         let c = r
             .topic(&t)
             .unwrap_or_else(|| panic!("{name}: {t} not checked:\n{r}"));
         assert!(c.compared > 0, "{name}: nothing compared on {t}:\n{r}");
         assert_eq!(c.compared, c.recorded, "{name}: {t} not all compared:\n{r}");
-        assert!(c.passed(), "{name}: {t} differs:\n{r}");
         assert_eq!(c.identical, c.compared, "{name}: {t} not bit for bit:\n{r}");
-        assert_eq!(c.max_abs_diff, 0.0, "{name}: {t}:\n{r}");
+        assert!(c.passed(), "{name}: {t} differs:\n{r}");
     }
     assert!(r.passed(), "{r}");
 }
@@ -82,9 +85,9 @@ fn every_manifest_entry_has_its_plan_and_bag() {
 }
 
 /// A changed model parameter changes the plant's output: the mismatch names the topic, the
-/// field, the message time and both values.
+/// message index, its stamp, the field and both values.
 #[test]
-fn a_changed_plant_parameter_is_named_with_topic_field_time_and_values() {
+fn a_changed_plant_parameter_is_named_with_topic_index_stamp_field_and_values() {
     let o = Overrides {
         params: vec![("fly_plant".into(), "model.aero_a:=1.9".into())],
     };
@@ -93,15 +96,24 @@ fn a_changed_plant_parameter_is_named_with_topic_field_time_and_values() {
     let c = r.topic("/fly/wing_forces").expect("wing_forces checked");
     assert!(!c.passed() && c.mismatches > 0, "{r}");
     let d = c.first.as_ref().expect("first mismatch");
-    assert!(!d.field.is_empty() && d.field != "(message)", "{d:?}");
-    assert_ne!(d.golden, d.recorded, "{d:?}");
-    assert!(d.time_s > 0.0, "{d:?}");
+    assert!(!d.field.is_empty() && !d.field.starts_with('('), "{d:?}");
+    assert_ne!(d.recorded, d.replayed, "{d:?}");
+    // The stamp is the recorded message's, at its index.
+    let stamps: Vec<i64> = {
+        let rec = flystand::replay::Recording::open(&root().join("bags/nominal_80hz")).unwrap();
+        rec.topic("/fly/wing_forces")
+            .map(|m| flystand::replay::stamp_ns(&m.type_name, &m.data).unwrap())
+            .collect()
+    };
+    assert_eq!(stamps[d.index], d.stamp_ns, "{d:?}");
+    assert!(d.stand_s() >= 0.0, "{d:?}");
     let text = r.to_string();
     assert!(
         text.contains("/fly/wing_forces (fly_plant)")
+            && text.contains(&format!("first: message #{} stamped", d.index))
             && text.contains(&format!(
                 "field {}: recorded {} replayed {}",
-                d.field, d.golden, d.recorded
+                d.field, d.recorded, d.replayed
             )),
         "{text}"
     );
@@ -114,7 +126,7 @@ fn a_changed_plant_parameter_is_named_with_topic_field_time_and_values() {
 
 /// A changed controller gain changes the closed-loop status and commands.
 #[test]
-fn a_changed_controller_gain_is_named_with_topic_field_time_and_values() {
+fn a_changed_controller_gain_is_named_with_topic_field_and_values() {
     let o = Overrides {
         params: vec![("fly_controller".into(), "kp_yaw:=0.35".into())],
     };
@@ -128,11 +140,12 @@ fn a_changed_controller_gain_is_named_with_topic_field_time_and_values() {
             || d.field.starts_with("integral"),
         "{d:?}"
     );
-    assert_ne!(d.golden, d.recorded);
+    assert_ne!(d.recorded, d.replayed);
     assert!(
         !r.topic("/fly/drive/command").expect("commands").passed(),
         "{r}"
     );
-    // Open-loop parts and the other nodes are untouched by the gain.
+    // Open-loop parts and the other nodes are untouched by the gain (each node is replayed
+    // from its own recorded inputs).
     assert!(r.topic("/fly/wing_angle").expect("plant").passed(), "{r}");
 }

@@ -1,11 +1,14 @@
-//! Golden bags replayed over DDS (issue #6 item 6(b)): for each golden bag, the nodes downstream
-//! of the drive run as separate processes (plant, torque sensor, estimator, controller, with the
-//! parameters the recording used: bags/golden.yaml's parameter file and namespace), the recorder
-//! records their outputs, `flystand bag play` plays the bag's inputs into them (the drive's
-//! `drive/samples` and `drive/state` instead of a drive, and the experiment's tare, setpoints and
-//! actuator commands) once every played topic's readers are matched, and the new recording's
-//! outputs are compared with the golden bag's within the tolerances of bags/README.md ("DDS
-//! replay tolerances", [`TOLERANCES`] here). A failure names topic, field, time and both values.
+//! Golden bags (recorded in lockstep) replayed over DDS through the real nodes: the plant, the
+//! torque sensor, the estimator and the controller run as processes with the parameters the
+//! recording used (bags/golden.yaml's parameter file and namespace), `fly_recorder` records
+//! their outputs, and an in-process lockstep player ([`harness::replay::Player`]) stands in for
+//! fly_drive and the experiment: it plays the golden's `drive/samples`, `drive/state`, tare,
+//! `torque_setpoint` and `actuator_setpoint` with their nodes' `stand/progress`, and holds the
+//! stand where the recording held it (the tare; a controller restart, which it performs as the
+//! experiment runner does: the old controller stopped once it answered its last recorded stroke,
+//! the new one started with `lockstep_start_s` there). Every output is then compared with the
+//! golden's message by message with tolerance 0: no field is exempt, no message may be missing.
+//! A failure names the topic, the message index, its stamp, the field and both values.
 //!
 //! Run inside a private network namespace (scripts/test does):
 //! `unshare -n sh -c 'ip link set lo up && cargo test --offline --test golden_replay_dds'`.
@@ -15,176 +18,83 @@ mod harness;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use fly_recorder::BagReader;
-use flystand::replay::Manifest;
-use harness::replay::{compare, stamp_of, Tolerance, TopicCheck};
-use harness::stand_set::{self, listed_counts};
+use fly_msgs::fly::{
+    ControllerStatus, DriveCommand, StrokeEstimate, TorqueSensorStatus, WingForces,
+};
+use fly_msgs::geometry_msgs::WrenchStamped;
+use fly_msgs::sensor_msgs::JointState;
+use fly_msgs::{stand_time, RosMessage};
+use flystand::replay::{controller, Manifest, Recording};
+use harness::replay::{compare, line, played, stroke_stamps, Played, Player};
+use harness::stand_set;
 use harness::{bin_path, repo_root, wait_until, Stand};
 
-/// Inputs of the replayed nodes, played from the bag when it holds them.
-const INPUTS: [&str; 5] = [
-    "/fly/drive/samples",
-    "/fly/drive/state",
-    "/fly/torque_sensor/tare",
-    "/fly/torque_setpoint",
-    "/fly/actuator_setpoint",
+/// The compared outputs: (node, topic, type).
+const OUTPUTS: [(&str, &str, &str); 7] = [
+    ("fly_plant", "/fly/wing_angle", JointState::TYPE_NAME),
+    ("fly_plant", "/fly/wing_forces", WingForces::TYPE_NAME),
+    (
+        "fly_torque_sensor",
+        "/fly/body_torque",
+        WrenchStamped::TYPE_NAME,
+    ),
+    (
+        "fly_torque_sensor",
+        "/fly/torque_sensor/status",
+        TorqueSensorStatus::TYPE_NAME,
+    ),
+    ("fly_estimator", "/fly/stroke", StrokeEstimate::TYPE_NAME),
+    (
+        "fly_controller",
+        "/fly/controller/status",
+        ControllerStatus::TYPE_NAME,
+    ),
+    (
+        "fly_controller",
+        "/fly/drive/command",
+        DriveCommand::TYPE_NAME,
+    ),
 ];
 
-/// Readers each played topic needs before the first message: drive/samples feeds the plant and
-/// the estimator (`phase_from_drive`), every other input one node.
-const WAIT_FOR: [&str; 2] = ["1", "/fly/drive/samples=2"];
-
-/// The nodes started (the drive is replaced by the bag).
-const NODES: [&str; 4] = [
-    "fly_plant",
-    "fly_torque_sensor",
-    "fly_estimator",
-    "fly_controller",
-];
-
-/// (topic, writers, readers) the set must show in discovery before playing: every link between
-/// the nodes and from them to the recorder.
-const LINKS: [(&str, usize, usize); 5] = [
-    ("/fly/wing_angle", 1, 2),
-    ("/fly/wing_forces", 1, 2),
-    ("/fly/body_torque", 1, 2),
-    ("/fly/stroke", 1, 2),
-    ("/fly/controller/status", 1, 1),
-];
-
-/// A torque-sensor tare averages the `tare_samples` (100) raw readings after the tare message
-/// arrives; in a replay it arrives a few samples earlier or later in the wing_forces stream
-/// than in the recording (wall-clock arrival), so every reading after it is offset by the
-/// difference of two 100-sample means of the resting sensor's noise: for a shift of up to 5
-/// samples about 5 * 2 * 4 sigma / 100, plus one quantization step the offset can flip.
-/// Torque: sigma 10 nN m, step 4.5 nN m -> 1e-8 N m. Lift: sigma 0.5 uN, step 0.1 uN -> 3e-7 N.
-const TARE_TORQUE_NM: f64 = 1e-8;
-const TARE_LIFT_N: f64 = 3e-7;
-
-/// Nothing: an exact topic.
-const EXACT: Tolerance = Tolerance {
-    topic: "",
-    abs: 0.0,
-    rel: 0.0,
-    unpaired: 0,
-    skip: &[],
-    fields: &[],
-    racy: &[],
-    racy_fraction: 0.0,
-};
-
-/// The compared outputs and their tolerances; the reasons are in bags/README.md.
-pub const TOLERANCES: [Tolerance; 4] = [
-    // A pure function of the drive/samples stream and the plant's parameters: exact.
-    Tolerance {
-        topic: "/fly/wing_angle",
-        ..EXACT
-    },
-    Tolerance {
-        topic: "/fly/wing_forces",
-        ..EXACT
-    },
-    // The sensor model is a function of the wing_forces stream and its seed; the tare is not.
-    Tolerance {
-        topic: "/fly/body_torque",
-        fields: &[
-            ("wrench.force", TARE_LIFT_N),
-            ("wrench.torque", TARE_TORQUE_NM),
-        ],
-        ..EXACT
-    },
-    // Cycle means of body_torque (the tare offsets). The estimator waits for body_torque to
-    // cover a cycle only `torque_wait_s` (0.1 s) of stand time, measured on the wing stream:
-    // when the sensor process lags more (a loaded machine), the stroke goes out without its
-    // torque means, so these fields may differ in up to 10% of the strokes (measured: none on
-    // an idle machine, 6% with both cores busy). Every other field exact (the estimator waits
-    // for the drive stream to pass a cycle's end before taking its phase).
-    Tolerance {
-        topic: "/fly/stroke",
-        fields: &[
-            ("lift_n", TARE_LIFT_N),
-            ("torque_yaw_nm", TARE_TORQUE_NM),
-            ("torque_pitch_nm", TARE_TORQUE_NM),
-        ],
-        racy: &["lift_n", "torque_yaw_nm", "torque_pitch_nm"],
-        racy_fraction: 0.1,
-        ..EXACT
-    },
-];
-
-/// controller/status, compared for bags recorded with the controller in open loop only: in a
-/// closed-loop recording the experiment restarts the controller (open loop, then closed loop
-/// from a point the bag does not mark), so the PI state of a controller fed one pass of the
-/// bag differs. In open loop a status reports the last actuator_setpoint received before the
-/// stroke: one arriving during that stroke (wall-clock order of two processes) makes the
-/// command fields of that one status differ; its measured torques are those of the stroke
-/// (see there). Up to 20% of statuses may (both races together).
-pub const CONTROLLER_OPEN_LOOP: Tolerance = Tolerance {
-    topic: "/fly/controller/status",
-    // The measured torques are the strokes' cycle means (the tare offsets).
-    fields: &[
-        ("measured_yaw_nm", TARE_TORQUE_NM),
-        ("measured_pitch_nm", TARE_TORQUE_NM),
-    ],
-    racy: &["command_", "feedback_", "feedforward_", "measured_"],
-    racy_fraction: 0.2,
-    ..EXACT
-};
-
-/// Fields of `stroke` and `controller/status` that come from `body_torque`.
-const FROM_SENSOR: &[&str] = &[
-    "lift_n",
-    "torque_yaw_nm",
-    "torque_pitch_nm",
-    "measured_yaw_nm",
-    "measured_pitch_nm",
-];
-
-/// The tolerances of a bag whose controller ran in `mode`. With `sensor_late` (the recorded
-/// torque sensor joined the plant's stream after its start: discovery), the sensor's seeded
-/// noise sequence and dynamics started at a sample a replay cannot make it start at, so
-/// `body_torque` and the fields computed from it are not compared (said in the output).
-fn tolerances(mode: &str, sensor_late: bool) -> Vec<Tolerance> {
-    let mut v = TOLERANCES.to_vec();
-    if mode == "open_loop" {
-        v.push(CONTROLLER_OPEN_LOOP);
-    }
-    if sensor_late {
-        v.retain(|t| t.topic != "/fly/body_torque");
-        for t in &mut v {
-            if t.topic == "/fly/stroke" || t.topic == "/fly/controller/status" {
-                t.skip = FROM_SENSOR;
-            }
-        }
-    }
-    v
+/// The nodes the player, as the drive, waits for before a block: every node but the
+/// controller within `lockstep_window_s` of the block's end, the controller within
+/// `loop_delay_s` (fly_drive's parameters in the recording's parameter file).
+fn followers() -> Vec<(&'static str, i64)> {
+    let ns = |s: f64| (s * 1e9).round() as i64;
+    let window = ns(stand_set::file_param_f64(
+        "fly_drive",
+        "lockstep_window_s",
+        0.05,
+    ));
+    let delay = ns(stand_set::file_param_f64("fly_drive", "loop_delay_s", 0.02));
+    vec![
+        ("fly_plant", window),
+        ("fly_torque_sensor", window),
+        ("fly_estimator", window),
+        ("fly_recorder", window),
+        ("fly_controller", delay),
+    ]
 }
 
-/// How many wing_forces samples the recorded torque sensor missed at the start: those before
-/// its first body_torque stamp (beyond one sensor period) after the first wing_forces stamp.
-fn sensor_joined_late(golden: &Path) -> usize {
-    let r = BagReader::open(golden).unwrap_or_else(|e| panic!("{}: {e}", golden.display()));
-    let first = |topic: &str| -> Vec<i128> {
-        let mut v: Vec<i128> = r
-            .messages(&fly_recorder::MessageFilter::topics([topic]))
-            .expect("messages")
-            .filter_map(|m| m.ok().as_ref().and_then(stamp_of))
-            .collect();
-        v.sort();
-        v
-    };
-    let (forces, torques) = (first("/fly/wing_forces"), first("/fly/body_torque"));
-    let (Some(f0), Some(t0)) = (forces.first(), torques.first()) else {
-        return 0;
-    };
-    let period_ns =
-        (1e9 / stand_set::file_param_f64("fly_torque_sensor", "sample_rate_hz", 1000.0)) as i128;
-    if t0 - f0 <= period_ns {
-        0
-    } else {
-        forces.iter().filter(|s| *s < t0).count()
-    }
-}
+/// (topic, readers) the player's writers must be matched with before playing.
+const PLAYED: [(&str, usize); 4] = [
+    ("/fly/drive/samples", 2),
+    ("/fly/torque_sensor/tare", 1),
+    ("/fly/torque_setpoint", 1),
+    ("/fly/actuator_setpoint", 1),
+];
+
+/// (topic, readers) the set must show in discovery before playing: every link between the
+/// nodes and to the recorder.
+const LINKS: [(&str, usize); 7] = [
+    ("/fly/wing_angle", 2),
+    ("/fly/wing_forces", 2),
+    ("/fly/body_torque", 2),
+    ("/fly/torque_sensor/status", 1),
+    ("/fly/stroke", 2),
+    ("/fly/controller/status", 1),
+    ("/fly/drive/command", 1),
+];
 
 /// The parameter file and namespace the golden bags were recorded with (bags/golden.yaml).
 fn manifest() -> (PathBuf, String) {
@@ -192,239 +102,224 @@ fn manifest() -> (PathBuf, String) {
     (repo_root().join(&m.params_file), m.namespace)
 }
 
-/// The plan that recorded bag `golden` (bags/golden.yaml), as YAML.
-fn plan_of(golden: &Path) -> serde_yaml::Value {
-    let name = golden
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or_default();
-    let m = Manifest::read(&repo_root()).unwrap_or_else(|e| panic!("{e}"));
-    let plan = &m.get(name).unwrap_or_else(|e| panic!("{e}")).plan;
-    let text = std::fs::read_to_string(repo_root().join(plan))
-        .unwrap_or_else(|e| panic!("read {}: {e}", plan.display()));
-    serde_yaml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", plan.display()))
+fn node_args(params: &Path, ns: &str, extra: &[String]) -> Vec<String> {
+    let mut v: Vec<String> = vec![
+        "--ros-args".into(),
+        "-r".into(),
+        format!("__ns:={ns}"),
+        "--params-file".into(),
+        params.display().to_string(),
+    ];
+    v.extend(extra.iter().cloned());
+    v
 }
 
-/// The controller mode of the recording: the experiment runs it `open_loop` for sweeps and
-/// restarts it `closed_loop` for a closed-loop section.
-fn controller_mode(golden: &Path) -> &'static str {
-    let closed = plan_of(golden)
-        .get("sections")
-        .and_then(|s| s.as_sequence())
-        .is_some_and(|s| s.iter().any(|x| x.get("closed_loop").is_some()));
-    if closed {
-        "closed_loop"
-    } else {
-        "open_loop"
+/// Starts a controller process in `mode` taking strokes after `start_ns` (wire ns), as the
+/// experiment runner starts it.
+fn start_controller(stand: &mut Stand, k: usize, mode: &str, start_ns: Option<i64>) {
+    let (params, ns) = manifest();
+    let mut extra = vec![
+        "-p".to_string(),
+        format!("mode:={mode}"),
+        "-p".into(),
+        "lockstep_wait_for:=fly_estimator,experiment".into(),
+    ];
+    if let Some(t) = start_ns {
+        let s = stand_time::seconds(&fly_msgs::builtin_interfaces::Time::from_nanos(t));
+        extra.extend(["-p".into(), format!("lockstep_start_s:={s}")]);
     }
-}
-
-/// Writes the inputs to play into `out`: `golden`'s `topics`, each writer's messages in send
-/// order (log time = send time, so the bag's order is the send order), and `drive/samples`
-/// from the block the recorded plant started at: the plant in the recording joined the drive's
-/// stream late (discovery) and started at rest with its first block, which its first
-/// `wing_angle` stamp names; a plant fed earlier blocks would start differently.
-fn inputs_bag(golden: &Path, topics: &[&str], out: &Path) -> PathBuf {
-    let r = BagReader::open(golden).unwrap_or_else(|e| panic!("{}: {e}", golden.display()));
-    let all: Vec<fly_recorder::BagMessage> = r
-        .messages(&fly_recorder::MessageFilter::default())
-        .expect("messages")
-        .map(|m| m.expect("message"))
-        .collect();
-    let plant_start = all
-        .iter()
-        .filter(|m| &*m.topic == "/fly/wing_angle")
-        .filter_map(stamp_of)
-        .min()
-        .unwrap_or_else(|| panic!("{} holds no wing_angle", golden.display()));
-    let names: Vec<String> = topics.iter().map(|t| t.to_string()).collect();
-    let specs = fly_recorder::topics::select(&names, stand_set::NS).expect("table topics");
-    let mut w = fly_recorder::BagWriter::create(out, fly_recorder::WriterOptions::default())
-        .expect("create the inputs bag");
-    let ids: Vec<_> = specs
-        .into_iter()
-        .map(|s| (s.name.clone(), w.add_topic(s).expect("topic")))
-        .collect();
-    let mut msgs: Vec<&fly_recorder::BagMessage> = all
-        .iter()
-        .filter(|m| topics.contains(&&*m.topic))
-        .filter(|m| {
-            &*m.topic != "/fly/drive/samples" || stamp_of(m).is_some_and(|s| s >= plant_start)
-        })
-        .collect();
-    msgs.sort_by_key(|m| m.publish_time_ns);
-    let samples_id = ids
-        .iter()
-        .find(|(n, _)| n == "/fly/drive/samples")
-        .expect("drive/samples")
-        .1;
-    for (t, data) in leading_blocks(&msgs, plant_start) {
-        w.write(samples_id, t, t, &data).expect("write");
-    }
-    for m in msgs {
-        let id = ids
-            .iter()
-            .find(|(n, _)| **n == *m.topic)
-            .expect("topic id")
-            .1;
-        w.write(id, m.publish_time_ns, m.publish_time_ns, &m.data)
-            .expect("write");
-    }
-    w.finish().expect("finish the inputs bag");
-    out.to_path_buf()
-}
-
-/// The drive blocks between the plant's first one (`plant_start`, ns of stand time) and the
-/// first one the recording holds (its recorder joined the drive even later than the plant):
-/// reconstructed as copies of that first recorded block at earlier indices, which is exact
-/// when it is constant (the drive at rest, as every recording starts: zero amplitude, controls
-/// at neutral); otherwise none (the comparison then shows the plant's different start).
-fn leading_blocks(msgs: &[&fly_recorder::BagMessage], plant_start: i128) -> Vec<(u64, Vec<u8>)> {
-    use fly_msgs::fly::ActuatorSamples;
-    let Some(first) = msgs.iter().find(|m| &*m.topic == "/fly/drive/samples") else {
-        return Vec::new();
-    };
-    let b: ActuatorSamples = fly_msgs::cdr::decode(&first.data).expect("drive block");
-    let constant = |v: &[f64]| v.windows(2).all(|w| w[0] == w[1]);
-    let n = b.delta1_m.len() as u64;
-    let block_ns = (n as f64 / b.sample_rate_hz * 1e9).round() as i128;
-    let start = stamp_of(first).unwrap_or(plant_start);
-    if !(constant(&b.delta1_m) && constant(&b.delta2_m) && constant(&b.delta3_m)) || block_ns <= 0 {
-        return Vec::new();
-    }
-    let missing = ((start - plant_start) / block_ns).clamp(0, (b.first_index / n.max(1)) as i128);
-    (1..=missing as u64)
-        .rev()
-        .map(|k| {
-            let mut e = b.clone();
-            e.first_index -= k * n;
-            e.header.stamp = fly_msgs::builtin_interfaces::Time::from_secs_f64(
-                e.first_index as f64 / e.sample_rate_hz,
-            );
-            let t = first.publish_time_ns - k * block_ns as u64;
-            (t, fly_msgs::cdr::encode(&e).expect("encode"))
-        })
-        .collect()
+    let args = node_args(&params, &ns, &extra);
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    stand.spawn(
+        &format!("fly_controller_{k}"),
+        bin_path("fly_controller"),
+        &refs,
+    );
 }
 
 /// Replays `golden` into the node set; returns the recording of their outputs.
-fn replay(stand: &mut Stand, golden: &Path, tolerances: &[Tolerance]) -> PathBuf {
+fn replay(stand: &mut Stand, golden: &Path) -> PathBuf {
     let (params, ns) = manifest();
     assert_eq!(
         ns,
         stand_set::NS,
-        "the tolerances name topics in {}",
+        "the outputs name topics in {}",
         stand_set::NS
     );
-    let reader = BagReader::open(golden).unwrap_or_else(|e| panic!("{}: {e}", golden.display()));
-    let in_bag: Vec<String> = reader.topics().iter().map(|t| t.name.clone()).collect();
-    let played: Vec<&str> = INPUTS
-        .iter()
-        .copied()
-        .filter(|t| in_bag.iter().any(|n| n == t))
+    let rec = Recording::open(golden).unwrap_or_else(|e| panic!("{}: {e}", golden.display()));
+    let events = played(&rec, &ns).unwrap_or_else(|e| panic!("{e}"));
+    let strokes = stroke_stamps(&rec, &ns).unwrap_or_else(|e| panic!("{e}"));
+    let statuses: Vec<ControllerStatus> = rec
+        .inputs_of::<ControllerStatus>(&format!("{ns}/controller/status"))
+        .unwrap_or_else(|e| panic!("{e}"))
+        .into_iter()
+        .map(|(_, s)| s)
         .collect();
+    let procs = controller::instances(&statuses).unwrap_or_else(|e| panic!("{e}"));
     assert!(
-        played.contains(&"/fly/drive/samples"),
-        "{} holds no drive/samples; topics: {in_bag:?}",
+        !procs.is_empty(),
+        "{}: no controller/status",
         golden.display()
     );
-    let bag_s = reader
-        .time_range()
-        .map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
-    drop(reader);
+    // The restarts: after the last stroke each process answered, before the next stroke.
+    let restarts: Vec<(i64, i64, &'static str)> = procs
+        .windows(2)
+        .map(|w| {
+            let last = statuses[w[0].statuses.end - 1].header.stamp.to_nanos();
+            let next = strokes
+                .iter()
+                .copied()
+                .find(|s| *s > last)
+                .unwrap_or(i64::MAX);
+            (last, next, w[1].mode)
+        })
+        .collect();
 
-    let node_args = |extra: &[&str]| -> Vec<String> {
-        let mut v: Vec<String> = vec![
-            "--ros-args".into(),
-            "-r".into(),
-            format!("__ns:={ns}"),
-            "--params-file".into(),
-            params.display().to_string(),
-        ];
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v
-    };
-    let mode = format!("mode:={}", controller_mode(golden));
-    for n in NODES {
-        let args = if n == "fly_controller" {
-            node_args(&["-p", &mode])
-        } else {
-            node_args(&[])
-        };
+    for n in ["fly_plant", "fly_torque_sensor", "fly_estimator"] {
+        let args = node_args(&params, &ns, &[]);
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
         stand.spawn(n, bin_path(n), &refs);
     }
+    start_controller(stand, 0, procs[0].mode, None);
     let out = stand.dir.path().join("replayed");
-    // Every output is recorded (the links below count the recorder), compared or not.
-    let mut outputs: Vec<&str> = TOLERANCES.iter().map(|t| t.topic).collect();
-    outputs.push(CONTROLLER_OPEN_LOOP.topic);
     let mut rec_args: Vec<String> = vec!["-o".into(), out.display().to_string()];
-    rec_args.extend(outputs.iter().map(|s| s.to_string()));
-    rec_args.extend(node_args(&[]));
+    rec_args.extend(OUTPUTS.iter().map(|(_, t, _)| t.to_string()));
+    rec_args.extend(node_args(&params, &ns, &[]));
     let refs: Vec<&str> = rec_args.iter().map(String::as_str).collect();
     stand
         .spawn("fly_recorder", bin_path("fly_recorder"), &refs)
         .wait_log(Duration::from_secs(30), "recording ")
         .unwrap();
 
-    // Every link between the nodes and to the recorder discovered (from this process).
+    let mut player = Player::new(stand.domain_id, &ns);
     let graph = harness::graph::Graph::new(stand.domain_id);
+    let links = |player: &mut Player| {
+        LINKS.iter().all(|(t, r)| graph.readers(t) >= *r)
+            && PLAYED.iter().all(|(t, r)| player.subscribers(t) >= *r)
+    };
     wait_until(Duration::from_secs(30), "the node set's links", || {
-        LINKS
-            .iter()
-            .all(|(t, w, r)| graph.writers(t) >= *w && graph.readers(t) >= *r)
+        links(&mut player)
     })
     .unwrap_or_else(|e| {
         panic!(
-            "{e}: {:?}",
+            "{e}: {:?} {:?}",
             LINKS
                 .iter()
-                .map(|(t, _, _)| (t, graph.writers(t), graph.readers(t)))
+                .map(|(t, _)| (t, graph.readers(t)))
+                .collect::<Vec<_>>(),
+            PLAYED
+                .iter()
+                .map(|(t, _)| (t, player.subscribers(t)))
                 .collect::<Vec<_>>()
         )
     });
+    let followers = followers();
+    let everyone: Vec<&str> = followers.iter().map(|(n, _)| *n).collect();
+    player.wait_announced(&everyone);
     stand.assert_all_running();
 
-    // Play the inputs once their readers are matched.
-    let inputs = inputs_bag(golden, &played, &stand.dir.path().join("inputs"));
-    let golden_s = inputs.display().to_string();
-    let mut play: Vec<&str> = vec!["bag", "play", &golden_s, "--delay", "0"];
-    play.push("--disable-keyboard-controls");
-    // Already in send order (the golden recorder joined late: its bag holds the drive's first
-    // blocks out of send order); kept explicit.
-    play.extend(["--message-order", "sent"]);
-    play.push("--topics");
-    play.extend(played.iter().copied());
-    play.push("--wait-for-subscribers");
-    play.extend(WAIT_FOR);
-    let player = stand.spawn("player", bin_path("flystand"), &play);
-    let st = player
-        .wait_exit(Duration::from_secs_f64(bag_s * 3.0 + 60.0))
-        .unwrap();
-    assert!(st.success(), "bag play exited with {st}:\n{}", player.log());
-
-    // The recorder has the outputs once it lists as many as the golden holds (or they stop).
-    let golden_counts = listed_counts(golden);
-    let mut last = (listed_counts(&out), std::time::Instant::now());
-    let _ = wait_until(Duration::from_secs(30), "the replayed outputs", || {
-        let now = listed_counts(&out);
-        let all = tolerances.iter().map(|t| t.topic).all(|t| {
-            now.get(t).copied().unwrap_or(0) >= golden_counts.get(t).copied().unwrap_or(0)
-        });
-        if now != last.0 {
-            last = (now, std::time::Instant::now());
+    // The experiment's messages: its progress stays just before the next one not yet played.
+    let is_experiments = |m: &Played| !matches!(m, Played::Samples(_) | Played::State(_));
+    let exp_stamps: Vec<i64> = events
+        .iter()
+        .filter(|(_, m)| is_experiments(m))
+        .map(|(s, _)| *s)
+        .collect();
+    let mut exp_played = 0usize;
+    let play = |player: &mut Player, stamp: i64, m: &Played, exp_played: &mut usize| {
+        if is_experiments(m) {
+            *exp_played += 1;
         }
-        // Nothing new for 3 s after the player ended: the nodes have said everything.
-        all || last.1.elapsed() > Duration::from_secs(3)
-    });
-    let rec = stand.proc("fly_recorder");
-    rec.signal(libc::SIGINT);
-    let st = rec.wait_exit(Duration::from_secs(30)).unwrap();
+        player.play(stamp, m, &followers);
+        if let Some(next) = exp_stamps.get(*exp_played) {
+            player.experiment_at(next - 1);
+        }
+    };
+    if let Some(first) = exp_stamps.first() {
+        player.experiment_at(first - 1);
+    }
+    // Those stamped after a restart wait for the new controller.
+    let mut held: Vec<(i64, &Played)> = Vec::new();
+    let mut next_restart = 0usize;
+    let mut end_ns = stand_time::EPOCH_NS;
+    for (stamp, m) in &events {
+        end_ns = end_ns.max(*stamp);
+        if let Some(&(last, next, mode)) = restarts.get(next_restart) {
+            if is_experiments(m) && *stamp > last {
+                held.push((*stamp, m));
+                continue;
+            }
+            let ends = match m {
+                Played::Samples(b) => {
+                    stand_time::of_sample(b.first_index + b.delta1_m.len() as u64, b.sample_rate_hz)
+                        .to_nanos()
+                }
+                _ => *stamp,
+            };
+            if ends > next {
+                // Hold: the old controller answers its last stroke, then the runner's restart.
+                player.wait_for("fly_controller", last, "the controller's last stroke");
+                let name = format!("fly_controller_{next_restart}");
+                let p = stand.proc(&name);
+                p.signal(libc::SIGINT);
+                let st = p.wait_exit(Duration::from_secs(30)).unwrap();
+                assert!(st.success(), "{name} exited with {st}");
+                let before = player.progress_of("fly_controller");
+                let _ = wait_until(
+                    Duration::from_secs(10),
+                    "the old controller's readers gone",
+                    || player.subscribers("/fly/torque_setpoint") == 0,
+                );
+                next_restart += 1;
+                start_controller(stand, next_restart, mode, Some(last));
+                wait_until(Duration::from_secs(60), "the new controller", || {
+                    PLAYED[2..].iter().all(|(t, r)| player.subscribers(t) >= *r)
+                        && player
+                            .progress_of("fly_controller")
+                            .is_some_and(|p| Some(&p) != before.as_ref())
+                })
+                .unwrap_or_else(|e| panic!("{e}"));
+                for (s, h) in std::mem::take(&mut held) {
+                    play(&mut player, s, h, &mut exp_played);
+                }
+            }
+        }
+        play(&mut player, *stamp, m, &mut exp_played);
+    }
+    for (s, h) in held.drain(..) {
+        play(&mut player, s, h, &mut exp_played);
+    }
+    // Nothing more will come: every node may take everything.
+    player.finish(end_ns + 10_000_000_000);
+
+    // Every node has published its last recorded output (its progress is past it), and the
+    // recorder has taken every node's outputs up to the earliest of those.
+    let mut earliest = i64::MAX;
+    for (node, topic, _) in OUTPUTS {
+        let Some(last) = rec
+            .topic(topic)
+            .filter_map(|m| flystand::replay::stamp_ns(&m.type_name, &m.data))
+            .max()
+        else {
+            continue;
+        };
+        earliest = earliest.min(last);
+        player.wait_for(
+            node,
+            last,
+            &format!("{node} to publish up to its last {topic}"),
+        );
+    }
+    player.wait_for("fly_recorder", earliest, "the recorder to take the outputs");
+    let r = stand.proc("fly_recorder");
+    r.signal(libc::SIGINT);
+    let st = r.wait_exit(Duration::from_secs(30)).unwrap();
     assert!(st.success(), "fly_recorder exited with {st}");
+    drop(player);
     out
 }
 
-fn check(name: &str) -> Vec<TopicCheck> {
+fn check(name: &str) {
     // FLYSTAND_GOLDEN_DIR: another folder of bags with the golden names (e.g. fresh recordings).
     let dir = std::env::var_os("FLYSTAND_GOLDEN_DIR")
         .map_or_else(|| repo_root().join("bags"), PathBuf::from);
@@ -435,52 +330,10 @@ fn check(name: &str) -> Vec<TopicCheck> {
         golden.display()
     );
     let mut stand = Stand::new(&format!("replay_{name}"));
-    let late = sensor_joined_late(&golden);
-    if late > 0 {
-        eprintln!(
-            "{name}: the recorded torque sensor joined {late} wing_forces sample(s) after the \
-             plant's start: body_torque and the stroke/status fields from it are not compared"
-        );
-    }
-    let tols = tolerances(controller_mode(&golden), late > 0);
-    let out = replay(&mut stand, &golden, &tols);
-    // A node's first outputs published before the replay's recorder was matched with it are
-    // missing from the replay's bag (the recorder counts them: `before_match <topic>`): that
-    // many golden messages may lack a partner; any other gap fails.
-    let meta = fly_recorder::BagMetadata::read_dir(&out).expect("replayed metadata.yaml");
-    let tols: Vec<Tolerance> = tols
-        .into_iter()
-        .map(|mut t| {
-            let early = meta
-                .custom_data
-                .as_ref()
-                .and_then(|c| c.get(&format!("before_match {}", t.topic)))
-                .and_then(|v| v.parse::<usize>().ok())
-                .unwrap_or(0);
-            if early > 0 {
-                eprintln!(
-                    "{name}: {}: {early} published before the recorder matched",
-                    t.topic
-                );
-            }
-            t.unpaired += early;
-            t
-        })
-        .collect();
-    let checks = compare(&golden, &out, &tols).unwrap_or_else(|e| panic!("{e}"));
-    let text: Vec<String> = checks.iter().map(|c| c.to_string()).collect();
+    let out = replay(&mut stand, &golden);
+    let checks = compare(&golden, &out, &OUTPUTS).unwrap_or_else(|e| panic!("{e}"));
+    let text: Vec<String> = checks.iter().map(line).collect();
     eprintln!("{name}:\n  {}", text.join("\n  "));
-    for c in &checks {
-        let nonzero: Vec<String> = c
-            .field_max
-            .iter()
-            .filter(|(_, d)| **d > 0.0)
-            .map(|(f, d)| format!("{f} {d:.3e}"))
-            .collect();
-        if !nonzero.is_empty() {
-            eprintln!("  {} max |diff| per field: {}", c.topic, nonzero.join(", "));
-        }
-    }
     let failed: Vec<&String> = checks
         .iter()
         .zip(&text)
@@ -489,41 +342,39 @@ fn check(name: &str) -> Vec<TopicCheck> {
         .collect();
     assert!(
         failed.is_empty(),
-        "DDS replay of bags/{name} differs from the golden outputs beyond the tolerances \
-         (bags/README.md):\n  {}",
+        "DDS replay of bags/{name} differs from the golden outputs:\n  {}",
         failed
             .iter()
             .map(|s| s.as_str())
             .collect::<Vec<_>>()
             .join("\n  ")
     );
-    checks
 }
 
 /// One stand at a time (2 cores).
 static ONE_STAND: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 #[test]
-fn nominal_80hz_replays_over_dds() {
+fn nominal_80hz_replays_over_dds_exactly() {
     let _one = ONE_STAND.lock().unwrap_or_else(|e| e.into_inner());
     check("nominal_80hz");
 }
 
 #[test]
-fn delta2_sweep_replays_over_dds() {
+fn delta2_sweep_replays_over_dds_exactly() {
     let _one = ONE_STAND.lock().unwrap_or_else(|e| e.into_inner());
     check("delta2_sweep");
 }
 
 #[test]
-fn yaw_step_closed_loop_replays_over_dds() {
+fn yaw_step_closed_loop_replays_over_dds_exactly() {
     let _one = ONE_STAND.lock().unwrap_or_else(|e| e.into_inner());
     check("yaw_step_closed_loop");
 }
 
 /// Writes a bag with one body_torque message per `yaw` value (stamps 1 ms apart).
 fn torque_bag(dir: &Path, yaw: &[f64]) {
-    use fly_msgs::geometry_msgs::{Vector3, Wrench, WrenchStamped};
+    use fly_msgs::geometry_msgs::{Vector3, Wrench};
     let spec = fly_recorder::topics::select(&["body_torque".into()], stand_set::NS)
         .expect("table topic")
         .remove(0);
@@ -531,9 +382,10 @@ fn torque_bag(dir: &Path, yaw: &[f64]) {
         .expect("create bag");
     let id = w.add_topic(spec).expect("topic");
     for (i, z) in yaw.iter().enumerate() {
+        let stamp = stand_time::stamp(i as f64 * 1e-3);
         let m = WrenchStamped {
             header: fly_msgs::std_msgs::Header {
-                stamp: fly_msgs::builtin_interfaces::Time::from_secs_f64(i as f64 * 1e-3),
+                stamp: stamp.clone(),
                 frame_id: "body".into(),
             },
             wrench: Wrench {
@@ -545,7 +397,7 @@ fn torque_bag(dir: &Path, yaw: &[f64]) {
                 },
             },
         };
-        let t = 1_000_000_000 + i as u64 * 1_000_000;
+        let t = stamp.to_nanos() as u64;
         w.write(id, t, t, &fly_msgs::cdr::encode(&m).expect("encode"))
             .expect("write");
     }
@@ -553,36 +405,35 @@ fn torque_bag(dir: &Path, yaw: &[f64]) {
 }
 
 #[test]
-fn a_difference_beyond_the_tolerance_names_topic_field_time_and_both_values() {
+fn any_difference_names_topic_index_stamp_field_and_both_values() {
     let tmp = tempfile::tempdir().unwrap();
     let (g, r) = (tmp.path().join("golden"), tmp.path().join("replayed"));
     torque_bag(&g, &[1e-6, 2e-6, 3e-6]);
-    // Within the tare bound on message 0, beyond it on message 2; message 1 equal.
-    torque_bag(
-        &r,
-        &[
-            1e-6 + 0.5 * TARE_TORQUE_NM,
-            2e-6,
-            3e-6 + 3.0 * TARE_TORQUE_NM,
-        ],
+    // One ulp is a difference: tolerance 0.
+    torque_bag(&r, &[1e-6, 2e-6, f64::from_bits(3e-6f64.to_bits() + 1)]);
+    let topics = [OUTPUTS[2]];
+    let c = &compare(&g, &r, &topics).unwrap()[0];
+    assert!(!c.passed(), "{}", line(c));
+    assert_eq!(
+        (c.compared, c.identical, c.mismatches),
+        (3, 2, 1),
+        "{}",
+        line(c)
     );
-    let checks = compare(&g, &r, &TOLERANCES[2..3]).unwrap();
-    let c = &checks[0];
-    assert!(!c.passed(), "{c}");
-    assert_eq!((c.paired, c.differing), (3, 1), "{c}");
-    let text = c.to_string();
+    let text = line(c);
     for part in [
         "/fly/body_torque",
+        "message #2",
+        "stamped 0.002000000 s",
         "wrench.torque.z",
-        "t=0.002000 s",
-        "golden 3e-6",
-        "replayed 3.03",
+        "golden 3e-06 replayed 3.0000000000000005e-06",
     ] {
         assert!(text.contains(part), "{part:?} missing from: {text}");
     }
-    // The same bag passes, and a message missing from the replay is counted.
+    // The same bag passes; a message missing from the replay fails.
+    assert!(compare(&g, &g, &topics).unwrap()[0].passed());
     torque_bag(&tmp.path().join("short"), &[1e-6, 2e-6]);
-    assert!(compare(&g, &g, &TOLERANCES[2..3]).unwrap()[0].passed());
-    let short = compare(&g, &tmp.path().join("short"), &TOLERANCES[2..3]).unwrap();
-    assert_eq!(short[0].excess_unpaired, 1, "{}", short[0]);
+    let short = &compare(&g, &tmp.path().join("short"), &topics).unwrap()[0];
+    assert!(!short.passed());
+    assert_eq!(short.missing, 1, "{}", line(short));
 }

@@ -1,15 +1,10 @@
-//! fly_drive: the recorded `drive/command` messages handed to the shell's pure [`Stage`] before
-//! the block whose `commands_received` and `last_command_stamp` first count them; its
-//! `drive/samples` and `drive/state` compared bit for bit.
-//!
-//! The drive and the recorder each join a new controller process's command stream when
-//! discovery matches them, so either may lack its first few commands. Between two blocks the
-//! drive handled `commands_received` more commands, the last stamped `last_command_stamp`; the
-//! bag's commands stamped up to that one are used, the earliest dropped if the bag has more
-//! (the drive joined later), or, if it has fewer (the recorder joined later), the missing ones
-//! taken as the controller replay's command before the next recorded one in the same process
-//! (a new process sends its first command until its first stroke changes it). The bit-for-bit
-//! comparison then checks the guess.
+//! fly_drive: its `drive/samples` and `drive/state` from the recorded `drive/command` messages,
+//! bit for bit. Each recorded block lists the commands the drive applied within it and the
+//! sample each took effect at (`applied_command_stamps`, `applied_at`): the replay applies the
+//! recorded command of that stamp there, and nothing else. A listed stamp the bag holds no
+//! command for fails the replay, naming the block.
+
+use std::collections::{HashMap, VecDeque};
 
 use fly_drive::node::{self, Settings, Stage};
 use fly_msgs::fly::{ActuatorSamples, DriveCommand, DriveState};
@@ -30,19 +25,17 @@ pub fn settings(setup: &Setup, overrides: &Overrides) -> Result<Settings, Replay
     Settings::from_params(&p).map_err(|e| params_error(node::NODE_NAME, e))
 }
 
-/// Replays the drive and adds its checks to `report`; returns the replayed blocks (from sample
-/// 0, so also those the bag lacks). `processes`: each controller process's distinct commands
-/// from its replay ([`super::controller::replay`]).
+/// Replays the drive and adds its checks to `report`.
 pub fn replay(
     rec: &Recording,
     setup: &Setup,
     overrides: &Overrides,
     report: &mut Report,
-    processes: &[Vec<DriveCommand>],
-) -> Result<Vec<ActuatorSamples>, ReplayError> {
+) -> Result<(), ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
     let mut stage = Stage::new(&s).map_err(|e| params_error(name, e))?;
+    // As the shell: the start-up power values are a first operator command at t = 0.
     if let Some(startup) = node::startup_command(&s) {
         stage
             .drive
@@ -51,119 +44,62 @@ pub fn replay(
     }
     let samples_topic = setup.topic(&topics::DRIVE_SAMPLES);
     let state_topic = setup.topic(&topics::DRIVE_STATE);
-    let commands: Vec<DriveCommand> = rec
-        .inputs_of::<DriveCommand>(&setup.topic(&topics::DRIVE_COMMAND))?
-        .into_iter()
-        .map(|(_, c)| c)
-        .collect();
+    // The recorded commands by stamp, each stamp's in the order the drive takes them.
+    let mut commands: HashMap<i64, VecDeque<DriveCommand>> = HashMap::new();
+    for (_, c) in rec.inputs_of::<DriveCommand>(&setup.topic(&topics::DRIVE_COMMAND))? {
+        commands
+            .entry(c.header.stamp.to_nanos())
+            .or_default()
+            .push_back(c);
+    }
     let blocks = rec.inputs_of::<ActuatorSamples>(&samples_topic)?;
-
     let (mut out_samples, mut out_states) = (Vec::new(), Vec::new());
-    let mut replayed = Vec::new();
-    let mut short_of_commands = None;
-    let mut pos = 0usize;
-    let (mut padded, mut dropped) = (0u64, 0usize);
+    let mut lacking = None;
     for (_, b) in &blocks {
-        // Blocks the bag lacks (none in a complete recording) are generated without commands.
-        while stage.drive.next_index() <= b.first_index {
-            let applied = stage.commands_received;
-            if stage.drive.next_index() == b.first_index && b.commands_received > applied {
-                let delta = (b.commands_received - applied) as usize;
-                let last_ns = b.last_command_stamp.to_nanos();
-                let chosen: Vec<&DriveCommand> = if last_ns == 0 {
-                    // No stamp: the next `delta` recorded commands.
-                    let end = (pos + delta).min(commands.len());
-                    let v = commands[pos..end].iter().collect();
-                    pos = end;
-                    v
-                } else {
-                    let end = pos
-                        + commands[pos..].partition_point(|c| c.header.stamp.to_nanos() <= last_ns);
-                    let interval = &commands[pos..end];
-                    let v: Vec<&DriveCommand> = if interval.len() >= delta {
-                        dropped += interval.len() - delta;
-                        interval[interval.len() - delta..].iter().collect()
-                    } else {
-                        let fill = interval
-                            .first()
-                            .or(commands.get(end))
-                            .map(|next| before_in_process(processes, next));
-                        padded += (delta - interval.len()) as u64;
-                        fill.into_iter()
-                            .cycle()
-                            .take(delta - interval.len())
-                            .chain(interval)
-                            .collect()
-                    };
-                    pos = end;
-                    v
-                };
-                if chosen.len() < delta {
-                    short_of_commands.get_or_insert((b.first_index, b.commands_received));
-                }
-                for c in chosen {
-                    // Rejected commands count too, as in the shell.
-                    let _ = stage.command(c);
-                }
-                // The two counters are the replay's inputs: carried over as recorded.
-                stage.commands_received = b.commands_received;
-                stage.last_command_stamp = b.last_command_stamp.clone();
-            }
-            let out = stage.block().map_err(|e| params_error(name, e))?;
-            out_samples.push(Replayed::of(&out.samples.header.stamp, &out.samples));
-            replayed.push(out.samples);
-            if let Some((m, _)) = out.state {
-                out_states.push(Replayed::of(&m.header.stamp, &m));
-            }
+        if stage.drive.next_index() != b.first_index {
+            // A gap in the recorded stream (the recorder lost blocks): its check says so.
+            break;
+        }
+        for (k, (stamp, at)) in b
+            .applied_command_stamps
+            .iter()
+            .zip(&b.applied_at)
+            .enumerate()
+        {
+            let Some(c) = commands
+                .get_mut(&stamp.to_nanos())
+                .and_then(VecDeque::pop_front)
+            else {
+                lacking.get_or_insert(format!(
+                    "{samples_topic}: the block at sample {} applied command #{k} stamped {:.9} s, which the bag's {} lacks",
+                    b.first_index,
+                    fly_msgs::stand_time::seconds(stamp),
+                    setup.topic(&topics::DRIVE_COMMAND)
+                ));
+                continue;
+            };
+            stage.schedule(&c, b.first_index + u64::from(*at));
+        }
+        let out = stage.block().map_err(|e| params_error(name, e))?;
+        out_samples.push(Replayed::of(&out.samples.header.stamp, &out.samples));
+        if let Some((m, _)) = out.state {
+            out_states.push(Replayed::of(&m.header.stamp, &m));
         }
     }
-    if padded > 0 || dropped > 0 {
-        report.notes.push(format!(
-            "{name}: {padded} command(s) the drive handled but the bag lacks taken from the controller replay; {dropped} recorded command(s) the drive never got left out"
-        ));
-    }
-    let mut c = compare_topic(
+    report.joined_apart.extend(lacking);
+    report.checks.push(compare_topic(
         rec,
         name,
         &samples_topic,
         ActuatorSamples::TYPE_NAME,
         &out_samples,
-        0.0,
-        &[],
-    );
-    if let Some((index, count)) = short_of_commands {
-        c.note = Some(format!(
-            "the block at sample {index} counts {count} commands handled, the bag holds {}",
-            commands.len()
-        ));
-        c.unmatched = c.unmatched.max(1);
-    }
-    report.checks.push(c);
+    ));
     report.checks.push(compare_topic(
         rec,
         name,
         &state_topic,
         DriveState::TYPE_NAME,
         &out_states,
-        0.0,
-        &[],
     ));
-    Ok(replayed)
-}
-
-/// The command a controller process sent before `next`: its first one if `next` is it (or not
-/// found), else the distinct value before `next`.
-fn before_in_process<'a>(
-    processes: &'a [Vec<DriveCommand>],
-    next: &'a DriveCommand,
-) -> &'a DriveCommand {
-    for p in processes {
-        if let Some(i) = p
-            .iter()
-            .position(|c| super::controller::same_command(c, next))
-        {
-            return if i == 0 { next } else { &p[i - 1] };
-        }
-    }
-    next
+    Ok(())
 }

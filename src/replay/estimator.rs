@@ -2,11 +2,10 @@
 //! `drive/samples` through the shell's pure [`Stage`]; `stroke` bit for bit (through the
 //! shell's `stroke_msg`, which sends values it could not estimate as 0 in an invalid cycle).
 //!
-//! Order: the bag's interleaving (log time). The estimator waits for the torque and drive
-//! streams to pass a cycle's end before it closes the cycle, so the order in which the
-//! streams' messages arrive does not change its output.
+//! Order: as the lockstep node takes them ([`Recording::inputs`]): by stamp, ties in the node's
+//! input order ([`INPUTS`]).
 
-use fly_estimator::node::{self, Settings, Stage};
+use fly_estimator::node::{self, Input, Settings, Stage};
 use fly_msgs::fly::{ActuatorSamples, StrokeEstimate};
 use fly_msgs::geometry_msgs::WrenchStamped;
 use fly_msgs::sensor_msgs::JointState;
@@ -14,8 +13,16 @@ use fly_msgs::topics;
 use fly_msgs::RosMessage;
 
 use super::{
-    compare_topic, decode, params_error, Overrides, Recording, ReplayError, Replayed, Report, Setup,
+    compare_topic, params_error, Overrides, Recording, ReplayError, Replayed, Report, Setup,
 };
+
+/// The estimator's inputs in the shell's declared order (`fly_estimator::node::run`'s intake:
+/// ties between equal stamps go by it).
+pub const INPUTS: [&fly_msgs::topics::Topic; 3] = [
+    &topics::DRIVE_SAMPLES,
+    &topics::BODY_TORQUE,
+    &topics::WING_ANGLE,
+];
 
 /// The estimator's settings as the recording's parameter file gives them.
 pub fn settings(setup: &Setup, overrides: &Overrides) -> Result<Settings, ReplayError> {
@@ -33,29 +40,25 @@ pub fn replay(
 ) -> Result<(), ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
-    let (angle, torque, samples) = (
-        setup.topic(&topics::WING_ANGLE),
-        setup.topic(&topics::BODY_TORQUE),
-        setup.topic(&topics::DRIVE_SAMPLES),
-    );
-    let mut inputs = vec![angle.clone(), torque.clone()];
-    if s.phase_from_drive {
-        inputs.push(samples.clone());
-    }
-    let merged = rec.inputs(&inputs);
+    // Without `phase_from_drive` the node does not subscribe to drive/samples.
+    let inputs: Vec<String> = INPUTS
+        .iter()
+        .map(
+            |t| match (s.phase_from_drive, t.name == topics::DRIVE_SAMPLES.name) {
+                (false, true) => String::new(),
+                _ => setup.topic(t),
+            },
+        )
+        .collect();
     let mut stage = Stage::new(s.estimator.clone()).map_err(|e| params_error(name, e))?;
     let mut out = Vec::new();
-    for (i, m) in merged.into_iter().enumerate() {
-        if *m.topic == *angle {
-            // A message without the joints is counted and skipped by the shell too.
-            if let Ok(w) = node::wing_sample(&decode::<JointState>(m, i)?) {
-                let _ = stage.wing(w);
-            }
-        } else if *m.topic == *torque {
-            let _ = stage.torque(node::torque_sample(&decode::<WrenchStamped>(m, i)?));
-        } else {
-            stage.drive(&decode::<ActuatorSamples>(m, i)?);
-        }
+    for i in rec.inputs(&inputs) {
+        let input = match i.input {
+            0 => Input::Drive(i.decode::<ActuatorSamples>()?),
+            1 => Input::Torque(i.decode::<WrenchStamped>()?),
+            _ => Input::Wing(i.decode::<JointState>()?),
+        };
+        let _ = node::take(&mut stage, &input);
         for e in stage.out.drain(..) {
             let msg = node::stroke_msg(&e);
             out.push(Replayed::of(&msg.header.stamp, &msg));
@@ -67,8 +70,6 @@ pub fn replay(
         &setup.topic(&topics::STROKE),
         StrokeEstimate::TYPE_NAME,
         &out,
-        0.0,
-        &[],
     ));
     Ok(())
 }

@@ -1,29 +1,20 @@
-//! In-process replay of a recorded bag through the pure cores (issue #6, item 6a).
+//! In-process replay of a bag recorded in lockstep (docs/stand-time.md) through the pure cores.
 //!
-//! Per node, the recorded inputs of that node are fed to its core (through the same pure
-//! helpers its DDS shell uses) in the order the bag logged them, and the core's outputs are
-//! compared with the recorded outputs field by field ([`fly_recorder::bless::compare_fields`]).
+//! A lockstep node takes its inputs in stamp order, ties by input order
+//! ([`fly_node::lockstep::Inbox`]), so what it publishes is a function of its input streams. The
+//! replay feeds each node's recorded input topics, merged in that order ([`Recording::inputs`]),
+//! to the same pure stage its DDS shell uses, and compares every output message with the
+//! recorded one, in order, bit for bit ([`compare_topic`]). The drive applies each recorded
+//! command at the sample its `drive/samples` block lists (`applied_command_stamps`,
+//! `applied_at`). Nothing is searched, inferred or tried: a bag that does not hold a node's
+//! inputs from the stand's start (not recorded in lockstep) fails, naming what is missing.
+//!
 //! Each core is built from the parameter file the recording used (`bags/golden.yaml`), the
-//! controller per process the experiment runner started (mode from its `controller/status`).
+//! controller per process the experiment runner started (its mode and map from its
+//! `controller/status`, its start from the experiment's record).
 //!
-//! What is compared, and how exactly (see also `bags/README.md`):
-//! - fly_drive: `drive/command` -> `drive/samples`, `drive/state`: bit for bit. Each block's
-//!   `commands_received` says how many commands the drive had handled before it.
-//! - fly_plant: `drive/samples` -> `wing_angle`, `wing_forces`: bit for bit.
-//! - fly_torque_sensor: `wing_forces` (+ tare) -> `body_torque`: bit for bit (seeded noise).
-//!   Where the tare fell in the `wing_forces` stream is not in the bag: it is located from the
-//!   recorded `torque_sensor/status` tare values (see [`sensor`]).
-//! - fly_estimator: `wing_angle`, `body_torque`, `drive/samples` -> `stroke`: bit for bit.
-//! - fly_controller: `torque_setpoint`, `stroke`, `actuator_setpoint` -> `controller/status`
-//!   (bit for bit) and the distinct `drive/command` values (each recorded value must appear, in
-//!   order, among the replayed ones: the keep-alive timer runs on the wall clock).
-//!
-//! Not compared (timed by the wall clock, not reproducible): `/clock`, `torque_sensor/status`,
-//! `/rosout`, `/diagnostics`, `/parameter_events`, header stamps of `drive/command`.
-//!
-//! Outputs are aligned on the first recorded message (the recorder may join a stream a little
-//! after its first message): replayed messages stamped before it are counted as `before`,
-//! replayed messages after the last recorded one as `after` (nodes stop one by one).
+//! Not compared: `/clock`, `/rosout`, `/diagnostics`, `/parameter_events`, `stand/progress`
+//! (flow control), `torque_sensor/status`, `experiment/event`.
 
 pub mod controller;
 pub mod drive;
@@ -32,13 +23,12 @@ pub mod manifest;
 pub mod plant;
 pub mod sensor;
 
-use std::collections::{HashMap, VecDeque};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 use fly_msgs::RosMessage;
 use fly_node::params::{ParamFile, ParamSpec, ParamValues};
-use fly_recorder::bless::{compare_fields, FieldDiff};
+use fly_recorder::bless::compare_fields;
 use fly_recorder::{BagMessage, BagReader, MessageFilter};
 
 pub use manifest::{GoldenBag, Manifest};
@@ -131,16 +121,30 @@ impl Setup {
     }
 }
 
-/// The bag's messages in log-time order.
+/// The bag's messages, each topic's in publication order.
 pub struct Recording {
     /// Bag directory.
     pub dir: PathBuf,
     /// First log time [ns].
     pub start_ns: u64,
-    /// Every message, log-time order.
+    /// Every message, in the bag's order (log time).
     pub messages: Vec<BagMessage>,
     /// The bag's custom_data (run parameters, per-topic counts).
     pub custom: std::collections::BTreeMap<String, String>,
+}
+
+/// One recorded input of a node, in the order the node takes it.
+#[derive(Debug, Clone, Copy)]
+pub struct Input<'a> {
+    /// Stand stamp on the wire [ns]: `header.stamp`, or the log time of a message without one
+    /// (the stand time the recorder had reached, as `ros2 bag record --use-sim-time` logs it).
+    pub stamp_ns: i64,
+    /// Position of its topic in the node's declared input order.
+    pub input: usize,
+    /// Its index among the recorded messages of its topic.
+    pub index: usize,
+    /// The message.
+    pub msg: &'a BagMessage,
 }
 
 impl Recording {
@@ -170,44 +174,56 @@ impl Recording {
             .unwrap_or(0)
     }
 
-    /// Messages of `topics` in the order a node subscribed to them receives them: the bag's
-    /// interleaving of the topics (log time), each topic's own messages in publication order
-    /// (header stamp; a recorder that joins late may log a writer's first messages out of
-    /// order while the writer repairs them).
-    pub fn inputs<'a>(&'a self, topics: &[String]) -> Vec<&'a BagMessage> {
-        let mut merged: Vec<&BagMessage> = self
-            .messages
-            .iter()
-            .filter(|m| topics.iter().any(|t| **t == *m.topic))
-            .collect();
-        for t in topics {
-            let slots: Vec<usize> = (0..merged.len())
-                .filter(|&i| *merged[i].topic == **t)
-                .collect();
-            let mut own: Vec<&BagMessage> = slots.iter().map(|&i| merged[i]).collect();
-            own.sort_by_key(|m| stamp_ns(&m.type_name, &m.data).unwrap_or(i64::MIN));
-            for (slot, m) in slots.into_iter().zip(own) {
-                merged[slot] = m;
-            }
-        }
-        merged
+    /// The recorded messages of one topic, in the bag's order.
+    pub fn topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a BagMessage> + 'a {
+        self.messages.iter().filter(move |m| *m.topic == *topic)
     }
 
-    /// The messages of one topic in publication order, decoded as `T`.
+    /// The recorded messages of `topics` (a node's inputs, in its declared order) as a lockstep
+    /// node takes them ([`fly_node::lockstep::Inbox`]): by stamp, ties by input order, then by
+    /// their order on the topic.
+    pub fn inputs<'a>(&'a self, topics: &[String]) -> Vec<Input<'a>> {
+        let mut counts = vec![0usize; topics.len()];
+        let mut out: Vec<Input<'a>> = self
+            .messages
+            .iter()
+            .filter_map(|m| {
+                let input = topics.iter().position(|t| **t == *m.topic)?;
+                let index = counts[input];
+                counts[input] += 1;
+                Some(Input {
+                    stamp_ns: stamp_ns(&m.type_name, &m.data).unwrap_or(m.log_time_ns as i64),
+                    input,
+                    index,
+                    msg: m,
+                })
+            })
+            .collect();
+        out.sort_by_key(|i| (i.stamp_ns, i.input, i.index));
+        out
+    }
+
+    /// The messages of one topic in the order a node takes them, decoded as `T`.
     pub fn inputs_of<T: RosMessage>(
         &self,
         topic: &str,
     ) -> Result<Vec<(&BagMessage, T)>, ReplayError> {
         self.inputs(&[topic.to_string()])
             .into_iter()
-            .enumerate()
-            .map(|(i, m)| decode::<T>(m, i).map(|v| (m, v)))
+            .map(|i| i.decode::<T>().map(|v| (i.msg, v)))
             .collect()
     }
 
     /// Seconds since the bag's start of a log time.
     pub fn time_s(&self, log_ns: u64) -> f64 {
         log_ns.saturating_sub(self.start_ns) as f64 * 1e-9
+    }
+}
+
+impl Input<'_> {
+    /// The message decoded as `T`.
+    pub fn decode<T: RosMessage>(&self) -> Result<T, ReplayError> {
+        decode(self.msg, self.index)
     }
 }
 
@@ -220,7 +236,7 @@ pub fn decode<T: RosMessage>(m: &BagMessage, index: usize) -> Result<T, ReplayEr
     })
 }
 
-/// One replayed output message: its stamp (for the alignment) and its CDR bytes.
+/// One replayed output message: its stamp and its CDR bytes.
 #[derive(Debug, Clone)]
 pub struct Replayed {
     /// Header stamp [ns].
@@ -240,6 +256,28 @@ impl Replayed {
     }
 }
 
+/// The first difference on a topic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mismatch {
+    /// Index of the message among the topic's recorded messages.
+    pub index: usize,
+    /// Its header stamp on the wire [ns] (the recorded one; the replayed one if none).
+    pub stamp_ns: i64,
+    /// First differing field (`wrench.torque.z`), or `(message)` for a missing message.
+    pub field: String,
+    /// The recorded value.
+    pub recorded: String,
+    /// The replayed value.
+    pub replayed: String,
+}
+
+impl Mismatch {
+    /// Seconds of stand time of the message's stamp.
+    pub fn stand_s(&self) -> f64 {
+        (self.stamp_ns - fly_msgs::stand_time::EPOCH_NS) as f64 * 1e-9
+    }
+}
+
 /// How one output topic of one node compares.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TopicCheck {
@@ -251,172 +289,86 @@ pub struct TopicCheck {
     pub recorded: usize,
     /// Messages the replay produced.
     pub replayed: usize,
-    /// Replayed messages stamped before the first recorded one (recorder joined later).
-    pub before: usize,
-    /// Replayed messages after the last recorded one (the node outlived the recording).
-    pub after: usize,
-    /// Pairs compared.
+    /// Pairs compared (message `i` of the bag with message `i` of the replay).
     pub compared: usize,
     /// Pairs equal bit for bit.
     pub identical: usize,
-    /// Pairs that differ beyond the tolerance.
+    /// Pairs that differ.
     pub mismatches: usize,
-    /// Recorded messages without a replayed partner.
-    pub unmatched: usize,
-    /// Replayed messages within the recording's span that the bag lacks.
-    pub not_recorded: usize,
+    /// Recorded messages the replay did not produce.
+    pub missing: usize,
+    /// Replayed messages after the last recorded one (the recorder stopped before the node).
+    pub after: usize,
     /// Messages the recorder knows it lost on this topic (its `dropped` count).
     pub dropped: u64,
-    /// Largest |recorded - replayed| over all numeric fields compared.
-    pub max_abs_diff: f64,
-    /// Tolerance (relative, absolute below 1; 0 = bit for bit).
-    pub tolerance: f64,
-    /// The first mismatch: field, message time, recorded (`golden`) and replayed values.
-    pub first: Option<FieldDiff>,
-    /// How the topic was compared, if not message by message.
-    pub note: Option<String>,
+    /// The first difference.
+    pub first: Option<Mismatch>,
 }
 
 impl TopicCheck {
-    /// Every recorded message found its replayed partner within the tolerance.
+    /// Every recorded message was reproduced bit for bit (and the recorder lost none).
     pub fn passed(&self) -> bool {
-        self.mismatches == 0 && self.unmatched == 0 && self.not_recorded as u64 <= self.dropped
-    }
-
-    fn new(node: &str, topic: &str, tolerance: f64) -> TopicCheck {
-        TopicCheck {
-            node: node.to_string(),
-            topic: topic.to_string(),
-            recorded: 0,
-            replayed: 0,
-            before: 0,
-            after: 0,
-            compared: 0,
-            identical: 0,
-            mismatches: 0,
-            unmatched: 0,
-            not_recorded: 0,
-            dropped: 0,
-            max_abs_diff: 0.0,
-            tolerance,
-            first: None,
-            note: None,
-        }
+        self.mismatches == 0 && self.missing == 0 && self.dropped == 0 && self.compared > 0
     }
 }
 
-/// Compares the replayed outputs of one topic with the recorded ones: each recorded message
-/// with the replayed message of the same header stamp (in order among equal stamps).
-/// `skip`: field path prefixes not compared.
+/// Compares the replayed outputs of one topic with the recorded ones: message `i` of the bag
+/// with message `i` of the replay, bit for bit. A difference names the message's index, its
+/// stamp and the first differing field with both values. Replayed messages after the last
+/// recorded one are counted (`after`), not compared: the recorder stops before the nodes do.
 pub fn compare_topic(
     rec: &Recording,
     node: &str,
     topic: &str,
     type_name: &str,
     replayed: &[Replayed],
-    tolerance: f64,
-    skip: &[&str],
 ) -> TopicCheck {
-    let recorded: Vec<&BagMessage> = rec.messages.iter().filter(|m| &*m.topic == topic).collect();
-    let mut c = TopicCheck::new(node, topic, tolerance);
-    c.recorded = recorded.len();
-    c.replayed = replayed.len();
-    let mut by_stamp: HashMap<i64, VecDeque<usize>> = HashMap::new();
-    for (i, r) in replayed.iter().enumerate() {
-        by_stamp.entry(r.stamp_ns).or_default().push_back(i);
-    }
-    let (mut lo, mut hi) = (i64::MAX, i64::MIN);
-    let mut paired = vec![false; replayed.len()];
-    for (i, g) in recorded.iter().enumerate() {
-        let stamp = stamp_ns(type_name, &g.data);
-        if let Some(s) = stamp {
-            lo = lo.min(s);
-            hi = hi.max(s);
-        }
-        let Some(j) = stamp.and_then(|s| by_stamp.get_mut(&s).and_then(VecDeque::pop_front)) else {
-            c.unmatched += 1;
-            c.first.get_or_insert(FieldDiff {
-                index: i,
-                time_s: rec.time_s(g.log_time_ns),
-                field: "header.stamp".into(),
-                golden: stamp.map_or("(none)".into(), |s| format!("{:.9}", s as f64 * 1e-9)),
-                recorded: "(no replayed message with this stamp)".into(),
-            });
-            continue;
-        };
-        paired[j] = true;
+    let recorded: Vec<&BagMessage> = rec.topic(topic).collect();
+    let mut c = TopicCheck {
+        node: node.to_string(),
+        topic: topic.to_string(),
+        recorded: recorded.len(),
+        replayed: replayed.len(),
+        compared: 0,
+        identical: 0,
+        mismatches: 0,
+        missing: recorded.len().saturating_sub(replayed.len()),
+        after: replayed.len().saturating_sub(recorded.len()),
+        dropped: rec.dropped(topic),
+        first: None,
+    };
+    for (i, (g, r)) in recorded.iter().zip(replayed).enumerate() {
         c.compared += 1;
-        let r = &replayed[j];
         if g.data == r.data {
             c.identical += 1;
             continue;
         }
-        let cmp = compare_fields(type_name, &g.data, &r.data, tolerance, skip);
-        if cmp.matches() && cmp.max_abs_diff == 0.0 {
-            c.identical += 1;
-            continue;
-        }
-        c.max_abs_diff = c.max_abs_diff.max(cmp.max_abs_diff);
-        if let Some((field, golden, replayed)) = cmp.first {
-            c.mismatches += 1;
-            c.first.get_or_insert(FieldDiff {
+        c.mismatches += 1;
+        if c.first.is_none() {
+            let cmp = compare_fields(type_name, &g.data, &r.data, 0.0, &[]);
+            let (field, recorded, replayed) = cmp
+                .first
+                .unwrap_or_else(|| ("(bytes)".into(), "?".into(), "?".into()));
+            c.first = Some(Mismatch {
                 index: i,
-                time_s: rec.time_s(g.log_time_ns),
+                stamp_ns: stamp_ns(type_name, &g.data).unwrap_or(r.stamp_ns),
                 field,
-                golden,
-                recorded: replayed,
+                recorded,
+                replayed,
             });
         }
     }
-    for (r, _) in replayed.iter().zip(&paired).filter(|(_, p)| !**p) {
-        if r.stamp_ns < lo {
-            c.before += 1;
-        } else if r.stamp_ns > hi {
-            c.after += 1;
-        } else {
-            c.not_recorded += 1;
-        }
+    if c.first.is_none() && c.missing > 0 {
+        let g = recorded[replayed.len()];
+        c.first = Some(Mismatch {
+            index: replayed.len(),
+            stamp_ns: stamp_ns(type_name, &g.data).unwrap_or(g.log_time_ns as i64),
+            field: "(message)".into(),
+            recorded: "recorded".into(),
+            replayed: "(not replayed)".into(),
+        });
     }
-    c.dropped = rec.dropped(topic);
     c
-}
-
-/// Recorded messages compared when a node's start is located ([`find_start`]).
-pub const START_MATCH_MESSAGES: usize = 50;
-
-/// Where a node started in its input stream. A node (like the recorder) joins each stream when
-/// discovery matches it, so its first input is not in the bag: the first of `candidates` (input
-/// positions) from which `run(position, until_stamp_ns)` reproduces the first
-/// [`START_MATCH_MESSAGES`] recorded outputs of `topic` bit for bit.
-pub fn find_start(
-    rec: &Recording,
-    topic: &str,
-    candidates: impl Iterator<Item = usize>,
-    mut run: impl FnMut(usize, i64) -> Result<Vec<Replayed>, ReplayError>,
-) -> Result<Option<usize>, ReplayError> {
-    let first: Vec<(&BagMessage, i64)> = rec
-        .inputs(&[topic.to_string()])
-        .into_iter()
-        .take(START_MATCH_MESSAGES)
-        .filter_map(|m| stamp_ns(&m.type_name, &m.data).map(|s| (m, s)))
-        .collect();
-    let Some(&(_, until)) = first.last() else {
-        return Ok(None);
-    };
-    for j in candidates {
-        let out = run(j, until)?;
-        let by: HashMap<i64, &[u8]> = out
-            .iter()
-            .map(|r| (r.stamp_ns, r.data.as_slice()))
-            .collect();
-        if first
-            .iter()
-            .all(|(m, s)| by.get(s).is_some_and(|d| *d == m.data.as_slice()))
-        {
-            return Ok(Some(j));
-        }
-    }
-    Ok(None)
 }
 
 /// `header.stamp` of a payload of `type_name`, ns (None if it has none).
@@ -434,11 +386,10 @@ pub struct Report {
     pub bag: PathBuf,
     /// One entry per node and output topic.
     pub checks: Vec<TopicCheck>,
-    /// What the replay had to infer or leave out.
+    /// What the replay found worth saying (controller processes, ...).
     pub notes: Vec<String>,
-    /// Nodes that did not start on the bag's first message of their input stream (the recorder
-    /// and the node joined it at different messages): the in-process replay infers their start,
-    /// a replay that plays the bag from its start into a fresh node cannot.
+    /// Nodes whose recorded inputs do not start where the stand started (a recorder that
+    /// joined late: not a lockstep recording). Their replay fails; nothing is inferred.
     pub joined_apart: Vec<String>,
 }
 
@@ -453,9 +404,9 @@ impl Report {
         }
     }
 
-    /// Every output matched.
+    /// Every output matched, and every node's inputs are complete.
     pub fn passed(&self) -> bool {
-        self.checks.iter().all(TopicCheck::passed)
+        self.joined_apart.is_empty() && self.checks.iter().all(TopicCheck::passed)
     }
 
     /// The check of one topic (resolved name).
@@ -478,53 +429,58 @@ impl fmt::Display for Report {
         )?;
         writeln!(
             f,
-            "{:<18} {:<26} {:>8} {:>8} {:>8} {:>9} {:>10} {:>9}  result",
-            "node",
-            "topic",
-            "recorded",
-            "replayed",
-            "compared",
-            "identical",
-            "max|diff|",
-            "tolerance"
+            "{:<18} {:<26} {:>8} {:>8} {:>8} {:>9}  result",
+            "node", "topic", "recorded", "replayed", "compared", "identical"
         )?;
         for c in &self.checks {
             writeln!(
                 f,
-                "{:<18} {:<26} {:>8} {:>8} {:>8} {:>9} {:>10.3e} {:>9}  {}",
+                "{:<18} {:<26} {:>8} {:>8} {:>8} {:>9}  {}",
                 c.node,
                 c.topic,
                 c.recorded,
                 c.replayed,
                 c.compared,
                 c.identical,
-                c.max_abs_diff,
-                if c.tolerance == 0.0 {
-                    "bit".to_string()
-                } else {
-                    format!("{:.0e}", c.tolerance)
-                },
                 if c.passed() { "ok" } else { "FAIL" }
             )?;
         }
         for c in &self.checks {
-            if let Some(n) = &c.note {
-                writeln!(f, "  {}: {n}", c.topic)?;
-            }
-            if c.before > 0 || c.after > 0 || c.not_recorded > 0 {
+            if c.after > 0 {
                 writeln!(
                     f,
-                    "  {}: {} replayed before the recording's first message, {} after its last, {} between not in the bag (recorder dropped {})",
-                    c.topic, c.before, c.after, c.not_recorded, c.dropped
+                    "  {}: {} replayed after the recording's last message (the recorder stopped first)",
+                    c.topic, c.after
                 )?;
+            }
+            if c.dropped > 0 {
+                writeln!(
+                    f,
+                    "  {}: the recorder lost {} message(s)",
+                    c.topic, c.dropped
+                )?;
+            }
+            if c.compared == 0 && c.recorded == 0 {
+                writeln!(f, "  {} ({}): nothing recorded", c.topic, c.node)?;
             }
             if let (false, Some(d)) = (c.passed(), &c.first) {
                 writeln!(
                     f,
-                    "  {} ({}): {} mismatching, {} unmatched; first: message #{} at t={:.6} s, field {}: recorded {} replayed {}",
-                    c.topic, c.node, c.mismatches, c.unmatched, d.index, d.time_s, d.field, d.golden, d.recorded
+                    "  {} ({}): {} differing, {} missing; first: message #{} stamped {:.9} s, field {}: recorded {} replayed {}",
+                    c.topic,
+                    c.node,
+                    c.mismatches,
+                    c.missing,
+                    d.index,
+                    d.stand_s(),
+                    d.field,
+                    d.recorded,
+                    d.replayed
                 )?;
             }
+        }
+        for n in &self.joined_apart {
+            writeln!(f, "  not a lockstep recording: {n}")?;
         }
         for n in &self.notes {
             writeln!(f, "  note: {n}")?;
@@ -594,16 +550,46 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
     with_plan.params.extend(overrides.params.iter().cloned());
     let overrides = &with_plan;
     let mut report = Report::new(dir);
-    // The controller first: its commands fill in those the bag lacks for the drive.
-    let mut ctl = Report::new(dir);
-    let commands = controller::replay(&rec, setup, overrides, &mut ctl)?;
-    let blocks = drive::replay(&rec, setup, overrides, &mut report, &commands)?;
-    let forces = plant::replay(&rec, setup, overrides, &mut report, &blocks)?;
-    sensor::replay(&rec, setup, overrides, &mut report, &forces)?;
+    lockstep_complete(&rec, setup, &mut report)?;
+    drive::replay(&rec, setup, overrides, &mut report)?;
+    plant::replay(&rec, setup, overrides, &mut report)?;
+    sensor::replay(&rec, setup, overrides, &mut report)?;
     estimator::replay(&rec, setup, overrides, &mut report)?;
-    report.checks.extend(ctl.checks);
-    report.notes.extend(ctl.notes);
+    controller::replay(&rec, setup, overrides, &mut report)?;
     Ok(report)
+}
+
+/// The recording's `clock_mode` key in the bag's custom_data (written by the recorder).
+pub const CLOCK_MODE_KEY: &str = "clock_mode";
+
+/// Whether the bag is a lockstep recording from the stand's start: not `clock_mode: real_time`,
+/// and its `drive/samples` start at sample 0 (the recorder took the drive's first block, so it
+/// holds every node's inputs from the start). What is not is named in `report.joined_apart`.
+fn lockstep_complete(
+    rec: &Recording,
+    setup: &Setup,
+    report: &mut Report,
+) -> Result<(), ReplayError> {
+    if let Some(mode) = rec.custom.get(CLOCK_MODE_KEY) {
+        if mode != "lockstep" {
+            report.joined_apart.push(format!(
+                "recorded with {CLOCK_MODE_KEY}: {mode} (only a lockstep recording is a function of its inputs)"
+            ));
+        }
+    }
+    let samples = setup.topic(&fly_msgs::topics::DRIVE_SAMPLES);
+    let first = rec.inputs_of::<fly_msgs::fly::ActuatorSamples>(&samples)?;
+    match first.first() {
+        None => report
+            .joined_apart
+            .push(format!("{samples}: no block recorded")),
+        Some((_, b)) if b.first_index != 0 => report.joined_apart.push(format!(
+            "{samples} starts at sample {}, not 0: the recorder joined the stand late, so the bag lacks the nodes' first inputs",
+            b.first_index
+        )),
+        Some(_) => {}
+    }
+    Ok(())
 }
 
 /// Replays a golden bag of the manifest (paths relative to `root`).
@@ -628,6 +614,124 @@ fn params_error(node: &str, e: impl fmt::Display) -> ReplayError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fly_msgs::geometry_msgs::{Vector3, Vector3Stamped};
+    use fly_msgs::std_msgs::{Empty, Header};
+
+    fn setpoint(stamp_ns: i64, yaw: f64) -> Vec<u8> {
+        fly_msgs::cdr::encode(&Vector3Stamped {
+            header: Header {
+                stamp: fly_msgs::builtin_interfaces::Time::from_nanos(stamp_ns),
+                frame_id: String::new(),
+            },
+            vector: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: yaw,
+            },
+        })
+        .unwrap()
+    }
+
+    /// A bag of `torque_setpoint` (stamped) and `torque_sensor/tare` (no header) messages,
+    /// written in the order given: (topic, log time, payload).
+    fn bag(dir: &Path, msgs: &[(&str, u64, Vec<u8>)]) -> Recording {
+        let names = vec![
+            "torque_setpoint".to_string(),
+            "torque_sensor/tare".to_string(),
+        ];
+        let specs = fly_recorder::topics::select(&names, "/fly").unwrap();
+        let mut w =
+            fly_recorder::BagWriter::create(dir, fly_recorder::WriterOptions::default()).unwrap();
+        let ids: Vec<_> = specs
+            .into_iter()
+            .map(|s| (s.name.clone(), w.add_topic(s).unwrap()))
+            .collect();
+        for (t, log, data) in msgs {
+            let id = ids.iter().find(|(n, _)| n == t).unwrap().1;
+            w.write(id, *log, *log, data).unwrap();
+        }
+        w.finish().unwrap();
+        Recording::open(dir).unwrap()
+    }
+
+    #[test]
+    fn inputs_come_in_stamp_order_ties_by_input_order_then_topic_order() {
+        let tmp = tempfile::tempdir().unwrap();
+        let empty = fly_msgs::cdr::encode(&Empty::default()).unwrap();
+        let rec = bag(
+            &tmp.path().join("b"),
+            &[
+                ("/fly/torque_sensor/tare", 20, empty.clone()),
+                ("/fly/torque_setpoint", 20, setpoint(20, 1.0)),
+                ("/fly/torque_setpoint", 20, setpoint(20, 2.0)),
+                ("/fly/torque_setpoint", 30, setpoint(10, 3.0)),
+            ],
+        );
+        let order = |topics: &[&str]| -> Vec<(i64, usize, usize)> {
+            let t: Vec<String> = topics.iter().map(|s| s.to_string()).collect();
+            rec.inputs(&t)
+                .iter()
+                .map(|i| (i.stamp_ns, i.input, i.index))
+                .collect()
+        };
+        // The tare (no header) takes its log time; at an equal stamp the declared order wins,
+        // and one topic's messages of one stamp keep their order.
+        assert_eq!(
+            order(&["/fly/torque_setpoint", "/fly/torque_sensor/tare"]),
+            [(10, 0, 2), (20, 0, 0), (20, 0, 1), (20, 1, 0)]
+        );
+        assert_eq!(
+            order(&["/fly/torque_sensor/tare", "/fly/torque_setpoint"]),
+            [(10, 1, 2), (20, 0, 0), (20, 1, 0), (20, 1, 1)]
+        );
+    }
+
+    #[test]
+    fn a_difference_names_the_index_stamp_field_and_both_values() {
+        let tmp = tempfile::tempdir().unwrap();
+        let rec = bag(
+            &tmp.path().join("b"),
+            &[
+                ("/fly/torque_setpoint", 10, setpoint(10, 1.0)),
+                ("/fly/torque_setpoint", 20, setpoint(20, 2.0)),
+            ],
+        );
+        let out = |v: &[(i64, f64)]| -> Vec<Replayed> {
+            v.iter()
+                .map(|(s, y)| Replayed {
+                    stamp_ns: *s,
+                    data: setpoint(*s, *y),
+                })
+                .collect()
+        };
+        let t = Vector3Stamped::TYPE_NAME;
+        let topic = "/fly/torque_setpoint";
+        let same = compare_topic(
+            &rec,
+            "n",
+            topic,
+            t,
+            &out(&[(10, 1.0), (20, 2.0), (30, 3.0)]),
+        );
+        assert!(same.passed(), "{same:?}");
+        assert_eq!((same.compared, same.identical, same.after), (2, 2, 1));
+
+        let c = compare_topic(&rec, "n", topic, t, &out(&[(10, 1.0), (20, 2.5)]));
+        assert!(!c.passed());
+        assert_eq!((c.compared, c.identical, c.mismatches), (2, 1, 1));
+        let d = c.first.expect("a difference");
+        assert_eq!((d.index, d.stamp_ns, d.field.as_str()), (1, 20, "vector.z"));
+        assert_ne!(d.recorded, d.replayed);
+
+        let short = compare_topic(&rec, "n", topic, t, &out(&[(10, 1.0)]));
+        assert!(!short.passed());
+        assert_eq!(short.missing, 1);
+        let d = short.first.expect("the missing message");
+        assert_eq!(
+            (d.index, d.stamp_ns, d.field.as_str()),
+            (1, 20, "(message)")
+        );
+    }
 
     #[test]
     fn the_plans_plant_preset_defaults_to_paper() {

@@ -1,331 +1,345 @@
-//! Comparing a bag re-recorded from a DDS replay with the golden bag it replayed, per topic and
-//! field within stated tolerances (bags/README.md, "DDS replay tolerances").
+//! Replaying a lockstep golden bag over DDS: a player that stands in for fly_drive and the
+//! experiment in the lockstep protocol (docs/stand-time.md), and the exact comparison of the
+//! re-recorded outputs with the golden ones (the in-process replay's
+//! [`flystand::replay::compare_topic`]: message `i` with message `i`, bit for bit).
 //!
-//! Stamped messages (those with `header.stamp`, all stand outputs: stand time) are paired by
-//! their stamp, so a replay that starts or ends a message earlier or later is judged on what both
-//! bags hold; the count of golden messages without a replayed partner is reported and bounded.
-//! Unstamped ones are paired by their order on the topic. A mismatch names topic, field, the
-//! golden message's time in the bag and both values.
+//! The player publishes the golden's `drive/samples` and `drive/state` as the node `fly_drive`
+//! and its `torque_sensor/tare`, `torque_setpoint` and `actuator_setpoint` as the node
+//! `experiment`, each with its `stand/progress` (a block's last sample; the experiment: just
+//! before its next message), so every node takes them in stamp order as in the recording. Like
+//! the drive it plays a block only when every follower's progress plus its allowance reaches the
+//! block's end (the drive's gate); like the experiment it holds the stand where the recording
+//! held it (a tare: until the sensor took it; a controller restart: until the old controller
+//! answered its last stroke).
 
-use std::collections::{BTreeMap, HashMap};
-use std::fmt;
 use std::path::Path;
+use std::time::Duration;
 
-use fly_msgs::dynamic::{self, Value};
-use fly_recorder::{BagMessage, BagReader, MessageFilter};
+use fly_msgs::fly::{ActuatorSamples, DriveCommand, DriveState, StrokeEstimate};
+use fly_msgs::geometry_msgs::Vector3Stamped;
+use fly_msgs::std_msgs::Empty;
+use fly_msgs::{stand_time, topics, RosMessage};
+use fly_node::lockstep::{Link, Progress};
+use fly_node::topic::Pub;
+use fly_node::{FlyNode, NodeBuilder};
+use flystand::replay::{compare_topic, Recording, Replayed, TopicCheck};
 
-/// The tolerance of one topic: a value passes when `|g - r| <= abs + rel * |g|`.
-#[derive(Debug, Clone, Copy)]
-pub struct Tolerance {
-    /// Resolved topic name, e.g. `/fly/wing_angle`.
-    pub topic: &'static str,
-    /// Absolute part, in the field's unit.
-    pub abs: f64,
-    /// Relative part.
-    pub rel: f64,
-    /// Golden messages allowed to lack a replayed partner (the replay's first or last ones).
-    pub unpaired: usize,
-    /// Fields not compared (path prefixes), each for a stated reason.
-    pub skip: &'static [&'static str],
-    /// Absolute tolerances of particular fields (path prefix, abs), overriding `abs`.
-    pub fields: &'static [(&'static str, f64)],
-    /// Fields (path prefixes) that a stated wall-clock race lets differ in a few messages:
-    /// pairs differing only there count as `racy`, allowed up to `racy_fraction` of the pairs.
-    pub racy: &'static [&'static str],
-    pub racy_fraction: f64,
-}
+use super::wait_until;
 
-/// First mismatch of a topic.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Mismatch {
-    /// Field path (`position[1]`, `wrench.torque.z`).
-    pub field: String,
-    /// Golden message's log time since the golden bag's start, s.
-    pub time_s: f64,
-    pub golden: String,
-    pub replayed: String,
-}
+/// How long the player waits for a node to reach a stand time.
+const PATIENCE: Duration = Duration::from_secs(60);
 
-/// The comparison of one topic.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct TopicCheck {
-    pub topic: String,
-    pub golden: usize,
-    pub replayed: usize,
-    /// Pairs compared.
-    pub paired: usize,
-    /// Pairs with a field beyond the tolerance.
-    pub differing: usize,
-    /// Pairs differing only in the tolerance's racy fields.
-    pub racy: usize,
-    /// Allowed racy pairs.
-    pub racy_allowed: usize,
-    /// The first racy difference.
-    pub first_racy: Option<Mismatch>,
-    /// Largest |golden - replayed| over every compared numeric field.
-    pub max_abs_diff: f64,
-    /// Where the largest difference is.
-    pub max_at: Option<Mismatch>,
-    pub first: Option<Mismatch>,
-    /// Golden messages beyond the allowed unpaired count.
-    pub excess_unpaired: usize,
-    /// Largest |golden - replayed| per numeric field path.
-    pub field_max: BTreeMap<String, f64>,
-}
-
-impl TopicCheck {
-    /// Whether the topic passes.
-    pub fn passed(&self) -> bool {
-        self.differing == 0
-            && self.excess_unpaired == 0
-            && self.paired > 0
-            && self.racy <= self.racy_allowed
-    }
-}
-
-impl fmt::Display for TopicCheck {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{}: golden {}, replayed {}, paired {}, differing {}, max |diff| {:.3e}",
-            self.topic, self.golden, self.replayed, self.paired, self.differing, self.max_abs_diff
-        )?;
-        if let Some(m) = &self.max_at {
-            write!(f, " ({} at t={:.6} s)", m.field, m.time_s)?;
-        }
-        if self.excess_unpaired > 0 {
-            write!(
-                f,
-                "; {} golden message(s) unpaired beyond the allowance",
-                self.excess_unpaired
-            )?;
-        }
-        if self.paired == 0 {
-            write!(f, "; nothing paired")?;
-        }
-        if let Some(m) = &self.first {
-            write!(
-                f,
-                "; first difference: field {} at t={:.6} s: golden {} replayed {}",
-                m.field, m.time_s, m.golden, m.replayed
-            )?;
-        }
-        if let Some(m) = &self.first_racy {
-            write!(
-                f,
-                "; {} racy pair(s) (allowed {}), first: field {} at t={:.6} s: golden {} replayed {}",
-                self.racy, self.racy_allowed, m.field, m.time_s, m.golden, m.replayed
-            )?;
-        }
-        Ok(())
-    }
-}
-
-/// Leaves of a decoded message: (path, value) in field order.
-fn leaves(v: &Value, path: String, out: &mut Vec<(String, Value)>) {
-    match v {
-        Value::Message(fields) => {
-            for (k, x) in fields {
-                let p = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                leaves(x, p, out);
-            }
-        }
-        Value::Array(items) => {
-            for (i, x) in items.iter().enumerate() {
-                leaves(x, format!("{path}[{i}]"), out);
-            }
-        }
-        leaf => out.push((path, leaf.clone())),
-    }
-}
-
-fn text(v: &Value) -> String {
-    match v {
-        Value::Float(f) => format!("{f:e}"),
-        Value::String(s) => format!("{s:?}"),
-        other => format!("{other:?}"),
-    }
-}
-
-/// The header stamp in ns, if the message has one.
-fn stamp_ns(v: &Value) -> Option<i128> {
-    let s = v.select("header.stamp.sec").ok()?.as_f64()? as i128;
-    let n = v.select("header.stamp.nanosec").ok()?.as_f64()? as i128;
-    Some(s * 1_000_000_000 + n)
-}
-
-/// The header stamp of a bag message in ns, if its type has one.
-pub fn stamp_of(m: &BagMessage) -> Option<i128> {
-    flystand::replay::stamp_ns(&m.type_name, &m.data).map(i128::from)
-}
-
-struct Decoded {
-    log_ns: u64,
-    value: Value,
-}
-
-fn decode_topic(msgs: &[BagMessage]) -> Result<Vec<Decoded>, String> {
-    msgs.iter()
-        .map(|m| {
-            dynamic::decode(&m.type_name, &m.data)
-                .map(|value| Decoded {
-                    log_ns: m.log_time_ns,
-                    value,
+/// Compares `topics` (node, resolved topic, type) of the replayed bag with the golden's.
+pub fn compare(
+    golden: &Path,
+    replayed: &Path,
+    topics: &[(&str, &str, &str)],
+) -> Result<Vec<TopicCheck>, String> {
+    let g = Recording::open(golden).map_err(|e| format!("{}: {e}", golden.display()))?;
+    let r = Recording::open(replayed).map_err(|e| format!("{}: {e}", replayed.display()))?;
+    Ok(topics
+        .iter()
+        .map(|(node, topic, type_name)| {
+            let out: Vec<Replayed> = r
+                .topic(topic)
+                .map(|m| Replayed {
+                    stamp_ns: flystand::replay::stamp_ns(&m.type_name, &m.data).unwrap_or(0),
+                    data: m.data.clone(),
                 })
-                .map_err(|e| format!("{}: cannot decode a message: {e}", m.topic))
+                .collect();
+            compare_topic(&g, node, topic, type_name, &out)
+        })
+        .collect())
+}
+
+/// One check as a line (topic, counts, first difference).
+pub fn line(c: &TopicCheck) -> String {
+    let mut s = format!(
+        "{}: golden {}, replayed {}, compared {}, identical {}, after {}",
+        c.topic, c.recorded, c.replayed, c.compared, c.identical, c.after
+    );
+    if let Some(d) = &c.first {
+        s += &format!(
+            "; first difference: message #{} stamped {:.9} s, field {}: golden {} replayed {}",
+            d.index,
+            d.stand_s(),
+            d.field,
+            d.recorded,
+            d.replayed
+        );
+    }
+    if c.dropped > 0 {
+        s += &format!("; the golden recorder lost {}", c.dropped);
+    }
+    s
+}
+
+/// What the player plays, from the golden bag: by stamp, as the nodes take them.
+pub enum Played {
+    Samples(ActuatorSamples),
+    State(DriveState),
+    Tare,
+    Setpoint(Vector3Stamped),
+    Actuator(DriveCommand),
+}
+
+/// The golden's inputs of the replayed nodes with their stamps [wire ns], in stamp order.
+pub fn played(golden: &Recording, ns: &str) -> Result<Vec<(i64, Played)>, String> {
+    let names: Vec<String> = [
+        &topics::DRIVE_SAMPLES,
+        &topics::DRIVE_STATE,
+        &topics::TORQUE_SENSOR_TARE,
+        &topics::TORQUE_SETPOINT,
+        &topics::ACTUATOR_SETPOINT,
+    ]
+    .iter()
+    .map(|t| t.resolve(ns))
+    .collect();
+    golden
+        .inputs(&names)
+        .into_iter()
+        .map(|i| {
+            let p = match i.input {
+                0 => Played::Samples(i.decode().map_err(|e| e.to_string())?),
+                1 => Played::State(i.decode().map_err(|e| e.to_string())?),
+                2 => Played::Tare,
+                3 => Played::Setpoint(i.decode().map_err(|e| e.to_string())?),
+                _ => Played::Actuator(i.decode().map_err(|e| e.to_string())?),
+            };
+            Ok((i.stamp_ns, p))
         })
         .collect()
 }
 
-fn by_topic(
-    bag: &Path,
-    topics: &[&str],
-) -> Result<(BTreeMap<String, Vec<BagMessage>>, u64), String> {
-    let r = BagReader::open(bag).map_err(|e| format!("open {}: {e}", bag.display()))?;
-    let start = r.time_range().map_or(0, |t| t.0);
-    let mut out: BTreeMap<String, Vec<BagMessage>> =
-        topics.iter().map(|t| (t.to_string(), Vec::new())).collect();
-    let filter = MessageFilter::topics(topics.iter().copied());
-    for m in r.messages(&filter).map_err(|e| e.to_string())? {
-        let m = m.map_err(|e| e.to_string())?;
-        out.entry(m.topic.to_string()).or_default().push(m);
-    }
-    Ok((out, start))
+/// The stamps of the golden's strokes [wire ns].
+pub fn stroke_stamps(golden: &Recording, ns: &str) -> Result<Vec<i64>, String> {
+    Ok(golden
+        .inputs_of::<StrokeEstimate>(&topics::STROKE.resolve(ns))
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .map(|(_, s)| s.header.stamp.to_nanos())
+        .collect())
 }
 
-/// Compares one pair of messages field by field; updates `check`.
-fn compare_pair(tol: &Tolerance, g: &Decoded, r: &Decoded, start_ns: u64, check: &mut TopicCheck) {
-    let (mut gl, mut rl) = (Vec::new(), Vec::new());
-    leaves(&g.value, String::new(), &mut gl);
-    leaves(&r.value, String::new(), &mut rl);
-    let time_s = g.log_ns.saturating_sub(start_ns) as f64 * 1e-9;
-    let mut bad: Option<Mismatch> = None;
-    let mut racy: Option<Mismatch> = None;
-    for i in 0..gl.len().max(rl.len()) {
-        let (gp, gv) = gl
-            .get(i)
-            .map_or(("(none)", None), |(p, v)| (p.as_str(), Some(v)));
-        let (rp, rv) = rl
-            .get(i)
-            .map_or(("(none)", None), |(p, v)| (p.as_str(), Some(v)));
-        if tol.skip.iter().any(|s| gp.starts_with(s)) {
-            continue;
-        }
-        let mismatch = |g: String, r: String| Mismatch {
-            field: if gp == "(none)" {
-                rp.to_string()
-            } else {
-                gp.to_string()
-            },
-            time_s,
-            golden: g,
-            replayed: r,
+/// The player: two in-process lockstep nodes, `fly_drive` and `experiment`.
+pub struct Player {
+    pub rt: tokio::runtime::Runtime,
+    drive: FlyNode,
+    exp: FlyNode,
+    drive_link: Link,
+    exp_link: Link,
+    samples: Pub<ActuatorSamples>,
+    state: Pub<DriveState>,
+    tare: Pub<Empty>,
+    setpoint: Pub<Vector3Stamped>,
+    actuator: Pub<DriveCommand>,
+    drive_progress: Progress,
+    exp_progress: Progress,
+    tares: u64,
+}
+
+fn last(p: &mut Progress, topic: &str, stamp_ns: i64) {
+    if let Some(e) = p.last_stamps.iter_mut().find(|(t, _)| t == topic) {
+        e.1 = stamp_ns;
+    }
+}
+
+impl Player {
+    /// The two nodes in `domain`, namespace `ns`, announcing themselves just before the stand's
+    /// first sample.
+    pub fn new(domain: u16, ns: &str) -> Player {
+        super::assert_private_netns();
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .expect("tokio runtime");
+        let node = |name: &str| {
+            rt.block_on(async {
+                NodeBuilder::new(name)
+                    .args(["--ros-args", "-r", &format!("__ns:={ns}")])
+                    .env([("ROS_DOMAIN_ID", domain.to_string())])
+                    .build()
+                    .unwrap_or_else(|e| panic!("player node {name}: {e}"))
+            })
         };
-        let m = match (gv, rv) {
-            _ if gp != rp => Some(mismatch(
-                gv.map_or("(none)".into(), |v| format!("{gp} = {}", text(v))),
-                rv.map_or("(none)".into(), |v| format!("{rp} = {}", text(v))),
-            )),
-            (Some(a), Some(b)) => match (a.as_f64(), b.as_f64()) {
-                (Some(x), Some(y)) => {
-                    let both_nan = x.is_nan() && y.is_nan();
-                    let d = if both_nan { 0.0 } else { (x - y).abs() };
-                    let e = check.field_max.entry(gp.to_string()).or_insert(0.0);
-                    *e = e.max(if d.is_nan() { f64::INFINITY } else { d });
-                    if d > check.max_abs_diff || (x.is_nan() != y.is_nan()) {
-                        check.max_abs_diff = if d.is_nan() { f64::INFINITY } else { d };
-                        check.max_at = Some(mismatch(text(a), text(b)));
-                    }
-                    let abs = tol
-                        .fields
-                        .iter()
-                        .find(|(p, _)| gp.starts_with(p))
-                        .map_or(tol.abs, |(_, a)| *a);
-                    let ok = both_nan || x == y || d <= abs + tol.rel * x.abs();
-                    (!ok).then(|| mismatch(text(a), text(b)))
-                }
-                _ => (a != b).then(|| mismatch(text(a), text(b))),
-            },
-            _ => Some(mismatch(
-                gv.map_or("(none)".into(), text),
-                rv.map_or("(none)".into(), text),
-            )),
+        let (mut drive, mut exp) = (node("fly_drive"), node("experiment"));
+        let _guard = rt.enter();
+        let samples = drive.publisher(&topics::DRIVE_SAMPLES).expect("publisher");
+        let state = drive.publisher(&topics::DRIVE_STATE).expect("publisher");
+        let tare = exp
+            .publisher(&topics::TORQUE_SENSOR_TARE)
+            .expect("publisher");
+        let setpoint = exp.publisher(&topics::TORQUE_SETPOINT).expect("publisher");
+        let actuator = exp
+            .publisher(&topics::ACTUATOR_SETPOINT)
+            .expect("publisher");
+        let drive_link = Link::new(&mut drive).expect("stand/progress");
+        let exp_link = Link::new(&mut exp).expect("stand/progress");
+        let before = stand_time::EPOCH_NS - 1;
+        let drive_progress = Progress {
+            stamp_ns: before,
+            last_stamps: vec![
+                (samples.topic().to_string(), 0),
+                (state.topic().to_string(), 0),
+            ],
+            ..Progress::default()
         };
-        let is_racy = tol.racy.iter().any(|s| gp.starts_with(s));
+        let exp_progress = Progress {
+            stamp_ns: before,
+            last_stamps: vec![
+                (setpoint.topic().to_string(), 0),
+                (actuator.topic().to_string(), 0),
+            ],
+            ..Progress::default()
+        };
+        drop(_guard);
+        let mut p = Player {
+            rt,
+            drive,
+            exp,
+            drive_link,
+            exp_link,
+            samples,
+            state,
+            tare,
+            setpoint,
+            actuator,
+            drive_progress,
+            exp_progress,
+            tares: 0,
+        };
+        p.publish_progress();
+        p
+    }
+
+    fn publish_progress(&mut self) {
+        self.drive_link
+            .publish(self.drive_progress.clone())
+            .expect("fly_drive progress");
+        self.exp_link
+            .publish(self.exp_progress.clone())
+            .expect("experiment progress");
+    }
+
+    /// The latest progress of `node` (confirmed or not).
+    pub fn progress_of(&mut self, node: &str) -> Option<Progress> {
+        self.drive_link.drain();
+        self.drive_link.tracker.latest(node).cloned()
+    }
+
+    /// Waits until `node` announced a progress at or past `stamp_ns`.
+    pub fn wait_for(&mut self, node: &str, stamp_ns: i64, what: &str) {
+        // A node that has taken nothing yet is just before the stand's first sample.
+        let at = |p: &Progress| p.stamp_ns.max(stand_time::EPOCH_NS - 1);
+        wait_until(PATIENCE, what, || {
+            self.progress_of(node).is_some_and(|p| at(&p) >= stamp_ns)
+        })
+        .unwrap_or_else(|e| panic!("{e}: {node} is at {:?}", self.progress_of(node)));
+    }
+
+    /// Waits until every one of `nodes` has announced itself.
+    pub fn wait_announced(&mut self, nodes: &[&str]) {
+        wait_until(PATIENCE, "the nodes' progress", || {
+            nodes.iter().all(|n| self.progress_of(n).is_some())
+        })
+        .unwrap_or_else(|e| {
+            let missing: Vec<&&str> = nodes
+                .iter()
+                .filter(|n| self.drive_link.tracker.latest(n).is_none())
+                .collect();
+            panic!("{e}: no stand/progress from {missing:?}")
+        });
+    }
+
+    /// The experiment's progress: every message it will send is stamped after `stamp_ns`.
+    pub fn experiment_at(&mut self, stamp_ns: i64) {
+        self.exp_progress.stamp_ns = self.exp_progress.stamp_ns.max(stamp_ns);
+        self.publish_progress();
+    }
+
+    /// Plays one message as its node; a block first waits until every follower's progress plus
+    /// its allowance (node, ns) reaches the block's end. A tare waits until the torque sensor
+    /// took it.
+    pub fn play(&mut self, stamp_ns: i64, m: &Played, followers: &[(&str, i64)]) {
         match m {
-            Some(m) if is_racy => {
-                racy.get_or_insert(m);
+            Played::Samples(b) => {
+                let end = stand_time::of_sample(
+                    b.first_index + b.delta1_m.len() as u64,
+                    b.sample_rate_hz,
+                )
+                .to_nanos();
+                for (f, allowance) in followers {
+                    self.wait_for(f, end - allowance, "the nodes to follow the drive");
+                }
+                self.samples
+                    .publish(b.clone())
+                    .expect("publish drive/samples");
+                let n = b.delta1_m.len() as u64;
+                let topic = self.samples.topic().to_string();
+                last(&mut self.drive_progress, &topic, stamp_ns);
+                self.drive_progress.stamp_ns =
+                    stand_time::of_sample(b.first_index + n.max(1) - 1, b.sample_rate_hz)
+                        .to_nanos();
             }
-            Some(m) => {
-                bad.get_or_insert(m);
+            Played::State(s) => {
+                self.state.publish(s.clone()).expect("publish drive/state");
+                let topic = self.state.topic().to_string();
+                last(&mut self.drive_progress, &topic, stamp_ns);
             }
-            None => {}
+            Played::Tare => {
+                self.tare.publish(Empty::default()).expect("publish tare");
+                self.tares += 1;
+                let n = self.tares;
+                wait_until(PATIENCE, "the torque sensor to take the tare", || {
+                    self.progress_of("fly_torque_sensor")
+                        .is_some_and(|p| p.injected >= n)
+                })
+                .unwrap_or_else(|e| panic!("{e}"));
+            }
+            Played::Setpoint(v) => {
+                self.setpoint
+                    .publish(v.clone())
+                    .expect("publish torque_setpoint");
+                let topic = self.setpoint.topic().to_string();
+                last(&mut self.exp_progress, &topic, stamp_ns);
+            }
+            Played::Actuator(c) => {
+                self.actuator
+                    .publish(c.clone())
+                    .expect("publish actuator_setpoint");
+                let topic = self.actuator.topic().to_string();
+                last(&mut self.exp_progress, &topic, stamp_ns);
+            }
         }
+        self.publish_progress();
     }
-    check.paired += 1;
-    if let Some(m) = bad {
-        check.differing += 1;
-        check.first.get_or_insert(m);
-    } else if let Some(m) = racy {
-        check.racy += 1;
-        check.first_racy.get_or_insert(m);
+
+    /// Both nodes have published everything: progress far past the bag.
+    pub fn finish(&mut self, end_ns: i64) {
+        self.drive_progress.stamp_ns = end_ns;
+        self.exp_progress.stamp_ns = end_ns;
+        self.publish_progress();
+    }
+
+    /// Readers matched with the player's writer of `topic` (resolved name).
+    pub fn subscribers(&mut self, topic: &str) -> usize {
+        let drive = [self.samples.topic(), self.state.topic()].contains(&topic);
+        let node = if drive {
+            &mut self.drive
+        } else {
+            &mut self.exp
+        };
+        node.ros_node().subscription_count(topic)
+    }
+
+    /// Keeps the nodes alive until the end of the test.
+    pub fn nodes(&self) -> (&FlyNode, &FlyNode) {
+        (&self.drive, &self.exp)
     }
 }
 
-/// Compares every topic of `tolerances` between `golden` and `replayed`.
-pub fn compare(
-    golden: &Path,
-    replayed: &Path,
-    tolerances: &[Tolerance],
-) -> Result<Vec<TopicCheck>, String> {
-    let names: Vec<&str> = tolerances.iter().map(|t| t.topic).collect();
-    let (gm, start) = by_topic(golden, &names)?;
-    let (rm, _) = by_topic(replayed, &names)?;
-    let mut out = Vec::new();
-    for tol in tolerances {
-        let g = decode_topic(&gm[tol.topic])?;
-        let r = decode_topic(&rm[tol.topic])?;
-        let mut check = TopicCheck {
-            topic: tol.topic.to_string(),
-            golden: g.len(),
-            replayed: r.len(),
-            ..Default::default()
-        };
-        let stamped = g.first().and_then(|m| stamp_ns(&m.value)).is_some();
-        let mut unpaired = 0usize;
-        if stamped {
-            // Pair the k-th message of each stamp with the k-th of the same stamp.
-            let mut index: HashMap<i128, Vec<usize>> = HashMap::new();
-            for (i, m) in r.iter().enumerate() {
-                if let Some(s) = stamp_ns(&m.value) {
-                    index.entry(s).or_default().push(i);
-                }
-            }
-            let mut used: HashMap<i128, usize> = HashMap::new();
-            for m in &g {
-                let s = stamp_ns(&m.value).unwrap_or(i128::MIN);
-                let k = used.entry(s).or_insert(0);
-                match index.get(&s).and_then(|v| v.get(*k)) {
-                    Some(&j) => {
-                        *k += 1;
-                        compare_pair(tol, m, &r[j], start, &mut check);
-                    }
-                    None => unpaired += 1,
-                }
-            }
-        } else {
-            for (a, b) in g.iter().zip(&r) {
-                compare_pair(tol, a, b, start, &mut check);
-            }
-            unpaired = g.len().saturating_sub(r.len());
-        }
-        check.excess_unpaired = unpaired.saturating_sub(tol.unpaired);
-        check.racy_allowed = (tol.racy_fraction * check.paired as f64).floor() as usize;
-        out.push(check);
-    }
-    Ok(out)
+/// The type name of a message type (for [`compare`]).
+pub fn type_of<T: RosMessage>() -> &'static str {
+    T::TYPE_NAME
 }
