@@ -225,25 +225,25 @@ fn replay(stand: &mut Stand, golden: &Path) -> PathBuf {
         .filter(|(_, m)| is_experiments(m))
         .map(|(s, _)| *s)
         .collect();
+    let after_bag = events.last().map_or(stand_time::EPOCH_NS, |(s, _)| *s) + 10_000_000_000;
     let mut exp_played = 0usize;
     let play = |player: &mut Player, stamp: i64, m: &Played, exp_played: &mut usize| {
         if is_experiments(m) {
             *exp_played += 1;
         }
         player.play(stamp, m, &followers);
-        if let Some(next) = exp_stamps.get(*exp_played) {
-            player.experiment_at(next - 1);
-        }
+        // After its last message the experiment sends nothing more.
+        player.experiment_at(
+            exp_stamps
+                .get(*exp_played)
+                .map_or(after_bag, |next| next - 1),
+        );
     };
-    if let Some(first) = exp_stamps.first() {
-        player.experiment_at(first - 1);
-    }
+    player.experiment_at(exp_stamps.first().map_or(after_bag, |first| first - 1));
     // Those stamped after a restart wait for the new controller.
     let mut held: Vec<(i64, &Played)> = Vec::new();
     let mut next_restart = 0usize;
-    let mut end_ns = stand_time::EPOCH_NS;
     for (stamp, m) in &events {
-        end_ns = end_ns.max(*stamp);
         if let Some(&(last, next, mode)) = restarts.get(next_restart) {
             if is_experiments(m) && *stamp > last {
                 held.push((*stamp, m));
@@ -290,7 +290,7 @@ fn replay(stand: &mut Stand, golden: &Path) -> PathBuf {
         play(&mut player, s, h, &mut exp_played);
     }
     // Nothing more will come: every node may take everything.
-    player.finish(end_ns + 10_000_000_000);
+    player.finish(after_bag);
 
     // Every node has published its last recorded output (its progress is past it), and the
     // recorder has taken every node's outputs up to the earliest of those.

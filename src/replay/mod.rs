@@ -578,12 +578,15 @@ fn lockstep_complete(
         }
     }
     let samples = setup.topic(&fly_msgs::topics::DRIVE_SAMPLES);
-    let first = rec.inputs_of::<fly_msgs::fly::ActuatorSamples>(&samples)?;
-    match first.first() {
+    let first = match rec.inputs(std::slice::from_ref(&samples)).first() {
+        Some(i) => Some(i.decode::<fly_msgs::fly::ActuatorSamples>()?),
+        None => None,
+    };
+    match first {
         None => report
             .joined_apart
             .push(format!("{samples}: no block recorded")),
-        Some((_, b)) if b.first_index != 0 => report.joined_apart.push(format!(
+        Some(b) if b.first_index != 0 => report.joined_apart.push(format!(
             "{samples} starts at sample {}, not 0: the recorder joined the stand late, so the bag lacks the nodes' first inputs",
             b.first_index
         )),
