@@ -103,3 +103,119 @@ pub fn replay(
     ));
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fly_msgs::stand_time;
+
+    fn command(stamp_s: f64, fields: u8, f: impl Fn(&mut DriveCommand)) -> DriveCommand {
+        let mut c = DriveCommand {
+            fields,
+            ..Default::default()
+        };
+        c.header.stamp = stand_time::stamp(stamp_s);
+        f(&mut c);
+        c
+    }
+
+    /// A drive run with two commands scheduled at samples 150 and 420, written as a bag
+    /// (`drop_blocks`: the recorder missed the first blocks; `shift`: the block listing the second
+    /// command says it took effect one sample later than it did).
+    fn recording(dir: &Path, drop_blocks: usize, shift: u32) -> Recording {
+        let setup = crate::replay::test_setup();
+        let s = settings(&setup, &Overrides::default()).unwrap();
+        let mut stage = Stage::new(&s).unwrap();
+        if let Some(c) = node::startup_command(&s) {
+            stage.drive.apply_command(0.0, &c).unwrap();
+        }
+        let commands = [
+            (
+                150u64,
+                command(
+                    0.001,
+                    DriveCommand::SET_FREQUENCY | DriveCommand::SET_AMPLITUDE,
+                    |c| {
+                        c.power_frequency_hz = 80.0;
+                        c.power_amplitude_m = 300e-6;
+                    },
+                ),
+            ),
+            (
+                420,
+                command(0.03, DriveCommand::SET_DELTA2, |c| c.delta2_m = 50e-6),
+            ),
+        ];
+        let mut msgs = Vec::new();
+        for (at, c) in &commands {
+            stage.schedule(c, *at);
+            let t = c.header.stamp.to_nanos() as u64;
+            msgs.push(("/fly/drive/command", t, fly_msgs::cdr::encode(c).unwrap()));
+        }
+        for k in 0..8 {
+            let out = stage.block().unwrap();
+            let mut b = out.samples;
+            if !b.applied_at.is_empty() && b.first_index > 400 {
+                b.applied_at[0] += shift;
+            }
+            let t = b.header.stamp.to_nanos() as u64;
+            if k >= drop_blocks {
+                msgs.push(("/fly/drive/samples", t, fly_msgs::cdr::encode(&b).unwrap()));
+                if let Some((m, _)) = out.state {
+                    let t = m.header.stamp.to_nanos() as u64;
+                    msgs.push(("/fly/drive/state", t, fly_msgs::cdr::encode(&m).unwrap()));
+                }
+            }
+        }
+        msgs.sort_by_key(|m| m.1);
+        crate::replay::write_bag(
+            dir,
+            &["drive/command", "drive/samples", "drive/state"],
+            &msgs,
+        )
+    }
+
+    fn replayed(rec: &Recording) -> Report {
+        let mut r = Report::new(&rec.dir);
+        crate::replay::lockstep_complete(rec, &crate::replay::test_setup(), &mut r).unwrap();
+        replay(
+            rec,
+            &crate::replay::test_setup(),
+            &Overrides::default(),
+            &mut r,
+        )
+        .unwrap();
+        r
+    }
+
+    #[test]
+    fn commands_are_applied_at_the_samples_the_blocks_list() {
+        let tmp = tempfile::tempdir().unwrap();
+        let r = replayed(&recording(&tmp.path().join("ok"), 0, 0));
+        assert!(r.passed(), "{r}");
+        let c = r.topic("/fly/drive/samples").unwrap();
+        assert_eq!((c.compared, c.identical), (8, 8), "{r}");
+
+        // A block that says the command took effect one sample later is not reproduced: the
+        // replay applies it where the block says, and that block's samples differ.
+        let r = replayed(&recording(&tmp.path().join("shifted"), 0, 1));
+        let c = r.topic("/fly/drive/samples").unwrap();
+        assert!(!c.passed(), "{r}");
+        let d = c.first.as_ref().unwrap();
+        assert_eq!(d.index, 4, "{d:?}");
+        assert!(d.field.starts_with("delta2_m["), "{d:?}");
+    }
+
+    #[test]
+    fn a_recording_that_misses_the_first_blocks_is_not_replayed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let r = replayed(&recording(&tmp.path().join("late"), 2, 0));
+        assert!(!r.passed(), "{r}");
+        assert!(
+            r.joined_apart
+                .iter()
+                .any(|n| n.contains("starts at sample 200")),
+            "{r}"
+        );
+    }
+}

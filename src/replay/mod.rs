@@ -614,6 +614,33 @@ fn params_error(node: &str, e: impl fmt::Display) -> ReplayError {
     }
 }
 
+/// Writes a bag of the table topics `names` (in namespace `/fly`) holding `msgs` (resolved
+/// topic, log time, CDR payload) in the order given, and opens it.
+#[cfg(test)]
+pub(crate) fn write_bag(dir: &Path, names: &[&str], msgs: &[(&str, u64, Vec<u8>)]) -> Recording {
+    let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
+    let specs = fly_recorder::topics::select(&names, "/fly").expect("table topics");
+    let mut w = fly_recorder::BagWriter::create(dir, fly_recorder::WriterOptions::default())
+        .expect("create bag");
+    let ids: Vec<_> = specs
+        .into_iter()
+        .map(|s| (s.name.clone(), w.add_topic(s).expect("topic")))
+        .collect();
+    for (t, log, data) in msgs {
+        let id = ids.iter().find(|(n, _)| n == t).expect("topic listed").1;
+        w.write(id, *log, *log, data).expect("write");
+    }
+    w.finish().expect("finish");
+    Recording::open(dir).expect("open")
+}
+
+/// The repository's parameter file in namespace `/fly`.
+#[cfg(test)]
+pub(crate) fn test_setup() -> Setup {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    Setup::new(root, Path::new("config/stand.yaml"), "/fly").expect("config/stand.yaml")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -638,25 +665,8 @@ mod tests {
     /// A bag of `torque_setpoint` (stamped) and `torque_sensor/tare` (no header) messages,
     /// written in the order given: (topic, log time, payload).
     fn bag(dir: &Path, msgs: &[(&str, u64, Vec<u8>)]) -> Recording {
-        let names = vec![
-            "torque_setpoint".to_string(),
-            "torque_sensor/tare".to_string(),
-        ];
-        let specs = fly_recorder::topics::select(&names, "/fly").unwrap();
-        let mut w =
-            fly_recorder::BagWriter::create(dir, fly_recorder::WriterOptions::default()).unwrap();
-        let ids: Vec<_> = specs
-            .into_iter()
-            .map(|s| (s.name.clone(), w.add_topic(s).unwrap()))
-            .collect();
-        for (t, log, data) in msgs {
-            let id = ids.iter().find(|(n, _)| n == t).unwrap().1;
-            w.write(id, *log, *log, data).unwrap();
-        }
-        w.finish().unwrap();
-        Recording::open(dir).unwrap()
+        write_bag(dir, &["torque_setpoint", "torque_sensor/tare"], msgs)
     }
-
     #[test]
     fn inputs_come_in_stamp_order_ties_by_input_order_then_topic_order() {
         let tmp = tempfile::tempdir().unwrap();
