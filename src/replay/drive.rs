@@ -108,6 +108,7 @@ pub fn replay(
 mod tests {
     use super::*;
     use fly_msgs::stand_time;
+    use std::path::Path;
 
     fn command(stamp_s: f64, fields: u8, f: impl Fn(&mut DriveCommand)) -> DriveCommand {
         let mut c = DriveCommand {
@@ -155,7 +156,7 @@ mod tests {
         for k in 0..8 {
             let out = stage.block().unwrap();
             let mut b = out.samples;
-            if !b.applied_at.is_empty() && b.first_index > 400 {
+            if !b.applied_at.is_empty() && b.first_index >= 400 {
                 b.applied_at[0] += shift;
             }
             let t = b.header.stamp.to_nanos() as u64;

@@ -45,7 +45,7 @@ pub fn replay(
     let (mut torques, mut statuses) = (Vec::new(), Vec::new());
     for i in rec.inputs(&inputs) {
         let input = match i.input {
-            0 => Input::Forces(i.decode::<WingForces>()?),
+            0 => Input::Forces(Box::new(i.decode::<WingForces>()?)),
             _ => Input::Tare,
         };
         let o = node::take(&mut stage, &mut schedule, &input);
