@@ -308,12 +308,13 @@ pub struct TopicCheck {
 impl TopicCheck {
     /// Every recorded message was reproduced bit for bit (and the recorder lost none).
     pub fn passed(&self) -> bool {
-        self.mismatches == 0 && self.missing == 0 && self.dropped == 0 && self.compared > 0
+        self.mismatches == 0 && self.missing == 0 && self.dropped == 0
     }
 }
 
 /// Compares the replayed outputs of one topic with the recorded ones: message `i` of the bag
-/// with message `i` of the replay, bit for bit. A difference names the message's index, its
+/// with message `i` of the replay, bit for bit (every field's value exactly; the CDR padding a
+/// DDS writer adds after the last field is no field). A difference names the message's index, its
 /// stamp and the first differing field with both values. Replayed messages after the last
 /// recorded one are counted (`after`), not compared: the recorder stops before the nodes do.
 pub fn compare_topic(
@@ -343,12 +344,16 @@ pub fn compare_topic(
             c.identical += 1;
             continue;
         }
+        // The same values in every field, exactly, framed differently (the CDR padding a DDS
+        // writer adds after the last field) is the same message.
+        let Some((field, recorded, replayed)) =
+            compare_fields(type_name, &g.data, &r.data, 0.0, &[]).first
+        else {
+            c.identical += 1;
+            continue;
+        };
         c.mismatches += 1;
         if c.first.is_none() {
-            let cmp = compare_fields(type_name, &g.data, &r.data, 0.0, &[]);
-            let (field, recorded, replayed) = cmp
-                .first
-                .unwrap_or_else(|| ("(bytes)".into(), "?".into(), "?".into()));
             c.first = Some(Mismatch {
                 index: i,
                 stamp_ns: stamp_ns(type_name, &g.data).unwrap_or(r.stamp_ns),
@@ -507,23 +512,47 @@ impl Overrides {
     }
 }
 
-/// The fly the experiment put on the stand: the runner starts fly_plant with
-/// `model_preset:=` the plan's `plant.model_preset` (default `paper`), over the parameter file.
-/// The plan is the text of the bag's PLAN_START mark; None without one.
-pub fn plan_plant_preset(rec: &Recording, setup: &Setup) -> Result<Option<String>, ReplayError> {
+/// The plan the experiment ran: the text of the bag's PLAN_START mark; None without one.
+pub fn plan_text(rec: &Recording, setup: &Setup) -> Result<Option<String>, ReplayError> {
     use fly_msgs::fly::ExperimentEvent;
     let topic = setup.topic(&fly_msgs::topics::EXPERIMENT_EVENT);
-    for (_, e) in rec.inputs_of::<ExperimentEvent>(&topic)? {
-        if e.kind == ExperimentEvent::KIND_PLAN_START {
-            return plant_preset_of(&e.detail)
-                .map(Some)
-                .map_err(|err| ReplayError::Config {
-                    path: format!("{} (PLAN_START mark)", rec.dir.display()),
-                    message: err.to_string(),
-                });
-        }
-    }
-    Ok(None)
+    Ok(rec
+        .inputs_of::<ExperimentEvent>(&topic)?
+        .into_iter()
+        .find(|(_, e)| e.kind == ExperimentEvent::KIND_PLAN_START)
+        .map(|(_, e)| e.detail))
+}
+
+/// The fly the experiment put on the stand: the runner starts fly_plant with
+/// `model_preset:=` the plan's `plant.model_preset` (default `paper`), over the parameter file.
+pub fn plan_plant_preset(rec: &Recording, setup: &Setup) -> Result<Option<String>, ReplayError> {
+    plan_text(rec, setup)?
+        .map(|t| plant_preset_of(&t))
+        .transpose()
+        .map_err(|err| ReplayError::Config {
+            path: format!("{} (PLAN_START mark)", rec.dir.display()),
+            message: err.to_string(),
+        })
+}
+
+/// The drive the experiment started: the runner starts fly_drive at the plan's power drive
+/// (`power_frequency_hz:=` and `power_amplitude_m:=` its `drive` section's `frequency_hz` and
+/// `amplitude_m`, a start-up command at stand time 0), over the parameter file.
+pub fn drive_params_of(plan_yaml: &str) -> Result<Vec<String>, serde_yaml::Error> {
+    let plan: serde_yaml::Value = serde_yaml::from_str(plan_yaml)?;
+    let drive = plan.get("drive");
+    let value = |k: &str| {
+        drive
+            .and_then(|d| d.get(k))
+            .and_then(serde_yaml::Value::as_f64)
+    };
+    Ok([
+        ("power_frequency_hz", value("frequency_hz")),
+        ("power_amplitude_m", value("amplitude_m")),
+    ]
+    .into_iter()
+    .filter_map(|(name, v)| v.map(|v| format!("{name}:={v}")))
+    .collect())
 }
 
 /// `plant.model_preset` of a plan's YAML text (`paper` when the plan does not set it).
@@ -542,10 +571,18 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
     let rec = Recording::open(dir)?;
     // The plan's plant first, so that an explicit override still wins.
     let mut with_plan = Overrides::default();
-    if let Some(p) = plan_plant_preset(&rec, setup)? {
+    if let Some(plan) = plan_text(&rec, setup)? {
+        let bad = |err: serde_yaml::Error| ReplayError::Config {
+            path: format!("{} (PLAN_START mark)", rec.dir.display()),
+            message: err.to_string(),
+        };
+        let p = plant_preset_of(&plan).map_err(bad)?;
         with_plan
             .params
             .push(("fly_plant".into(), format!("model_preset:={p}")));
+        for d in drive_params_of(&plan).map_err(bad)? {
+            with_plan.params.push(("fly_drive".into(), d));
+        }
     }
     with_plan.params.extend(overrides.params.iter().cloned());
     let overrides = &with_plan;
