@@ -131,13 +131,16 @@ pub struct Recording {
     pub messages: Vec<BagMessage>,
     /// The bag's custom_data (run parameters, per-topic counts).
     pub custom: std::collections::BTreeMap<String, String>,
+    /// The latest log time of a message with a header (log time = its stamp) [ns].
+    pub stamped_end_ns: u64,
 }
 
 /// One recorded input of a node, in the order the node takes it.
 #[derive(Debug, Clone, Copy)]
 pub struct Input<'a> {
     /// Stand stamp on the wire [ns]: `header.stamp`, or the log time of a message without one
-    /// (the stand time the recorder had reached, as `ros2 bag record --use-sim-time` logs it).
+    /// (the stand time the recorder had reached, as `ros2 bag record --use-sim-time` logs it;
+    /// see [`Recording::inputs`]).
     pub stamp_ns: i64,
     /// Position of its topic in the node's declared input order.
     pub input: usize,
@@ -152,12 +155,24 @@ impl Recording {
     pub fn open(dir: &Path) -> Result<Recording, ReplayError> {
         let r = BagReader::open(dir)?;
         let start_ns = r.time_range().map_or(0, |t| t.0);
-        let messages = r
+        let messages: Vec<BagMessage> = r
             .messages(&MessageFilter::default())?
             .collect::<Result<Vec<_>, _>>()?;
+        // Whether each topic's type has a header, from its first message.
+        let mut stamped: std::collections::HashMap<&str, bool> = Default::default();
+        let mut stamped_end_ns = 0;
+        for m in &messages {
+            let has = *stamped
+                .entry(&m.topic)
+                .or_insert_with(|| stamp_ns(&m.type_name, &m.data).is_some());
+            if has {
+                stamped_end_ns = stamped_end_ns.max(m.log_time_ns);
+            }
+        }
         Ok(Recording {
             dir: dir.to_path_buf(),
             start_ns,
+            stamped_end_ns,
             messages,
             custom: r
                 .metadata()
@@ -181,8 +196,12 @@ impl Recording {
 
     /// The recorded messages of `topics` (a node's inputs, in its declared order) as a lockstep
     /// node takes them ([`fly_node::lockstep::Inbox`]): by stamp, ties by input order, then by
-    /// their order on the topic.
+    /// their order on the topic. A message without a header is taken at the stand time it is
+    /// logged at; one logged later than every stamped message was logged when the recorder knew
+    /// no stand time yet (fly_recorder then logs the receive time on the wall clock): before the
+    /// stand's first sample, so it is taken just before it.
     pub fn inputs<'a>(&'a self, topics: &[String]) -> Vec<Input<'a>> {
+        let before_start = fly_msgs::stand_time::EPOCH_NS - 1;
         let mut counts = vec![0usize; topics.len()];
         let mut out: Vec<Input<'a>> = self
             .messages
@@ -191,8 +210,12 @@ impl Recording {
                 let input = topics.iter().position(|t| **t == *m.topic)?;
                 let index = counts[input];
                 counts[input] += 1;
+                let unstamped = || match m.log_time_ns > self.stamped_end_ns {
+                    true => before_start,
+                    false => m.log_time_ns as i64,
+                };
                 Some(Input {
-                    stamp_ns: stamp_ns(&m.type_name, &m.data).unwrap_or(m.log_time_ns as i64),
+                    stamp_ns: stamp_ns(&m.type_name, &m.data).unwrap_or_else(unstamped),
                     input,
                     index,
                     msg: m,
