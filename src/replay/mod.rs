@@ -757,6 +757,26 @@ mod tests {
             order(&["/fly/torque_sensor/tare", "/fly/torque_setpoint"]),
             [(10, 1, 2), (20, 0, 0), (20, 1, 0), (20, 1, 1)]
         );
+
+        // Logged later than every stamped message: the receive time of a recorder that knew no
+        // stand time yet, so before the stand's first sample.
+        let rec = bag(
+            &tmp.path().join("c"),
+            &[
+                ("/fly/torque_setpoint", 20, setpoint(20, 1.0)),
+                ("/fly/torque_sensor/tare", 9_000, empty),
+            ],
+        );
+        let t: Vec<String> = ["/fly/torque_setpoint", "/fly/torque_sensor/tare"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let got: Vec<(i64, usize)> = rec
+            .inputs(&t)
+            .iter()
+            .map(|i| (i.stamp_ns, i.input))
+            .collect();
+        assert_eq!(got, [(fly_msgs::stand_time::EPOCH_NS - 1, 1), (20, 0)]);
     }
 
     #[test]
