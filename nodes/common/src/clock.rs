@@ -57,6 +57,27 @@ impl NodeClock {
         Ok(NodeClock { sim: Some(sim) })
     }
 
+    /// A clock its owner sets with [`NodeClock::set_ns`] (fly_drive: the stand clock it
+    /// generates), reading `ns` until then.
+    pub fn manual(ns: i64) -> NodeClock {
+        NodeClock {
+            sim: Some(Arc::new(SimTime {
+                ns: AtomicI64::new(ns),
+                received: AtomicBool::new(true),
+                changed: tokio::sync::Notify::new(),
+            })),
+        }
+    }
+
+    /// Sets a manual (or `/clock`-following) clock to `ns`; no effect on the wall clock.
+    pub fn set_ns(&self, ns: i64) {
+        if let Some(s) = &self.sim {
+            s.ns.store(ns, Ordering::SeqCst);
+            s.received.store(true, Ordering::SeqCst);
+            s.changed.notify_waiters();
+        }
+    }
+
     /// Whether this clock follows `/clock`.
     pub fn is_sim(&self) -> bool {
         self.sim.is_some()

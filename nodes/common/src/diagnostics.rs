@@ -118,6 +118,15 @@ pub fn build_status(
 impl Diagnostics {
     /// Publish this node's status on `/diagnostics` once per second from now on.
     pub fn start(node: &mut FlyNode) -> Result<Diagnostics, NodeError> {
+        let clock = node.clock();
+        Diagnostics::start_with_clock(node, clock)
+    }
+
+    /// Like [`Diagnostics::start`], stamped by `clock` (fly_drive: its own stand clock).
+    pub fn start_with_clock(
+        node: &mut FlyNode,
+        clock: crate::clock::NodeClock,
+    ) -> Result<Diagnostics, NodeError> {
         let publisher = node.publisher::<DiagnosticArray>(&fly_msgs::topics::DIAGNOSTICS)?;
         let state = Arc::new(Mutex::new(State {
             level: Level::Ok,
@@ -127,7 +136,6 @@ impl Diagnostics {
         let stats = node.stats_handle();
         let name = node.name().to_string();
         let fqn = node.fully_qualified_name();
-        let clock = node.clock();
         let shared = Arc::clone(&state);
         let shutdown = node.shutdown();
         tokio::spawn(async move {

@@ -228,7 +228,19 @@ impl Tracker {
         loop_delay_ns: i64,
         window_ns: i64,
     ) -> Option<i64> {
-        let mut h: Option<i64> = None;
+        self.horizon_of(me, command_topic, loop_delay_ns, window_ns)
+            .map(|(_, h)| h)
+    }
+
+    /// [`Tracker::horizon_ns`] and the node that sets it (the first by name on a tie).
+    pub fn horizon_of(
+        &self,
+        me: &str,
+        command_topic: &str,
+        loop_delay_ns: i64,
+        window_ns: i64,
+    ) -> Option<(String, i64)> {
+        let mut h: Option<(&str, i64)> = None;
         for (name, p) in self.nodes() {
             if name == me {
                 continue;
@@ -239,9 +251,11 @@ impl Tracker {
                 Some(p) if p.publishes(command_topic) => p.stamp_ns.saturating_add(loop_delay_ns),
                 Some(p) => p.stamp_ns.saturating_add(window_ns),
             };
-            h = Some(h.map_or(allowed, |x| x.min(allowed)));
+            if h.is_none_or(|(_, x)| allowed < x) {
+                h = Some((name, allowed));
+            }
         }
-        h
+        h.map(|(n, x)| (n.to_string(), x))
     }
 }
 

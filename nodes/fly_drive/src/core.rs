@@ -7,8 +7,13 @@
 //! every output sample, including `amplitude + |offset| <= power_limit_m` during ramps; so is
 //! the linkage's reach (`fly_model::reach::stand_reach`: eq. (1) kept short of its toggle point
 //! at the present delta2 and delta3, with its margin).
+//! Commands apply at once ([`Drive::apply_command`]) or at a given sample ([`Drive::schedule`]):
+//! lockstep places each controller command at the first sample stamped at or after its stamp plus
+//! the loop delay ([`first_sample_at_or_after`], [`LoopDelay`]; docs/stand-time.md), and the
+//! block that contains that sample applies it exactly there.
 //! No clock, threads or I/O: the caller passes stand time in seconds.
 
+use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 
 use fly_model::params::Linkage;
@@ -65,7 +70,7 @@ impl Default for Config {
             amplitude_rate_m_per_s: 1e-3,
             offset_rate_m_per_s: 10e-3,
             control_slew_m_per_s: 20e-3,
-            watchdog_timeout_s: 0.5,
+            watchdog_timeout_s: 0.25,
             linkage: fly_model::FlyParams::paper().linkage,
         }
     }
@@ -297,6 +302,63 @@ pub struct SampleBlock {
     pub delta1_m: Vec<f64>,
     pub delta2_m: Vec<f64>,
     pub delta3_m: Vec<f64>,
+    /// Scheduled commands handled within the block, in the order applied.
+    pub applied: Vec<Applied>,
+}
+
+/// A scheduled command the block handled (accepted or rejected).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Applied {
+    /// The tag it was scheduled with (the shell: its header stamp as sent, in ns).
+    pub stamp_ns: i64,
+    /// Offset in the block of the sample it took effect at (applied just before that sample).
+    pub offset: usize,
+    /// What it did, or why it was rejected.
+    pub outcome: Result<CommandOutcome, CommandError>,
+}
+
+/// The first drive sample stamped at or after `t_ns` of stand time (ns since the first sample)
+/// at `rate_hz`, on the same grid as `fly_msgs::stand_time::ns_of_sample`; 0 when `t_ns <= 0`.
+pub fn first_sample_at_or_after(t_ns: i64, rate_hz: f64) -> u64 {
+    use fly_msgs::stand_time::ns_of_sample;
+    if t_ns <= 0 {
+        return 0;
+    }
+    let mut k = (t_ns as f64 * rate_hz / 1e9).ceil().max(0.0) as u64;
+    while k > 0 && ns_of_sample(k - 1, rate_hz) >= t_ns {
+        k -= 1;
+    }
+    while ns_of_sample(k, rate_hz) < t_ns {
+        k += 1;
+    }
+    k
+}
+
+/// The loop delay of a lockstep command: `delay_ns` plus a jitter uniform in
+/// `[0, jitter_ns)`, drawn from a SplitMix64 generator keyed by the seed and the command's
+/// stamp, so the same command stream gets the same delays whatever order it arrives in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoopDelay {
+    /// Fixed part [ns].
+    pub delay_ns: i64,
+    /// Width of the jitter [ns]; 0: none.
+    pub jitter_ns: i64,
+    /// Seed of the jitter.
+    pub seed: u64,
+}
+
+impl LoopDelay {
+    /// The delay of a command stamped `stamp_ns` [ns].
+    pub fn of(&self, stamp_ns: i64) -> i64 {
+        if self.jitter_ns <= 0 {
+            return self.delay_ns;
+        }
+        let key = fly_model::rng::NormalRng::new(self.seed).next_u64() ^ stamp_ns as u64;
+        let bits = fly_model::rng::NormalRng::new(key).next_u64() >> 11;
+        // Uniform in [0, 1): 53 random bits over 2^53.
+        let u = bits as f64 / (1u64 << 53) as f64;
+        self.delay_ns + ((u * self.jitter_ns as f64) as i64).min(self.jitter_ns - 1)
+    }
 }
 
 /// What an accepted command did.
@@ -351,6 +413,9 @@ pub struct Drive {
     next_index: u64,
     /// Why the drive is held safe, if it is ([`Drive::hold_safe`]).
     held: Option<String>,
+    /// Scheduled commands by (sample index, order scheduled): (tag, command).
+    pending: BTreeMap<(u64, u64), (i64, DriveCommand)>,
+    scheduled: u64,
 }
 
 /// Moves `from` toward `to` by at most `max_step`.
@@ -392,6 +457,8 @@ impl Drive {
             commands_rejected: 0,
             next_index: 0,
             held: None,
+            pending: BTreeMap::new(),
+            scheduled: 0,
         })
     }
 
@@ -545,6 +612,20 @@ impl Drive {
         Ok(())
     }
 
+    /// Schedules `cmd` to take effect at sample `index` (just before it is computed, at its
+    /// stand time), or at the next sample if `index` has passed. Commands for one sample apply
+    /// in the order scheduled. `stamp_ns` is a tag returned in [`SampleBlock::applied`].
+    pub fn schedule(&mut self, index: u64, stamp_ns: i64, cmd: DriveCommand) {
+        let at = index.max(self.next_index);
+        self.scheduled += 1;
+        self.pending.insert((at, self.scheduled), (stamp_ns, cmd));
+    }
+
+    /// Commands scheduled and not yet applied.
+    pub fn pending(&self) -> usize {
+        self.pending.len()
+    }
+
     /// Trips the watchdog if the last command is older than the timeout at `t_s`.
     fn watchdog(&mut self, t_s: f64) {
         if self.state != RunState::Running {
@@ -592,6 +673,8 @@ impl Drive {
         out.delta1_m.clear();
         out.delta2_m.clear();
         out.delta3_m.clear();
+        out.applied.clear();
+        let first = self.next_index;
         let c = &self.cfg;
         let (df, da, dof, dc) = (
             c.frequency_rate_hz_per_s * dt,
@@ -602,7 +685,20 @@ impl Drive {
         let l = c.power_limit_m;
         let linkage = c.linkage;
         for i in 0..n_samples {
-            self.watchdog(now_s + i as f64 * dt);
+            let t_i = now_s + i as f64 * dt;
+            while let Some(entry) = self.pending.first_entry() {
+                if entry.key().0 > first + i as u64 {
+                    break;
+                }
+                let (stamp_ns, cmd) = entry.remove();
+                let outcome = self.apply_command(t_i, &cmd);
+                out.applied.push(Applied {
+                    stamp_ns,
+                    offset: i,
+                    outcome,
+                });
+            }
+            self.watchdog(t_i);
             let (t, p) = (self.target, &mut self.present);
             let previous = *p;
             p.power_frequency_hz = ramp(p.power_frequency_hz, t.power_frequency_hz, df);

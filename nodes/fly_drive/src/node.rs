@@ -1,11 +1,21 @@
-//! The `fly_drive` DDS shell: parameters, the stand clock (sample blocks paced against the wall
-//! clock times `real_time_factor`), `/clock`, `drive/state`, `drive/command` and diagnostics
-//! around the pure [`crate::core::Drive`].
+//! The `fly_drive` DDS shell: parameters, the stand clock, `/clock`, `drive/state`,
+//! `drive/command`, `stand/progress` and diagnostics around the pure [`crate::core::Drive`].
 //!
-//! Stand time is `sample index / sample_rate_hz`: it is what every sample, `/clock` and
-//! `drive/state` carry, and what the watchdog measures command age in. The wall clock only paces
-//! the blocks ([`pacing`]).
+//! Stand time is `sample index / sample_rate_hz`; on the wire every stamp the drive writes
+//! (samples, `/clock`, `drive/state`, diagnostics, its progress) is that plus the stand epoch
+//! (`fly_msgs::stand_time`). The watchdog measures command age in stand time.
+//!
+//! `clock_mode: lockstep` (default, docs/stand-time.md): before block 0 the drive waits for every
+//! node in `lockstep_wait_for`; it generates block `k` only when the horizon of the other
+//! nodes' progress allows it ([`gate`]), paced by the wall clock at most `real_time_factor`
+//! (0: as fast as allowed); a lockstep node's command takes effect at the first sample stamped
+//! at or after its stamp plus `loop_delay_s` (plus a seeded jitter), an operator's at the next
+//! block's first sample, each applied sample-accurately by the core and listed in
+//! `drive/samples`. After each block it publishes its progress.
+//! `clock_mode: real_time`: blocks paced by the wall clock ([`pacing`]), commands applied when
+//! they arrive, no horizon.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
@@ -13,17 +23,20 @@ use fly_msgs::{
     builtin_interfaces::Time,
     fly::{ActuatorSamples, DriveCommand as DriveCommandMsg, DriveState as DriveStateMsg},
     rosgraph_msgs::Clock,
+    stand_time,
     std_msgs::Header,
     topics,
 };
 use fly_node::{
+    clock::NodeClock,
     diagnostics::{Diagnostics, Level},
+    lockstep::{self, Progress, Source, Tracker},
     topic::LogLimiter,
     FlyNode, NodeConfig, ParamSpec, ParamValues,
 };
 
 use crate::core::{
-    Config, ConfigError, Drive, DriveCommand, DriveState, RunState, SampleBlock,
+    Config, ConfigError, Drive, DriveCommand, DriveState, LoopDelay, RunState, SampleBlock,
     TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M,
 };
 
@@ -110,6 +123,32 @@ pub mod pacing {
     }
 }
 
+/// `clock_mode`: lockstep or real time.
+pub const CLOCK_MODE: &str = "clock_mode";
+/// The nodes the drive waits for before block 0 by default.
+pub const DEFAULT_WAIT_FOR: &str = "fly_plant,fly_torque_sensor,fly_estimator,fly_controller";
+/// Largest `loop_delay_s` [s].
+pub const MAX_LOOP_DELAY_S: f64 = 1.0;
+
+/// How the drive keeps stand time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockMode {
+    /// One stand time for every node (docs/stand-time.md); the default.
+    Lockstep,
+    /// Wall-paced blocks, commands applied when they arrive.
+    RealTime,
+}
+
+impl ClockMode {
+    /// The parameter value.
+    pub fn name(self) -> &'static str {
+        match self {
+            ClockMode::Lockstep => "lockstep",
+            ClockMode::RealTime => "real_time",
+        }
+    }
+}
+
 /// Every parameter of the node: the drive core's [`Config`] plus the shell's pacing and rates.
 pub fn param_specs() -> Vec<ParamSpec> {
     let d = Config::default();
@@ -121,10 +160,38 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ParamSpec::i64("block_samples", d.block_size as i64)
             .range(1.0, 100_000.0)
             .describe("samples per drive/samples message"),
+        ParamSpec::string(CLOCK_MODE, "lockstep").describe(
+            "lockstep: blocks only as far as the other nodes' stand/progress allows, commands at \
+             their stamp plus loop_delay_s (docs/stand-time.md); real_time: blocks paced by the \
+             wall clock, commands applied when they arrive",
+        ),
         ParamSpec::f64("real_time_factor", 1.0)
-            .range(0.01, 100.0)
+            .range(0.0, 100.0)
             .live()
-            .describe("stand seconds per wall second"),
+            .describe(
+                "stand seconds per wall second at most; 0 (lockstep only): as fast as the nodes allow",
+            ),
+        ParamSpec::f64("loop_delay_s", 0.02)
+            .unit("s")
+            .range(0.0, MAX_LOOP_DELAY_S)
+            .describe(
+                "lockstep: a lockstep node's drive/command takes effect at the first sample stamped \
+                 at or after its stamp plus this (at least one block, block_samples / sample_rate_hz)",
+            ),
+        ParamSpec::f64("loop_delay_jitter_s", 0.0)
+            .unit("s")
+            .range(0.0, 0.1)
+            .describe("lockstep: a seeded jitter uniform in [0, this) added to each command's loop delay"),
+        ParamSpec::i64("loop_delay_seed", 0)
+            .describe("seed of the loop delay jitter (same seed and commands: same delays)"),
+        ParamSpec::f64("lockstep_window_s", 0.05)
+            .unit("s")
+            .range(0.0, 10.0)
+            .describe(
+                "lockstep: how far past its progress a node that sends no drive/command lets the \
+                 drive go (flow control)",
+            ),
+        lockstep::wait_for_spec(DEFAULT_WAIT_FOR),
         ParamSpec::f64("max_lag_s", 1.0)
             .unit("s")
             .range(0.01, 60.0)
@@ -167,7 +234,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             .unit("m/s")
             .range(1e-9, 1.0)
             .describe("control actuator slew-rate limit"),
-        ParamSpec::f64("watchdog_timeout_s", 0.25)
+        ParamSpec::f64("watchdog_timeout_s", d.watchdog_timeout_s)
             .unit("s")
             .range(1e-3, 3600.0)
             .describe("no accepted command for this long (stand time) -> SAFE"),
@@ -194,8 +261,16 @@ pub fn param_specs() -> Vec<ParamSpec> {
 pub struct Settings {
     /// The drive core's configuration (validated).
     pub drive: Config,
-    /// Stand seconds per wall second.
+    /// Lockstep or real time.
+    pub clock_mode: ClockMode,
+    /// Stand seconds per wall second at most; 0: as fast as the lockstep allows.
     pub real_time_factor: f64,
+    /// Loop delay of a lockstep node's command (and its jitter).
+    pub loop_delay: LoopDelay,
+    /// Flow-control allowance of a node that sends no command [ns].
+    pub lockstep_window_ns: i64,
+    /// The nodes waited for before block 0.
+    pub wait_for: Vec<String>,
     /// Lag beyond which pacing restarts [s].
     pub max_lag_s: f64,
     /// drive/state rate in stand time [Hz].
@@ -248,9 +323,42 @@ impl Settings {
             ),
             other => anyhow::Error::new(other),
         })?;
+        let clock_mode = match p.string(CLOCK_MODE)?.as_str() {
+            "lockstep" => ClockMode::Lockstep,
+            "real_time" => ClockMode::RealTime,
+            other => anyhow::bail!(
+                "parameter `{CLOCK_MODE}` = {other:?} is not allowed; allowed: \"lockstep\", \"real_time\""
+            ),
+        };
+        let real_time_factor = p.f64("real_time_factor")?;
+        if clock_mode == ClockMode::RealTime && real_time_factor <= 0.0 {
+            anyhow::bail!(
+                "parameter `real_time_factor` = {real_time_factor} is outside the allowed range \
+                 (0, 100] with clock_mode real_time (0, as fast as allowed, needs clock_mode lockstep)"
+            );
+        }
+        let block_s = drive.block_size as f64 / drive.sample_rate_hz;
+        let loop_delay_s = p.f64("loop_delay_s")?;
+        if !(block_s..=MAX_LOOP_DELAY_S).contains(&loop_delay_s) {
+            anyhow::bail!(
+                "parameter `loop_delay_s` = {loop_delay_s} s is outside the allowed range \
+                 [{block_s}, {MAX_LOOP_DELAY_S}] s (at least one block, block_samples / \
+                 sample_rate_hz, or the loop cannot advance)"
+            );
+        }
+        let jitter_s = p.f64("loop_delay_jitter_s")?;
+        let loop_delay = LoopDelay {
+            delay_ns: (loop_delay_s * 1e9).round() as i64,
+            jitter_ns: (jitter_s * 1e9).round() as i64,
+            seed: p.i64("loop_delay_seed")? as u64,
+        };
         Ok(Settings {
             drive,
-            real_time_factor: p.f64("real_time_factor")?,
+            clock_mode,
+            real_time_factor,
+            loop_delay,
+            lockstep_window_ns: (p.f64("lockstep_window_s")? * 1e9).round() as i64,
+            wait_for: lockstep::parse_names(&p.string(lockstep::WAIT_FOR)?),
             max_lag_s: p.f64("max_lag_s")?,
             state_rate_hz: p.f64("state_rate_hz")?,
             power_amplitude_m: p.f64("power_amplitude_m")?,
@@ -278,9 +386,113 @@ pub fn startup_command(s: &Settings) -> Option<DriveCommand> {
     (c.fields != 0).then_some(c)
 }
 
-/// Stand time of sample `index` at `rate_hz` as a message stamp.
-pub fn stand_time(index: u64, rate_hz: f64) -> Time {
-    Time::from_secs_f64(index as f64 / rate_hz)
+/// The drive sample a lockstep node's command stamped `stamp` takes effect at: the first one
+/// stamped at or after `stamp + loop delay (+ jitter)`, never before `not_before` (the previous
+/// command from the same sender, so a jitter never reorders one sender's commands).
+pub fn effect_index(stamp: &Time, delay: &LoopDelay, rate_hz: f64, not_before: u64) -> u64 {
+    let t = stand_time::nanos(stamp);
+    let due = crate::core::first_sample_at_or_after(t.saturating_add(delay.of(t)), rate_hz);
+    due.max(not_before)
+}
+
+/// Whether the lockstep drive may generate the block ending before sample `end_index`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Gate {
+    /// The horizon allows it (or no other node is live).
+    Go,
+    /// Not yet: the horizon on the wire [ns] and the node that sets it.
+    Wait { horizon_ns: i64, holder: String },
+}
+
+/// Block `[t_k, t_k + block)` ending before sample `end_index` may be generated when the other
+/// nodes' horizon ([`Tracker::horizon_of`], ns on the wire) is at least the stamp of sample
+/// `end_index`, `t_k + block`. `command_topic`: the resolved `drive/command`.
+pub fn gate(
+    tracker: &Tracker,
+    me: &str,
+    command_topic: &str,
+    s: &Settings,
+    end_index: u64,
+) -> Gate {
+    let end_ns = stand_time::of_sample(end_index, s.drive.sample_rate_hz).to_nanos();
+    match tracker.horizon_of(
+        me,
+        command_topic,
+        s.loop_delay.delay_ns,
+        s.lockstep_window_ns,
+    ) {
+        Some((holder, h)) if h < end_ns => Gate::Wait {
+            horizon_ns: h,
+            holder,
+        },
+        _ => Gate::Go,
+    }
+}
+
+/// Notices a stalled stand (pure, wall time passed in): the horizon and every node's confirmed
+/// progress unchanged for `after_s` of wall time while the drive waits, so every node waits on
+/// another; reported once per stall.
+#[derive(Debug, Clone, Default)]
+pub struct StallWatch {
+    key: Option<Vec<(String, i64)>>,
+    since_s: f64,
+    reported: bool,
+}
+
+impl StallWatch {
+    /// The drive waits at wall time `now_s` with `horizon_ns` and the tracker's progress; true
+    /// once the state has not changed for `after_s`.
+    pub fn waiting(&mut self, now_s: f64, horizon_ns: i64, t: &Tracker, after_s: f64) -> bool {
+        let mut key: Vec<(String, i64)> = t
+            .nodes()
+            .map(|(n, p)| (n.to_string(), p.map_or(i64::MIN, |p| p.stamp_ns)))
+            .collect();
+        key.push((String::new(), horizon_ns));
+        if self.key.as_ref() != Some(&key) {
+            self.key = Some(key);
+            self.since_s = now_s;
+            self.reported = false;
+            return false;
+        }
+        if !self.reported && now_s - self.since_s >= after_s {
+            self.reported = true;
+            return true;
+        }
+        false
+    }
+
+    /// The drive generated a block.
+    pub fn moved(&mut self) {
+        self.key = None;
+    }
+}
+
+/// The drive's progress after the block whose samples message was stamped `samples_stamp` and
+/// ended before sample `next_index` (stamp: its last sample), with the stamp of the last
+/// `drive/state` (zero: none yet).
+pub fn progress(
+    next_index: u64,
+    rate_hz: f64,
+    (samples_topic, samples_stamp): (&str, &Time),
+    (state_topic, state_stamp): (&str, &Time),
+    injected: u64,
+) -> Progress {
+    let stamp_ns = if next_index == 0 {
+        // Nothing taken or published yet: just before the first sample.
+        stand_time::of_sample(0, rate_hz).to_nanos() - 1
+    } else {
+        stand_time::of_sample(next_index - 1, rate_hz).to_nanos()
+    };
+    Progress {
+        node: NODE_NAME.to_string(),
+        stamp_ns,
+        horizon_ns: 0,
+        last_stamps: vec![
+            (samples_topic.to_string(), samples_stamp.to_nanos()),
+            (state_topic.to_string(), state_stamp.to_nanos()),
+        ],
+        injected,
+    }
 }
 
 /// The core command of a received message.
@@ -297,7 +509,8 @@ pub fn command_from_msg(m: &DriveCommandMsg) -> DriveCommand {
 
 /// `drive/samples` message of a block; `commands_received` counts the drive/command messages
 /// handled (accepted + rejected) before the block's first sample, `last_command_stamp` is the
-/// header stamp of the last of them.
+/// header stamp of the last of them; the scheduled commands the block handled are listed with
+/// the offset of the sample each took effect at.
 pub fn samples_msg(
     b: &SampleBlock,
     commands_received: u64,
@@ -305,13 +518,19 @@ pub fn samples_msg(
 ) -> ActuatorSamples {
     ActuatorSamples {
         header: Header {
-            stamp: stand_time(b.first_index, b.sample_rate_hz),
+            stamp: stand_time::of_sample(b.first_index, b.sample_rate_hz),
             frame_id: String::new(),
         },
         sample_rate_hz: b.sample_rate_hz,
         first_index: b.first_index,
         commands_received,
         last_command_stamp: last_command_stamp.clone(),
+        applied_command_stamps: b
+            .applied
+            .iter()
+            .map(|a| Time::from_nanos(a.stamp_ns))
+            .collect(),
+        applied_at: b.applied.iter().map(|a| a.offset as u32).collect(),
         delta1_m: b.delta1_m.clone(),
         delta2_m: b.delta2_m.clone(),
         delta3_m: b.delta3_m.clone(),
@@ -413,6 +632,18 @@ impl Stage {
         self.drive.apply_command(now_s, &command_from_msg(m))
     }
 
+    /// A `drive/command` to take effect at drive sample `index` (at the next one if that has
+    /// passed); counted when the block containing that sample handles it.
+    pub fn schedule(&mut self, m: &DriveCommandMsg, index: u64) {
+        self.drive
+            .schedule(index, m.header.stamp.to_nanos(), command_from_msg(m));
+    }
+
+    /// The scheduled commands the last block handled.
+    pub fn applied(&self) -> &[crate::core::Applied] {
+        &self.block.applied
+    }
+
     /// The next block, and `drive/state` if it is due after it.
     pub fn block(&mut self) -> Result<BlockOut, crate::core::StepError> {
         let (fs, n) = (self.rate_hz(), self.drive.config().block_size);
@@ -424,6 +655,11 @@ impl Stage {
             self.commands_received,
             &self.last_command_stamp,
         );
+        // Commands handled within this block count as handled before the next one.
+        self.commands_received += self.block.applied.len() as u64;
+        if let Some(a) = self.block.applied.last() {
+            self.last_command_stamp = Time::from_nanos(a.stamp_ns);
+        }
         let t1 = self.drive.next_index();
         let snap = self.drive.snapshot(t1 as f64 / fs);
         let now_state = (snap.state, snap.limited);
@@ -432,7 +668,7 @@ impl Stage {
             let left = (now_state.0 != self.last_state.0).then_some(self.last_state.0);
             self.last_state = now_state;
             self.next_state_index = t1 + self.state_every;
-            state = Some((state_msg(&snap, stand_time(t1, fs)), left));
+            state = Some((state_msg(&snap, stand_time::of_sample(t1, fs)), left));
         }
         Ok(BlockOut { samples, state })
     }
@@ -452,21 +688,47 @@ struct ShellCounts {
     resyncs: u64,
     blocks: u64,
     publish_errors: u64,
+    /// Lockstep commands whose effect sample had already been generated.
+    late_commands: u64,
 }
+
+/// What `/diagnostics` says about the stand clock.
+#[derive(Debug, Clone, Default)]
+struct ClockDiag {
+    mode: &'static str,
+    /// Generated samples per wall second over the last period.
+    sample_rate_wall_hz: f64,
+    /// Stand seconds per wall second over the last period.
+    real_time_factor_achieved: f64,
+    /// The lockstep horizon in stand seconds (None: no other node, or real time).
+    horizon_s: Option<f64>,
+    /// The node holding the horizon while the drive waits on it (or those not announced yet).
+    waiting_for: String,
+}
+
+/// How long nothing may move before the drive says the stand is stalled [s of wall time].
+const STALL_S: f64 = 5.0;
 
 /// Runs the node until SIGINT/SIGTERM.
 pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut stage = Stage::new(&settings).context("drive configuration")?;
     let fs = settings.drive.sample_rate_hz;
     let n = settings.drive.block_size;
+    let in_lockstep = settings.clock_mode == ClockMode::Lockstep;
     let samples_pub = node.publisher::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?;
     let state_pub = node.publisher::<DriveStateMsg>(&topics::DRIVE_STATE)?;
     let clock_pub = node.publisher::<Clock>(&topics::CLOCK)?;
     let commands = node.subscription::<DriveCommandMsg>(&topics::DRIVE_COMMAND)?;
-    let diagnostics = Diagnostics::start(&mut node)?;
+    let mut link = lockstep::Link::new(&mut node)?;
+    // Diagnostics are stamped with the stand time the drive has reached.
+    let stand_clock = NodeClock::manual(stand_time::of_sample(0, fs).to_nanos());
+    let diagnostics = Diagnostics::start_with_clock(&mut node, stand_clock.clone())?;
     let shutdown = node.shutdown();
     let mut updates = node.param_updates();
     let mut params = node.params();
+    let command_topic = commands.topic().to_string();
+    let samples_topic = samples_pub.topic().to_string();
+    let state_topic = state_pub.topic().to_string();
 
     if let Some(startup) = startup_command(&settings) {
         let o = stage.drive.apply_command(0.0, &startup)?;
@@ -475,11 +737,12 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
 
     let wall0 = Instant::now();
     let wall_s = || wall0.elapsed().as_secs_f64();
+    let mut rtf = settings.real_time_factor;
     let mut pacer = pacing::Pacer::new(
         wall_s(),
         0,
         settings.block_s(),
-        settings.real_time_factor,
+        if rtf > 0.0 { rtf } else { 1.0 },
         settings.max_lag_s,
     );
     let mut counts = ShellCounts::default();
@@ -487,11 +750,43 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut block_k: u64 = 0;
     let mut wall_rate_mark = (Instant::now(), 0u64);
     log::info!(
-        "drive at {fs} Hz, {n} samples per block, real-time factor {}, watchdog {} s",
-        settings.real_time_factor,
-        settings.drive.watchdog_timeout_s
+        "drive at {fs} Hz, {n} samples per block, clock_mode {}, real-time factor {rtf}, \
+         watchdog {} s, loop delay {} s (+ jitter up to {} s)",
+        settings.clock_mode.name(),
+        settings.drive.watchdog_timeout_s,
+        settings.loop_delay.delay_ns as f64 * 1e-9,
+        settings.loop_delay.jitter_ns as f64 * 1e-9,
     );
-    publish_diag(&diagnostics, &stage.drive, &counts, 0.0);
+    let mut clock_diag = ClockDiag {
+        mode: settings.clock_mode.name(),
+        ..ClockDiag::default()
+    };
+    publish_diag(&diagnostics, &stage.drive, &counts, &clock_diag);
+
+    // Lockstep state: commands not placed yet (their sender is classified when the next block
+    // is generated), each sender's last effect sample, inputs from outside the lockstep.
+    let mut unplaced: Vec<(Source, DriveCommandMsg)> = Vec::new();
+    let mut last_effect: HashMap<Source, u64> = HashMap::new();
+    let mut injected: u64 = 0;
+    let (mut samples_stamp, mut state_stamp) = (Time::default(), Time::default());
+    let mut started = !in_lockstep;
+    let mut wait_log: Option<Instant> = None;
+    let mut stall = StallWatch::default();
+    let publish_progress = |link: &mut lockstep::Link, p: Progress| {
+        if let Err(e) = link.publish(p) {
+            log::warn!("stand/progress: {e}");
+        }
+    };
+    publish_progress(
+        &mut link,
+        progress(
+            0,
+            fs,
+            (&samples_topic, &samples_stamp),
+            (&state_topic, &state_stamp),
+            injected,
+        ),
+    );
 
     // SIGUSR1: the operator's (or launch's) stop: SAFE, and held there until restarted.
     let mut hold_signal =
@@ -501,23 +796,99 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut reject_log = LogLimiter::new(Duration::from_secs(1));
     let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     loop {
-        let wait = match pacer.decide(wall_s(), block_k) {
-            pacing::Decision::Wait(s) => Duration::from_secs_f64(s),
-            pacing::Decision::Emit { late } => {
-                if late {
-                    counts.late_blocks += 1;
+        link.drain();
+        // Diagnostics once per second of wall time, blocks or not.
+        let (mark_t, mark_blocks) = wall_rate_mark;
+        let el = mark_t.elapsed().as_secs_f64();
+        if el >= 1.0 {
+            clock_diag.sample_rate_wall_hz = (counts.blocks - mark_blocks) as f64 * n as f64 / el;
+            clock_diag.real_time_factor_achieved = clock_diag.sample_rate_wall_hz / fs;
+            publish_diag(&diagnostics, &stage.drive, &counts, &clock_diag);
+            wall_rate_mark = (Instant::now(), counts.blocks);
+        }
+        // When the next block may go: None while the lockstep holds it.
+        let ready: Option<Duration> = if !in_lockstep {
+            Some(match pacer.decide(wall_s(), block_k) {
+                pacing::Decision::Wait(s) => Duration::from_secs_f64(s),
+                pacing::Decision::Emit { late } => {
+                    if late {
+                        counts.late_blocks += 1;
+                    }
+                    Duration::ZERO
                 }
-                Duration::ZERO
+                pacing::Decision::Resync => {
+                    counts.resyncs += 1;
+                    counts.late_blocks += 1;
+                    log::warn!(
+                        "drive fell more than {} s behind its schedule; pacing restarts at block {block_k}",
+                        settings.max_lag_s
+                    );
+                    pacer.rebase(wall_s(), block_k);
+                    Duration::ZERO
+                }
+            })
+        } else {
+            if !started {
+                let missing = link
+                    .tracker
+                    .missing(settings.wait_for.iter().map(String::as_str));
+                if missing.is_empty() {
+                    started = true;
+                    log::info!("every node in lockstep_wait_for announced itself; block 0 may go");
+                    pacer.rebase(wall_s(), block_k);
+                } else {
+                    if wait_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(5)) {
+                        log::info!(
+                            "waiting before block 0 for the stand/progress of: {}",
+                            missing.join(", ")
+                        );
+                        wait_log = Some(Instant::now());
+                    }
+                    clock_diag.waiting_for = missing.join(",");
+                }
             }
-            pacing::Decision::Resync => {
-                counts.resyncs += 1;
-                counts.late_blocks += 1;
-                log::warn!(
-                    "drive fell more than {} s behind its schedule; pacing restarts at block {block_k}",
-                    settings.max_lag_s
-                );
-                pacer.rebase(wall_s(), block_k);
-                Duration::ZERO
+            let h = link.tracker.horizon_of(
+                link.name(),
+                &command_topic,
+                settings.loop_delay.delay_ns,
+                settings.lockstep_window_ns,
+            );
+            clock_diag.horizon_s = h
+                .as_ref()
+                .filter(|(_, h)| *h > i64::MIN)
+                .map(|(_, h)| stand_time::seconds(&Time::from_nanos(*h)));
+            if !started {
+                None
+            } else {
+                let end = stage.drive.next_index() + n as u64;
+                match gate(&link.tracker, link.name(), &command_topic, &settings, end) {
+                    Gate::Wait { horizon_ns, holder } => {
+                        if stall.waiting(wall_s(), horizon_ns, &link.tracker, STALL_S) {
+                            log::error!(
+                                "{}",
+                                stall_line(&link.tracker, &holder, &command_topic, &settings)
+                            );
+                        }
+                        clock_diag.waiting_for = holder;
+                        None
+                    }
+                    Gate::Go => {
+                        clock_diag.waiting_for.clear();
+                        if rtf > 0.0 {
+                            // Never faster than the factor: a late block restarts the schedule.
+                            Some(match pacer.decide(wall_s(), block_k) {
+                                pacing::Decision::Wait(s) => Duration::from_secs_f64(s),
+                                pacing::Decision::Emit { late: false } => Duration::ZERO,
+                                _ => {
+                                    pacer.rebase(wall_s(), block_k);
+                                    Duration::ZERO
+                                }
+                            })
+                        } else {
+                            Some(Duration::ZERO)
+                        }
+                    }
+                }
             }
         };
         tokio::select! {
@@ -526,36 +897,70 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             Some(()) = hold_signal.recv() => {
                 stage.drive.hold_safe(HOLD_REASON);
                 log::warn!("SIGUSR1 received: the drive goes SAFE and takes no command until it is restarted");
-                publish_diag(&diagnostics, &stage.drive, &counts, 0.0);
+                publish_diag(&diagnostics, &stage.drive, &counts, &clock_diag);
+            }
+            r = link.recv() => {
+                r.context("stand/progress subscription closed")?;
             }
             r = commands.recv() => {
-                let (msg, _) = r.context("drive/command subscription closed")?;
-                match stage.command(&msg) {
-                    Ok(o) if o.reach_limited => {
-                        if let Some(held) = reach_log.admit(Instant::now()) {
-                            log::warn!("{}", reach_clamp_line(&stage.drive.snapshot(0.0), held));
-                        }
-                    }
-                    Ok(o) if o.limited => log::debug!("command clamped to the limits"),
-                    Ok(_) => {}
-                    Err(e) => reject_log.log(log::Level::Warn, format_args!("drive/command rejected: {e}")),
+                let (msg, info) = r.context("drive/command subscription closed")?;
+                if in_lockstep {
+                    let source = lockstep::source_of(&info);
+                    link.tracker.data(source, &command_topic, msg.header.stamp.to_nanos());
+                    unplaced.push((source, msg));
+                } else {
+                    let outcome = stage.command(&msg);
+                    log_outcome(&outcome, &stage.drive, &mut reach_log, &mut reject_log);
                 }
             }
             Ok(()) = updates.changed() => {
                 let new = updates.borrow_and_update().clone();
-                apply_param_changes(&params, &new, &mut stage.drive, &mut pacer, wall_s(), block_k, fs);
+                let operator = apply_param_changes(
+                    &params, &new, &mut stage.drive, &mut pacer, &mut rtf, in_lockstep, wall_s(), block_k, fs,
+                );
+                if operator && in_lockstep {
+                    injected += 1;
+                }
                 params = new;
             }
-            _ = tokio::time::sleep(wait) => {
+            _ = tokio::time::sleep(ready.unwrap_or(Duration::from_millis(200))) => {
+                if ready.is_none() {
+                    continue;
+                }
+                // Place the commands: a lockstep node's at its stamp plus the loop delay, an
+                // operator's at this block's first sample.
+                let next = stage.drive.next_index();
+                for (source, msg) in unplaced.drain(..) {
+                    let at = if link.tracker.is_lockstep(&source) {
+                        let before = last_effect.get(&source).copied().unwrap_or(0);
+                        let at = effect_index(&msg.header.stamp, &settings.loop_delay, fs, before);
+                        last_effect.insert(source, at);
+                        if at < next {
+                            counts.late_commands += 1;
+                        }
+                        at
+                    } else {
+                        injected += 1;
+                        next
+                    };
+                    stage.schedule(&msg, at);
+                }
                 let out = stage.block()?;
+                for a in stage.applied() {
+                    log_outcome(&a.outcome, &stage.drive, &mut reach_log, &mut reject_log);
+                }
                 block_k += 1;
                 counts.blocks += 1;
-                let t0 = out.samples.header.stamp.clone();
+                stall.moved();
+                samples_stamp = out.samples.header.stamp.clone();
                 if let Err(e) = samples_pub.publish(out.samples) {
                     counts.publish_errors += 1;
                     publish_log.log(log::Level::Warn, e);
                 }
-                if let Err(e) = clock_pub.publish(Clock { clock: t0 }) {
+                let next = stage.drive.next_index();
+                let next_stamp = stand_time::of_sample(next, fs);
+                stand_clock.set_ns(next_stamp.to_nanos());
+                if let Err(e) = clock_pub.publish(Clock { clock: next_stamp }) {
                     counts.publish_errors += 1;
                     log::debug!("{e}");
                 }
@@ -565,20 +970,28 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                             "drive state {} -> {} at stand time {:.3} s",
                             state_name(from),
                             state_name(stage.drive.run_state()),
-                            msg.header.stamp.to_secs_f64()
+                            stand_time::seconds(&msg.header.stamp)
                         );
                     }
+                    state_stamp = msg.header.stamp.clone();
                     if let Err(e) = state_pub.publish(msg) {
                         counts.publish_errors += 1;
                         publish_log.log(log::Level::Warn, e);
                     }
                 }
-                let (mark_t, mark_blocks) = wall_rate_mark;
-                let el = mark_t.elapsed().as_secs_f64();
-                if el >= 1.0 {
-                    let rate = (counts.blocks - mark_blocks) as f64 * n as f64 / el;
-                    publish_diag(&diagnostics, &stage.drive, &counts, rate);
-                    wall_rate_mark = (Instant::now(), counts.blocks);
+                publish_progress(
+                    &mut link,
+                    progress(
+                        next,
+                        fs,
+                        (&samples_topic, &samples_stamp),
+                        (&state_topic, &state_stamp),
+                        injected,
+                    ),
+                );
+                if rtf == 0.0 {
+                    // As fast as allowed, but let the runtime's other tasks run.
+                    tokio::task::yield_now().await;
                 }
             }
         }
@@ -591,16 +1004,70 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Live parameter changes: power values become an operator command, the real-time factor re-paces.
+/// The error line of a stalled stand: who holds the horizon, and the likely cause.
+fn stall_line(t: &Tracker, holder: &str, command_topic: &str, s: &Settings) -> String {
+    let mut line = format!(
+        "the stand is stalled: for {STALL_S} s of wall time no node has progressed and the \
+         lockstep horizon has not moved; {holder} holds it"
+    );
+    match t.confirmed(holder) {
+        None => {
+            line.push_str(" (its progress is not confirmed yet: the data it names has not arrived)")
+        }
+        Some(p) => line.push_str(&format!(
+            " at stand time {:.6} s",
+            stand_time::seconds(&Time::from_nanos(p.stamp_ns))
+        )),
+    }
+    let sends_commands = t
+        .confirmed(holder)
+        .is_some_and(|p| p.publishes(command_topic));
+    if holder == "fly_controller" || sends_commands {
+        line.push_str(&format!(
+            "; loop_delay_s ({} s) may be shorter than the loop's latency (one block plus the \
+             estimator's detection latency)",
+            s.loop_delay.delay_ns as f64 * 1e-9
+        ));
+    }
+    line
+}
+
+/// Logs a command's outcome (reach clamps and rejections rate-limited).
+fn log_outcome(
+    outcome: &Result<crate::core::CommandOutcome, crate::core::CommandError>,
+    drive: &Drive,
+    reach_log: &mut LogLimiter,
+    reject_log: &mut LogLimiter,
+) {
+    match outcome {
+        Ok(o) if o.reach_limited => {
+            if let Some(held) = reach_log.admit(Instant::now()) {
+                log::warn!("{}", reach_clamp_line(&drive.snapshot(0.0), held));
+            }
+        }
+        Ok(o) if o.limited => log::debug!("command clamped to the limits"),
+        Ok(_) => {}
+        Err(e) => reject_log.log(
+            log::Level::Warn,
+            format_args!("drive/command rejected: {e}"),
+        ),
+    }
+}
+
+/// Live parameter changes: power values become an operator command (applied before the next
+/// block; true when there was one), the real-time factor re-paces (0 only in lockstep).
+#[allow(clippy::too_many_arguments)]
 fn apply_param_changes(
     old: &ParamValues,
     new: &ParamValues,
     drive: &mut Drive,
     pacer: &mut pacing::Pacer,
+    rtf: &mut f64,
+    in_lockstep: bool,
     wall_s: f64,
     block_k: u64,
     fs: f64,
-) {
+) -> bool {
     let changed = |name: &str| match (old.get(name), new.get(name)) {
         (Ok(a), Ok(b)) => a != b,
         _ => false,
@@ -619,7 +1086,8 @@ fn apply_param_changes(
     cmd.power_frequency_hz = value("power_frequency_hz");
     cmd.power_amplitude_m = value("power_amplitude_m");
     cmd.power_offset_m = value("power_offset_m");
-    if cmd.fields != 0 {
+    let operator = cmd.fields != 0;
+    if operator {
         let now_s = drive.next_index() as f64 / fs;
         match drive.apply_command(now_s, &cmd) {
             Ok(o) => log::info!(
@@ -630,10 +1098,23 @@ fn apply_param_changes(
         }
     }
     if changed("real_time_factor") {
-        let rtf = value("real_time_factor");
-        pacer.set_real_time_factor(wall_s, block_k, rtf);
-        log::info!("real-time factor now {rtf}");
+        let v = value("real_time_factor");
+        if v > 0.0 {
+            pacer.set_real_time_factor(wall_s, block_k, v);
+            *rtf = v;
+            log::info!("real-time factor now {v}");
+        } else if in_lockstep {
+            *rtf = 0.0;
+            log::info!("real-time factor now 0: as fast as the lockstep allows");
+        } else {
+            log::warn!(
+                "parameter `real_time_factor` = {v} ignored: clock_mode real_time needs (0, 100]; \
+                 still {}",
+                *rtf
+            );
+        }
     }
+    operator
 }
 
 /// Why a drive that got SIGUSR1 is held safe (in its rejections and `/diagnostics`).
@@ -658,7 +1139,7 @@ fn reach_clamp_line(s: &DriveState, held: u64) -> String {
     )
 }
 
-fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz: f64) {
+fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, clock: &ClockDiag) {
     let s = drive.snapshot(drive.next_index() as f64 / drive.config().sample_rate_hz);
     let (level, msg) = match s.state {
         RunState::Safe if drive.held().is_some() => (
@@ -699,7 +1180,23 @@ fn publish_diag(d: &Diagnostics, drive: &Drive, c: &ShellCounts, sample_rate_hz:
     d.set_value("commands_accepted", s.commands_accepted.to_string());
     d.set_value("commands_rejected", s.commands_rejected.to_string());
     d.set_value("samples_emitted", s.samples_emitted.to_string());
-    d.set_value("sample_rate_wall_hz", format!("{sample_rate_hz:.1}"));
+    d.set_value(
+        "sample_rate_wall_hz",
+        format!("{:.1}", clock.sample_rate_wall_hz),
+    );
+    d.set_value(CLOCK_MODE, clock.mode);
+    d.set_value(
+        "real_time_factor_achieved",
+        format!("{:.3}", clock.real_time_factor_achieved),
+    );
+    d.set_value(
+        "lockstep_horizon_s",
+        clock
+            .horizon_s
+            .map_or_else(String::new, |h| format!("{h:.6}")),
+    );
+    d.set_value("lockstep_waiting_for", clock.waiting_for.clone());
+    d.set_value("late_commands", c.late_commands.to_string());
     d.set_value("late_blocks", c.late_blocks.to_string());
     d.set_value("pacing_resyncs", c.resyncs.to_string());
     d.set_value("publish_errors", c.publish_errors.to_string());
@@ -755,6 +1252,12 @@ mod tests {
                 .expect("defaults resolve");
         let s = Settings::from_params(&params).expect("defaults are valid");
         assert_eq!(s.drive.watchdog_timeout_s, 0.25);
+        assert_eq!(
+            s.drive.watchdog_timeout_s,
+            Config::default().watchdog_timeout_s
+        );
+        assert_eq!(s.clock_mode, ClockMode::Lockstep);
+        assert_eq!(s.loop_delay.delay_ns, 20_000_000);
         assert_eq!(s.drive.block_size, 100);
         assert!((s.block_s() - 0.01).abs() < 1e-15);
     }
@@ -839,14 +1342,23 @@ mod tests {
     }
 
     #[test]
-    fn stand_time_is_index_over_rate() {
-        assert_eq!(stand_time(12_345, 10_000.0).to_nanos(), 1_234_500_000);
+    fn samples_are_stamped_in_stand_time_on_the_wire() {
+        let b = SampleBlock {
+            first_index: 12_345,
+            sample_rate_hz: 10_000.0,
+            ..SampleBlock::default()
+        };
+        let m = samples_msg(&b, 0, &Time::default());
+        assert_eq!(
+            m.header.stamp.to_nanos(),
+            stand_time::EPOCH_NS + 1_234_500_000
+        );
     }
 
     #[test]
     fn state_message_marks_never_commanded_as_minus_one() {
         let d = Drive::new(Config::default()).expect("drive");
-        let m = state_msg(&d.snapshot(0.0), stand_time(0, 10_000.0));
+        let m = state_msg(&d.snapshot(0.0), stand_time::of_sample(0, 10_000.0));
         assert_eq!(m.command_age_s, -1.0);
         assert_eq!(m.state, DriveStateMsg::STATE_IDLE);
     }

@@ -191,9 +191,17 @@ fn amplitude_ramps_linearly_without_step() {
     }
 }
 
+/// The default drive with a watchdog that does not trip within these runs (1 s).
+fn patient() -> Config {
+    Config {
+        watchdog_timeout_s: 1.0,
+        ..Config::default()
+    }
+}
+
 #[test]
 fn phase_is_continuous_across_frequency_changes() {
-    let mut drive = Drive::new(Config::default()).unwrap();
+    let mut drive = Drive::new(patient()).unwrap();
     let mut t = 0.0;
     drive
         .apply_command(0.0, &DriveCommand::all(50.0, 300e-6, 0.0, 0.0, 0.0))
@@ -222,7 +230,7 @@ fn phase_is_continuous_across_frequency_changes() {
         .fold(0.0, f64::max);
     assert!(worst <= bound, "largest step {worst} > {bound}");
     // Exact waveform: delta1 = A sin(phase), phase the running sum of 2 pi f dt.
-    let mut drive2 = Drive::new(Config::default()).unwrap();
+    let mut drive2 = Drive::new(patient()).unwrap();
     drive2
         .apply_command(0.0, &DriveCommand::all(100.0, 300e-6, 0.0, 0.0, 0.0))
         .unwrap();
@@ -306,7 +314,10 @@ fn combined_amplitude_and_offset_stay_within_power_limit_while_ramping() {
 
 #[test]
 fn watchdog_trips_at_the_first_sample_past_the_timeout() {
-    let cfg = Config::default(); // timeout 0.5 s
+    let cfg = Config {
+        watchdog_timeout_s: 0.5,
+        ..Config::default()
+    };
     let mut drive = Drive::new(cfg.clone()).unwrap();
     let mut t = 0.0;
     run(&mut drive, &mut t, 100);
@@ -383,7 +394,11 @@ fn watchdog_trips_at_the_first_sample_past_the_timeout() {
 
 #[test]
 fn commands_keep_the_watchdog_fed() {
-    let mut drive = Drive::new(Config::default()).unwrap();
+    let mut drive = Drive::new(Config {
+        watchdog_timeout_s: 0.5,
+        ..Config::default()
+    })
+    .unwrap();
     let mut t = 0.0;
     for _ in 0..100 {
         drive
