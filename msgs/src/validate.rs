@@ -29,6 +29,20 @@ pub enum Invalid {
         /// `" or 0"` where an empty array is allowed.
         empty: &'static str,
     },
+    /// An index into a parallel array is past its end.
+    #[error(
+        "field `{field}` is {value}; it must be less than {limit} (the length of `{reference}`)"
+    )]
+    Index {
+        /// The index field, `applied_at[1]`.
+        field: String,
+        /// Its value.
+        value: u64,
+        /// The length it must stay below.
+        limit: usize,
+        /// The array it indexes.
+        reference: String,
+    },
 }
 
 /// A message that can check itself on receipt.
@@ -130,10 +144,29 @@ pub mod structure {
         same_len("effort", m.effort.len(), "name", n, true)
     }
 
-    /// `delta2_m` and `delta3_m` as long as `delta1_m`.
+    /// `delta2_m` and `delta3_m` as long as `delta1_m`; `applied_at` as long as
+    /// `applied_command_stamps`, each offset inside the block (less than `delta1_m`'s length).
     pub fn fly_msgs_actuator_samples(m: &ActuatorSamples) -> Result<(), Invalid> {
         let n = m.delta1_m.len();
         same_len("delta2_m", m.delta2_m.len(), "delta1_m", n, false)?;
-        same_len("delta3_m", m.delta3_m.len(), "delta1_m", n, false)
+        same_len("delta3_m", m.delta3_m.len(), "delta1_m", n, false)?;
+        same_len(
+            "applied_at",
+            m.applied_at.len(),
+            "applied_command_stamps",
+            m.applied_command_stamps.len(),
+            false,
+        )?;
+        for (i, &at) in m.applied_at.iter().enumerate() {
+            if at as usize >= n {
+                return Err(Invalid::Index {
+                    field: format!("applied_at[{i}]"),
+                    value: at.into(),
+                    limit: n,
+                    reference: "delta1_m".to_string(),
+                });
+            }
+        }
+        Ok(())
     }
 }

@@ -107,3 +107,43 @@ fn parallel_arrays_must_match() {
         "{err}"
     );
 }
+
+#[test]
+fn applied_commands_must_pair_up_and_fall_inside_the_block() {
+    use fly_msgs::builtin_interfaces::Time;
+    let mut a = ActuatorSamples {
+        delta1_m: vec![0.0; 100],
+        delta2_m: vec![0.0; 100],
+        delta3_m: vec![0.0; 100],
+        applied_command_stamps: vec![Time::from_nanos(1), Time::from_nanos(2)],
+        applied_at: vec![0, 99],
+        ..Default::default()
+    };
+    assert_eq!(a.validate(), Ok(()));
+    a.applied_at = vec![0];
+    assert_eq!(
+        a.validate(),
+        Err(Invalid::Length {
+            field: "applied_at".into(),
+            len: 1,
+            expected: 2,
+            reference: "applied_command_stamps".into(),
+            empty: "",
+        })
+    );
+    a.applied_at = vec![3, 100];
+    assert_eq!(
+        a.validate(),
+        Err(Invalid::Index {
+            field: "applied_at[1]".into(),
+            value: 100,
+            limit: 100,
+            reference: "delta1_m".into(),
+        })
+    );
+    let err = a.validate().unwrap_err().to_string();
+    assert!(
+        err.contains("applied_at[1]") && err.contains("less than 100"),
+        "{err}"
+    );
+}
