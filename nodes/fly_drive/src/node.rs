@@ -534,7 +534,6 @@ pub fn samples_msg(
         delta1_m: b.delta1_m.clone(),
         delta2_m: b.delta2_m.clone(),
         delta3_m: b.delta3_m.clone(),
-        ..Default::default()
     }
 }
 

@@ -389,5 +389,9 @@ fn bad_clock_parameters_are_named_with_their_range() {
     let s =
         settings("-p lockstep_wait_for:=fly_plant,experiment -p lockstep_window_s:=0.2").unwrap();
     assert_eq!(s.wait_for, ["fly_plant", "experiment"]);
+    assert!(settings("-p lockstep_wait_for:=''")
+        .unwrap()
+        .wait_for
+        .is_empty());
     assert_eq!(s.lockstep_window_ns, 200 * MS);
 }

@@ -1,6 +1,8 @@
 //! The `fly_drive` executable over real DDS (run inside `unshare -n`): outputs with
 //! config/stand.yaml, commands, watchdog to SAFE, NaN rejection counted in /diagnostics,
-//! bad and unknown parameters at start-up, clean exit on SIGINT.
+//! bad and unknown parameters at start-up, clean exit on SIGINT. The drive runs in lockstep
+//! alone (`lockstep_wait_for` empty, no other lockstep node: nothing holds it), so the test's
+//! commands come from outside the lockstep and apply at the next block.
 
 mod support;
 
@@ -25,6 +27,8 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 
@@ -54,7 +58,7 @@ fn publishes_samples_clock_state_and_goes_safe_when_commands_stop() {
     let mut drive = NodeProc::spawn(EXE, &args, domain, &dir);
 
     samples.wait_for(T, "20 sample blocks", |m| m.len() >= 20);
-    // Gapless, 100 samples at 10 kHz, stamped index / rate.
+    // Gapless, 100 samples at 10 kHz, stamped index / rate in stand time on the wire.
     let all = samples.all();
     for w in all.windows(2) {
         assert_eq!(w[1].first_index, w[0].first_index + 100, "gapless blocks");
@@ -62,11 +66,19 @@ fn publishes_samples_clock_state_and_goes_safe_when_commands_stop() {
     for b in &all {
         assert_eq!(b.delta1_m.len(), 100);
         assert_eq!(b.sample_rate_hz, 10_000.0);
-        assert_eq!(b.header.stamp.to_nanos(), (b.first_index as i64) * 100_000);
+        assert_eq!(
+            b.header.stamp.to_nanos(),
+            fly_msgs::stand_time::EPOCH_NS + (b.first_index as i64) * 100_000
+        );
     }
     clock.wait_for(T, "/clock advancing", |m| {
         m.len() >= 5 && m[m.len() - 1].clock.to_nanos() > m[0].clock.to_nanos()
     });
+    // /clock after a block: the stamp of the next sample, on a block boundary.
+    assert!(clock.all().iter().all(|c| {
+        let s = fly_msgs::stand_time::nanos(&c.clock);
+        s > 0 && s % 10_000_000 == 0
+    }));
     state.wait_for(T, "an IDLE drive/state", |m| {
         m.iter().any(|s| s.state == DriveState::STATE_IDLE)
     });
@@ -245,4 +257,71 @@ fn an_unknown_parameter_in_its_section_is_reported() {
         T,
         "watchdog_timout_s",
     );
+}
+
+#[test]
+fn in_lockstep_it_waits_for_its_peers_before_block_0_and_real_time_does_not() {
+    use fly_msgs::fly::StandProgress;
+    // Lockstep, the default peers absent: no sample, its progress just before the first one,
+    // and /diagnostics and the log say whom it waits for.
+    let domain = 15;
+    let dir = test_dir("drive_waits");
+    let mut peer = Peer::new(domain);
+    let diags = peer.collect::<DiagnosticArray>(&topics::DIAGNOSTICS);
+    let samples = peer.collect::<ActuatorSamples>(&topics::DRIVE_SAMPLES);
+    let progress = peer.collect::<StandProgress>(&topics::STAND_PROGRESS);
+    let args = [
+        "--ros-args",
+        "--params-file",
+        &stand_yaml().display().to_string(),
+    ]
+    .map(String::from);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut drive = NodeProc::spawn(EXE, &args, domain, &dir);
+    diags.wait_for(T, "diagnostics naming the missing peers", |d| {
+        diag_value(d, "fly_drive", "lockstep_waiting_for").is_some_and(|v| v.contains("fly_plant"))
+    });
+    progress.wait_for(T, "the drive's progress", |m| !m.is_empty());
+    let first = progress.all()[0].clone();
+    assert_eq!(first.node, "fly_drive");
+    assert_eq!(
+        first.header.stamp.to_nanos(),
+        fly_msgs::stand_time::EPOCH_NS - 1
+    );
+    drive.wait_log(T, "waiting before block 0");
+    let d = diags.all();
+    assert_eq!(
+        diag_value(&d, "fly_drive", "clock_mode").as_deref(),
+        Some("lockstep")
+    );
+    assert_eq!(samples.count(), 0, "no sample before every peer announced");
+    drive.signal("INT");
+    assert!(drive.wait_exit(T).success());
+
+    // Real time: blocks at once, paced by the wall clock.
+    let domain = 16;
+    let dir = test_dir("drive_real_time");
+    let mut peer = Peer::new(domain);
+    let diags = peer.collect::<DiagnosticArray>(&topics::DIAGNOSTICS);
+    let samples = peer.collect::<ActuatorSamples>(&topics::DRIVE_SAMPLES);
+    let mut args = args.clone();
+    args.extend(["-p", "clock_mode:=real_time"]);
+    let mut drive = NodeProc::spawn(EXE, &args, domain, &dir);
+    samples.wait_for(T, "blocks without peers", |m| m.len() >= 5);
+    diags.wait_for(T, "an achieved real-time factor", |d| {
+        diag_value(d, "fly_drive", "real_time_factor_achieved")
+            .and_then(|v| v.parse::<f64>().ok())
+            .is_some_and(|f| f > 0.0)
+    });
+    let d = diags.all();
+    assert_eq!(
+        diag_value(&d, "fly_drive", "clock_mode").as_deref(),
+        Some("real_time")
+    );
+    let f: f64 = diag_value(&d, "fly_drive", "real_time_factor_achieved")
+        .and_then(|v| v.parse().ok())
+        .expect("a factor");
+    assert!(f < 1.5, "real-time factor 1 achieved {f}");
+    drive.signal("INT");
+    assert!(drive.wait_exit(T).success());
 }
