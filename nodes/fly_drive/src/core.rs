@@ -638,7 +638,9 @@ impl Drive {
         }
     }
 
-    /// Generates `n_samples` samples at `sample_rate_hz`, the first at stand time `now_s`.
+    /// Generates `n_samples` samples at `sample_rate_hz`, the first at stand time `now_s`;
+    /// each scheduled command due within them is applied just before its sample, at that
+    /// sample's stand time, and listed in [`SampleBlock::applied`].
     pub fn step_block(
         &mut self,
         now_s: f64,
