@@ -295,6 +295,10 @@ fn in_lockstep_it_waits_for_its_peers_before_block_0_and_real_time_does_not() {
         Some("lockstep")
     );
     assert_eq!(samples.count(), 0, "no sample before every peer announced");
+    // Diagnostics carry the stand time reached: the first sample's stamp.
+    assert!(d
+        .iter()
+        .all(|a| a.header.stamp.to_nanos() == fly_msgs::stand_time::EPOCH_NS));
     drive.signal("INT");
     assert!(drive.wait_exit(T).success());
 
@@ -322,6 +326,10 @@ fn in_lockstep_it_waits_for_its_peers_before_block_0_and_real_time_does_not() {
         .and_then(|v| v.parse().ok())
         .expect("a factor");
     assert!(f < 1.5, "real-time factor 1 achieved {f}");
+    assert!(d.iter().all(|a| {
+        let s = fly_msgs::stand_time::seconds(&a.header.stamp);
+        (0.0..60.0).contains(&s)
+    }));
     drive.signal("INT");
     assert!(drive.wait_exit(T).success());
 }
