@@ -11,7 +11,7 @@
 //! [`Tracker`] and [`Inbox`] are pure (no DDS, clock or threads); [`source_of`], [`to_msg`] and
 //! [`from_msg`] are the wire glue.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use fly_msgs::{builtin_interfaces::Time, fly::StandProgress, std_msgs::Header};
 
@@ -98,12 +98,14 @@ struct Producer {
 }
 
 impl Producer {
-    fn settle(&mut self) {
+    fn settle(&mut self, read: Option<&HashSet<String>>) {
         let seen = &self.seen;
         let ok = |p: &Progress| {
-            p.last_stamps
-                .iter()
-                .all(|(t, s)| *s <= 0 || seen.get(t).is_some_and(|got| got >= s))
+            p.last_stamps.iter().all(|(t, s)| {
+                *s <= 0
+                    || read.is_some_and(|r| !r.contains(t))
+                    || seen.get(t).is_some_and(|got| got >= s)
+            })
         };
         // Progress is monotone per node: the newest confirmed one wins.
         if let Some(i) = self.pending.iter().rposition(ok) {
@@ -119,6 +121,8 @@ pub struct Tracker {
     producers: HashMap<Source, Producer>,
     /// The live source of each node name (a restarted node supersedes its predecessor).
     by_name: BTreeMap<String, Source>,
+    /// The topics this node reads, if it said ([`Tracker::reading`]).
+    read: Option<HashSet<String>>,
 }
 
 impl Tracker {
@@ -127,12 +131,18 @@ impl Tracker {
         Tracker::default()
     }
 
+    /// Tells the tracker which topics (resolved names) this node reads: a progress is then
+    /// confirmed by the data it names on those topics alone (the node never receives the others).
+    pub fn reading<'a>(&mut self, topics: impl IntoIterator<Item = &'a str>) {
+        self.read = Some(topics.into_iter().map(str::to_string).collect());
+    }
+
     /// A data message stamped `stamp_ns` arrived on `topic` from `source`.
     pub fn data(&mut self, source: Source, topic: &str, stamp_ns: i64) {
         let p = self.producers.entry(source).or_default();
         let e = p.seen.entry(topic.to_string()).or_insert(stamp_ns);
         *e = (*e).max(stamp_ns);
-        p.settle();
+        p.settle(self.read.as_ref());
     }
 
     /// A progress message arrived from `source`.
@@ -145,7 +155,7 @@ impl Tracker {
         let e = self.producers.entry(source).or_default();
         e.announced = Some(p.node.clone());
         e.pending.push(p);
-        e.settle();
+        e.settle(self.read.as_ref());
     }
 
     /// Whether `source` is a lockstep node (it announced a progress); false for an operator's
@@ -308,6 +318,133 @@ pub fn input_limit_ns<'a>(t: &Tracker, inputs: impl IntoIterator<Item = &'a str>
         .min()
 }
 
+/// One input a node took ([`Intake::take`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Taken<M> {
+    /// Its stamp [ns on the wire]; for an injected input, the node's present time.
+    pub stamp_ns: i64,
+    /// Its input index.
+    pub input: u8,
+    /// Taken from outside the lockstep (no progress from its sender, or no stamp).
+    pub injected: bool,
+    /// The message.
+    pub msg: M,
+}
+
+/// A node's inputs under the protocol (pure): held until every node in `wait_for` has
+/// announced, then taken in stamp order ([`Inbox`]) up to [`input_limit_ns`] of the input topics;
+/// a message from a sender that announces no progress, or without a stamp, is taken at once at
+/// the node's present time and counted as injected.
+#[derive(Debug)]
+pub struct Intake<M> {
+    wait_for: Vec<String>,
+    topics: Vec<String>,
+    early: Vec<(Source, u8, Option<i64>, M)>,
+    inbox: Inbox<(u8, bool, M)>,
+    present_ns: i64,
+    injected: u64,
+}
+
+impl<M> Intake<M> {
+    /// Inputs on `topics` (resolved names, by input index), waiting for `wait_for`; present
+    /// time `start_ns` until something is taken.
+    pub fn new(wait_for: Vec<String>, topics: Vec<String>, start_ns: i64) -> Intake<M> {
+        Intake {
+            wait_for,
+            topics,
+            early: Vec::new(),
+            inbox: Inbox::new(),
+            present_ns: start_ns,
+            injected: 0,
+        }
+    }
+
+    /// Every node waited for has announced itself.
+    pub fn ready(&self, t: &Tracker) -> bool {
+        t.knows_all(self.wait_for.iter().map(String::as_str))
+    }
+
+    /// The nodes waited for and not heard of yet.
+    pub fn missing(&self, t: &Tracker) -> Vec<String> {
+        t.missing(self.wait_for.iter().map(String::as_str))
+    }
+
+    /// The input topics.
+    pub fn topics(&self) -> &[String] {
+        &self.topics
+    }
+
+    /// A message on input `input` from `source`, header stamp `stamp_ns` (wire ns; `None` for
+    /// an unstamped message) arrived; it is recorded in `t` and held.
+    pub fn arrive(
+        &mut self,
+        t: &mut Tracker,
+        source: Source,
+        input: u8,
+        stamp_ns: Option<i64>,
+        m: M,
+    ) {
+        if let (Some(s), Some(topic)) = (stamp_ns, self.topics.get(usize::from(input))) {
+            t.data(source, topic, s);
+        }
+        if self.ready(t) {
+            self.hold(t, source, input, stamp_ns, m);
+        } else {
+            self.early.push((source, input, stamp_ns, m));
+        }
+    }
+
+    fn hold(&mut self, t: &Tracker, source: Source, input: u8, stamp_ns: Option<i64>, m: M) {
+        match stamp_ns {
+            Some(s) if t.is_lockstep(&source) => self.inbox.push(s, input, (input, false, m)),
+            _ => self.inbox.push(self.present_ns, input, (input, true, m)),
+        }
+    }
+
+    /// Takes, in stamp order, everything that may be taken now (nothing before [`Self::ready`]),
+    /// and advances the present time to the input limit.
+    pub fn take(&mut self, t: &Tracker) -> Vec<Taken<M>> {
+        if !self.ready(t) {
+            return Vec::new();
+        }
+        for (s, i, st, m) in std::mem::take(&mut self.early) {
+            self.hold(t, s, i, st, m);
+        }
+        let limit = input_limit_ns(t, self.topics.iter().map(String::as_str));
+        let until = limit.unwrap_or(i64::MAX).max(self.present_ns);
+        let mut out = Vec::new();
+        while let Some((stamp_ns, (input, injected, msg))) = self.inbox.pop_until(until) {
+            self.injected += u64::from(injected);
+            self.present_ns = self.present_ns.max(stamp_ns);
+            out.push(Taken {
+                stamp_ns,
+                input,
+                injected,
+                msg,
+            });
+        }
+        if let Some(l) = limit {
+            self.present_ns = self.present_ns.max(l);
+        }
+        out
+    }
+
+    /// The stand time up to which inputs have been taken [wire ns].
+    pub fn present_ns(&self) -> i64 {
+        self.present_ns
+    }
+
+    /// Inputs taken from outside the lockstep so far.
+    pub fn injected(&self) -> u64 {
+        self.injected
+    }
+
+    /// Messages held, not taken yet.
+    pub fn held(&self) -> usize {
+        self.inbox.len() + self.early.len()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -381,6 +518,35 @@ mod tests {
         }
         assert_eq!(got, ["w10", "t10", "t20"]);
         assert_eq!(b.oldest_ns(), Some(30));
+    }
+
+    #[test]
+    fn an_intake_waits_then_takes_lockstep_inputs_in_order_and_injects_the_rest() {
+        let mut t = Tracker::new();
+        t.reading(["/w"]);
+        let mut i: Intake<&str> = Intake::new(vec!["plant".into()], vec!["/w".into()], 0);
+        i.arrive(&mut t, A, 0, Some(20), "w20");
+        assert!(i.take(&t).is_empty(), "held until the plant announced");
+        // The plant's progress names a topic this node does not read: confirmed all the same.
+        t.progress(A, prog("plant", 10, &[("/w", 20), ("/other", 5)]));
+        assert_eq!(t.confirmed("plant").map(|p| p.stamp_ns), Some(10));
+        i.arrive(&mut t, A, 0, Some(10), "w10");
+        i.arrive(&mut t, B, 0, Some(1), "operator");
+        let got: Vec<_> = i
+            .take(&t)
+            .into_iter()
+            .map(|x| (x.msg, x.stamp_ns, x.injected))
+            .collect();
+        // The operator's message is taken at the present time it arrived at (nothing taken yet).
+        assert_eq!(
+            got,
+            [
+                ("operator", 0, true),
+                ("w10", 10, false),
+                ("w20", 20, false)
+            ]
+        );
+        assert_eq!((i.present_ns(), i.injected(), i.held()), (20, 1, 0));
     }
 
     #[test]

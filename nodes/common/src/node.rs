@@ -242,7 +242,7 @@ impl NodeBuilder {
         let mut specs = self.specs;
         if !specs.iter().any(|s| s.name == USE_SIM_TIME) {
             specs.push(
-                ParamSpec::bool(USE_SIM_TIME, false)
+                ParamSpec::bool(USE_SIM_TIME, true)
                     .describe("follow /clock (rosgraph_msgs/Clock) instead of the wall clock"),
             );
         }
