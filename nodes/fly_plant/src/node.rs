@@ -6,6 +6,10 @@
 //! in the sample index is held through by the core, counted and logged; a plant (re)started
 //! mid-stream starts at rest-equilibrium on the first block it receives; a stream that jumps
 //! back (the drive restarted) restarts the plant.
+//!
+//! Lockstep (docs/stand-time.md): blocks are taken in stamp order up to the drive's progress
+//! ([`fly_node::lockstep::Intake`]); the node's progress is the last sample of the last block
+//! integrated.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -13,15 +17,16 @@ use std::time::Duration;
 use anyhow::Context as _;
 use fly_model::{params::PARAMETERS, FlyOutput, FlyParams};
 use fly_msgs::{
-    builtin_interfaces::Time,
     fly::{ActuatorSamples, WingForce, WingForces},
     geometry_msgs::{Point, Vector3, Wrench},
     sensor_msgs::JointState,
+    stand_time,
     std_msgs::Header,
     topics,
 };
 use fly_node::{
     diagnostics::{Diagnostics, Level},
+    lockstep::{self, Intake, Link, Progress},
     topic::LogLimiter,
     FlyNode, NodeConfig, ParamSpec, ParamValues,
 };
@@ -39,6 +44,8 @@ pub const JOINT_NAMES: [&str; 4] = [
 ];
 /// Frame of every output.
 pub const FRAME_ID: &str = "body";
+/// `lockstep_wait_for` default: the plant's input comes from the drive.
+pub const WAIT_FOR_DEFAULT: &str = "fly_drive";
 /// Prefix of the model parameters.
 pub const MODEL_PREFIX: &str = "model.";
 
@@ -59,6 +66,7 @@ pub fn param_specs(preset: &FlyParams) -> Vec<ParamSpec> {
             .describe("seed of the tracking noise"),
         ParamSpec::string("model_preset", "paper")
             .describe("fly_model preset the model.* defaults come from (paper | fig9)"),
+        lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
     ];
     let flat = preset.to_flat();
     for s in PARAMETERS {
@@ -93,6 +101,8 @@ pub struct Settings {
     pub plant: PlantConfig,
     /// The preset named.
     pub preset: String,
+    /// Nodes waited for before any input is taken (`lockstep_wait_for`).
+    pub wait_for: Vec<String>,
 }
 
 impl Settings {
@@ -119,6 +129,7 @@ impl Settings {
             model,
             plant,
             preset,
+            wait_for: lockstep::parse_names(&p.string(lockstep::WAIT_FOR)?),
         })
     }
 }
@@ -189,7 +200,7 @@ pub fn joint_state(s: &PlantSample, rotation_rates: [f64; 2]) -> JointState {
 
 fn header(time_s: f64) -> Header {
     Header {
-        stamp: Time::from_secs_f64(time_s),
+        stamp: stand_time::stamp(time_s),
         frame_id: FRAME_ID.to_string(),
     }
 }
@@ -342,40 +353,81 @@ impl Stepper {
     }
 }
 
+/// The stamp of the last sample of a block [wire ns]; `None` for an empty block.
+pub fn block_end_ns(b: &ActuatorSamples) -> Option<i64> {
+    let n = b.delta1_m.len() as u64;
+    (n > 0 && b.sample_rate_hz > 0.0)
+        .then(|| stand_time::of_sample(b.first_index + n - 1, b.sample_rate_hz).to_nanos())
+}
+
 /// Runs the node until SIGINT/SIGTERM.
 pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     log::info!(
-        "plant: model preset {}, wing_angle at {} Hz, tracking noise {} rad",
+        "plant: model preset {}, wing_angle at {} Hz, tracking noise {} rad, waits for {:?}",
         settings.preset,
         settings.plant.publish_rate_hz,
-        settings.plant.noise_std_rad
+        settings.plant.noise_std_rad,
+        settings.wait_for
     );
+    let wait_for = settings.wait_for.clone();
     let mut stepper = Stepper::new(settings).context("plant configuration")?;
     let samples = node.subscription::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?;
     let angle_pub = node.publisher::<JointState>(&topics::WING_ANGLE)?;
     let forces_pub = node.publisher::<WingForces>(&topics::WING_FORCES)?;
+    let mut link = Link::new(&mut node)?;
+    link.tracker.reading([samples.topic()]);
+    let mut intake: Intake<ActuatorSamples> =
+        Intake::new(wait_for, vec![samples.topic().to_string()], 0);
     let diagnostics = Diagnostics::start(&mut node)?;
     let shutdown = node.shutdown();
     let mut limiter = LogLimiter::new(Duration::from_secs(1));
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut publish_errors: u64 = 0;
+    // Progress: the last sample integrated, and the last stamp on each output.
+    let mut done_ns: i64 = 0;
+    let mut last = [0i64; 2];
+    let outputs = [angle_pub.topic().to_string(), forces_pub.topic().to_string()];
+    let progress = |done_ns: i64, last: &[i64; 2], injected: u64| Progress {
+        stamp_ns: done_ns,
+        last_stamps: outputs.iter().cloned().zip(last.iter().copied()).collect(),
+        injected,
+        ..Progress::default()
+    };
+    link.publish(progress(done_ns, &last, 0))?;
     loop {
         tokio::select! {
             biased;
             _ = shutdown.wait() => break,
+            r = link.recv() => {
+                r.context("stand/progress subscription closed")?;
+            }
             r = samples.recv() => {
-                let (block, _) = r.context("drive/samples subscription closed")?;
-                let (msgs, note) = stepper.push(&block);
-                if let Some(n) = note {
-                    limiter.log(log::Level::Warn, n);
-                }
-                for (js, wf) in msgs {
-                    if angle_pub.publish(js).is_err() | forces_pub.publish(wf).is_err() {
-                        publish_errors += 1;
-                    }
+                let (block, info) = r.context("drive/samples subscription closed")?;
+                let stamp = block.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), 0, Some(stamp), block);
+            }
+            _ = diag_tick.tick() => {
+                publish_diag(&diagnostics, &stepper.counts, publish_errors, &intake.missing(&link.tracker));
+                continue;
+            }
+        }
+        for taken in intake.take(&link.tracker) {
+            let (msgs, note) = stepper.push(&taken.msg);
+            if let Some(n) = note {
+                limiter.log(log::Level::Warn, n);
+            }
+            for (js, wf) in msgs {
+                last = [js.header.stamp.to_nanos(), wf.header.stamp.to_nanos()];
+                if angle_pub.publish(js).is_err() | forces_pub.publish(wf).is_err() {
+                    publish_errors += 1;
                 }
             }
-            _ = diag_tick.tick() => publish_diag(&diagnostics, &stepper.counts, publish_errors),
+            if let Some(end) = block_end_ns(&taken.msg) {
+                done_ns = done_ns.max(end);
+            }
+        }
+        if let Err(e) = link.publish(progress(done_ns, &last, intake.injected())) {
+            limiter.log(log::Level::Warn, format_args!("stand/progress: {e}"));
         }
     }
     log::info!(
@@ -385,8 +437,11 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn publish_diag(d: &Diagnostics, c: &Counts, publish_errors: u64) {
-    let (level, msg) = if c.blocks == 0 {
+fn publish_diag(d: &Diagnostics, c: &Counts, publish_errors: u64, missing: &[String]) {
+    let waiting = format!("waiting for the progress of {}", missing.join(", "));
+    let (level, msg) = if !missing.is_empty() {
+        (Level::Ok, waiting.as_str())
+    } else if c.blocks == 0 {
         (Level::Ok, "waiting for drive/samples")
     } else if c.gaps > 0 || c.model_failures > 0 || c.rejected_blocks > 0 {
         (
@@ -424,6 +479,10 @@ mod tests {
             .map(|i| 300e-6 * (std::f64::consts::TAU * 80.0 * (first as f64 + i as f64) / fs).sin())
             .collect();
         ActuatorSamples {
+            header: Header {
+                stamp: stand_time::of_sample(first, fs),
+                frame_id: String::new(),
+            },
             sample_rate_hz: fs,
             first_index: first,
             delta1_m: d1,
@@ -481,7 +540,7 @@ mod tests {
         assert_eq!(js.velocity.len(), 4);
         assert!(js.effort.is_empty());
         assert_eq!(js.header.frame_id, "body");
-        assert_eq!(js.header.stamp.to_nanos(), 1_500_000);
+        assert_eq!(stand_time::nanos(&js.header.stamp), 1_500_000);
         assert_eq!(wf.header.stamp, js.header.stamp);
         assert_eq!(wf.left.stroke_rad, js.position[0]);
     }
@@ -500,7 +559,38 @@ mod tests {
         let (m, note) = st.push(&block(0, 100, 0.0));
         assert!(note.expect("restart").contains("restarted"));
         assert_eq!(st.counts.restarts, 1);
-        assert_eq!(m[0].0.header.stamp.to_nanos(), 0);
+        assert_eq!(stand_time::nanos(&m[0].0.header.stamp), 0);
+    }
+
+    #[test]
+    fn outputs_do_not_depend_on_the_order_blocks_arrive_in() {
+        let blocks: Vec<_> = (0..6).map(|k| block(100 * k, 100, 20e-6 * k as f64)).collect();
+        let run = |order: &[usize]| {
+            let mut inbox = lockstep::Inbox::new();
+            for &k in order {
+                let b = blocks[k].clone();
+                inbox.push(b.header.stamp.to_nanos(), 0, b);
+            }
+            let mut st = Stepper::new(settings()).expect("stepper");
+            let mut out = Vec::new();
+            while let Some((_, b)) = inbox.pop_until(i64::MAX) {
+                out.extend(st.push(&b).0);
+            }
+            out
+        };
+        let a = run(&[0, 1, 2, 3, 4, 5]);
+        assert_eq!(a.len(), 120);
+        assert_eq!(a, run(&[3, 1, 0, 5, 2, 4]));
+    }
+
+    #[test]
+    fn a_block_ends_at_its_last_sample() {
+        let b = block(200, 100, 0.0);
+        assert_eq!(
+            block_end_ns(&b).map(|n| n - stand_time::EPOCH_NS),
+            Some(29_900_000)
+        );
+        assert_eq!(block_end_ns(&block(0, 0, 0.0)), None);
     }
 
     #[test]
