@@ -386,7 +386,10 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     // Progress: the last sample integrated, and the last stamp on each output.
     let mut done_ns: i64 = 0;
     let mut last = [0i64; 2];
-    let outputs = [angle_pub.topic().to_string(), forces_pub.topic().to_string()];
+    let outputs = [
+        angle_pub.topic().to_string(),
+        forces_pub.topic().to_string(),
+    ];
     let progress = |done_ns: i64, last: &[i64; 2], injected: u64| Progress {
         stamp_ns: done_ns,
         last_stamps: outputs.iter().cloned().zip(last.iter().copied()).collect(),
@@ -564,7 +567,9 @@ mod tests {
 
     #[test]
     fn outputs_do_not_depend_on_the_order_blocks_arrive_in() {
-        let blocks: Vec<_> = (0..6).map(|k| block(100 * k, 100, 20e-6 * k as f64)).collect();
+        let blocks: Vec<_> = (0..6)
+            .map(|k| block(100 * k, 100, 20e-6 * k as f64))
+            .collect();
         let run = |order: &[usize]| {
             let mut inbox = lockstep::Inbox::new();
             for &k in order {

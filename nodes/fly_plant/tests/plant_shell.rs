@@ -28,6 +28,9 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No drive in lockstep here: the test's blocks are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 

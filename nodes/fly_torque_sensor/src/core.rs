@@ -309,7 +309,15 @@ impl Sensor {
         self.tare_acc = Some((0, [0.0; 3]));
     }
 
-    /// Status; clears the saturation flags (they cover the time since the previous call).
+    /// Status so far, nothing cleared.
+    pub fn status(&self) -> SensorStatus {
+        SensorStatus {
+            tare_in_progress: self.tare_acc.is_some(),
+            ..self.status
+        }
+    }
+
+    /// The status, and its saturation flags cleared (they report saturation since the last take).
     pub fn take_status(&mut self) -> SensorStatus {
         let s = self.status;
         self.status.saturated_yaw = false;

@@ -1,8 +1,12 @@
 //! The `fly_torque_sensor` DDS shell: the ideal body wrench of `wing_forces` in, `body_torque`
 //! (WrenchStamped, frame `body`: torque.z yaw, torque.y pitch, force.x lift) out at
-//! `sample_rate_hz` of stand time, `torque_sensor/status` at `status_rate_hz` of wall time, tare
+//! `sample_rate_hz` of stand time, `torque_sensor/status` at `status_rate_hz` of stand time, tare
 //! on `torque_sensor/tare` (std_msgs/Empty) or on any new value of the `tare_request` parameter.
 //! Its own node so that a real sensor driver can replace it.
+//!
+//! Lockstep (docs/stand-time.md): `wing_forces` is taken in stamp order up to the plant's
+//! progress; a tare is injected (it has no stamp): it applies before the next sample taken after
+//! it arrives and is counted in the progress's `injected`.
 
 use std::time::Duration;
 
@@ -11,11 +15,13 @@ use fly_msgs::{
     builtin_interfaces::Time,
     fly::{TorqueSensorStatus, WingForces},
     geometry_msgs::{Vector3, Wrench, WrenchStamped},
+    stand_time,
     std_msgs::{Empty, Header},
     topics,
 };
 use fly_node::{
     diagnostics::{Diagnostics, Level},
+    lockstep::{self, Intake, Link, Progress},
     topic::LogLimiter,
     FlyNode, NodeConfig, ParamSpec, ParamValues,
 };
@@ -26,6 +32,8 @@ use crate::core::{Config, Reading, Sensor, SensorStatus, WrenchSample};
 pub const NODE_NAME: &str = "fly_torque_sensor";
 /// Frame of `body_torque`.
 pub const FRAME_ID: &str = "body";
+/// `lockstep_wait_for` default: `wing_forces` comes from the plant.
+pub const WAIT_FOR_DEFAULT: &str = "fly_plant";
 /// An input stamped this much before the previous one means the stand restarted.
 pub const RESTART_JUMP_S: f64 = 1.0;
 
@@ -166,8 +174,9 @@ pub fn param_specs() -> Vec<ParamSpec> {
             "Hz",
             0.1,
             1000.0,
-            "torque_sensor/status rate (wall time)",
+            "torque_sensor/status rate (stand time)",
         ),
+        lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
         ParamSpec::i64("tare_request", 0)
             .live()
             .describe("set to a new value to tare (like a message on torque_sensor/tare)"),
@@ -181,6 +190,8 @@ pub struct Settings {
     pub sensor: Config,
     /// Status rate [Hz].
     pub status_rate_hz: f64,
+    /// Nodes waited for before any input is taken (`lockstep_wait_for`).
+    pub wait_for: Vec<String>,
 }
 
 impl Settings {
@@ -209,6 +220,7 @@ impl Settings {
         Ok(Settings {
             sensor,
             status_rate_hz: p.f64("status_rate_hz")?,
+            wait_for: lockstep::parse_names(&p.string(lockstep::WAIT_FOR)?),
         })
     }
 }
@@ -223,7 +235,7 @@ pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Setti
 /// The sensor input of a `wing_forces` message: its ideal body wrench at its stamp.
 pub fn wrench_sample(m: &WingForces) -> WrenchSample {
     WrenchSample {
-        stamp_s: m.header.stamp.to_secs_f64(),
+        stamp_s: stand_time::seconds(&m.header.stamp),
         torque_yaw_nm: m.body_wrench.torque.z,
         torque_pitch_nm: m.body_wrench.torque.y,
         lift_n: m.body_wrench.force.x,
@@ -234,7 +246,7 @@ pub fn wrench_sample(m: &WingForces) -> WrenchSample {
 pub fn body_torque(r: &Reading) -> WrenchStamped {
     WrenchStamped {
         header: Header {
-            stamp: Time::from_secs_f64(r.stamp_s),
+            stamp: stand_time::stamp(r.stamp_s),
             frame_id: FRAME_ID.to_string(),
         },
         wrench: Wrench {
@@ -324,70 +336,186 @@ impl Stage {
     }
 }
 
+/// When `torque_sensor/status` is due, on stand time (pure): at the first reading, then at the
+/// first reading at or after each multiple of the period.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatusSchedule {
+    period_s: f64,
+    next_s: Option<f64>,
+}
+
+impl StatusSchedule {
+    /// Every `1 / rate_hz` of stand time.
+    pub fn new(rate_hz: f64) -> StatusSchedule {
+        StatusSchedule {
+            period_s: 1.0 / rate_hz,
+            next_s: None,
+        }
+    }
+
+    /// Whether a status is due with a reading stamped `stamp_s` [s of stand time].
+    pub fn due(&mut self, stamp_s: f64) -> bool {
+        if self.next_s.is_some_and(|n| stamp_s < n) {
+            return false;
+        }
+        self.next_s = Some(((stamp_s / self.period_s).floor() + 1.0) * self.period_s);
+        true
+    }
+}
+
+/// One input of the node, in the order it is taken.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// A `wing_forces` message.
+    Forces(WingForces),
+    /// A tare request (message or parameter).
+    Tare,
+}
+
+/// Input index of `wing_forces` in the [`Intake`].
+const FORCES: u8 = 0;
+/// Input index of tare requests.
+const TARE: u8 = 1;
+
+/// What the node publishes for one input taken.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Outputs {
+    /// `body_torque` readings.
+    pub torques: Vec<WrenchStamped>,
+    /// `torque_sensor/status`, when due.
+    pub status: Option<TorqueSensorStatus>,
+    /// Whether a reading saturated.
+    pub saturated: bool,
+    /// A note to log.
+    pub note: Option<String>,
+}
+
+/// Takes one input: a tare is requested, a sample filtered (pure).
+pub fn take(stage: &mut Stage, schedule: &mut StatusSchedule, input: &Input) -> Outputs {
+    let mut o = Outputs::default();
+    match input {
+        Input::Tare => stage.sensor().request_tare(),
+        Input::Forces(m) => {
+            let (readings, note) = stage.push(&wrench_sample(m));
+            o.note = note;
+            o.saturated = readings
+                .iter()
+                .any(|r| r.saturated_yaw || r.saturated_pitch || r.saturated_lift);
+            o.torques = readings.iter().map(body_torque).collect();
+            let last = readings.last().map(|r| r.stamp_s);
+            if let Some(t) = last.filter(|t| schedule.due(*t)) {
+                let st = stage.sensor().take_status();
+                o.saturated |= st.saturated_yaw || st.saturated_pitch || st.saturated_lift;
+                o.status = Some(status_msg(&st, stand_time::stamp(t)));
+            }
+        }
+    }
+    o
+}
+
 /// Runs the node until SIGINT/SIGTERM.
 pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut stage = Stage::new(settings.sensor.clone()).context("sensor configuration")?;
+    let mut schedule = StatusSchedule::new(settings.status_rate_hz);
     let forces = node.subscription::<WingForces>(&topics::WING_FORCES)?;
     let tare = node.subscription::<Empty>(&topics::TORQUE_SENSOR_TARE)?;
     let torque_pub = node.publisher::<WrenchStamped>(&topics::BODY_TORQUE)?;
     let status_pub = node.publisher::<TorqueSensorStatus>(&topics::TORQUE_SENSOR_STATUS)?;
+    let mut link = Link::new(&mut node)?;
+    link.tracker.reading([forces.topic()]);
+    let mut intake: Intake<Input> = Intake::new(
+        settings.wait_for.clone(),
+        vec![forces.topic().to_string(), tare.topic().to_string()],
+        0,
+    );
     let diagnostics = Diagnostics::start(&mut node)?;
     let shutdown = node.shutdown();
     let mut updates = node.param_updates();
     let mut tare_request = node.params().i64("tare_request")?;
-    let mut status_tick =
-        tokio::time::interval(Duration::from_secs_f64(1.0 / settings.status_rate_hz));
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut limiter = LogLimiter::new(Duration::from_secs(1));
-    let mut last_stamp = Time::default();
     let mut saturated_since_diag = false;
     let mut publish_errors: u64 = 0;
+    let outputs = [
+        torque_pub.topic().to_string(),
+        status_pub.topic().to_string(),
+    ];
+    let mut last = [0i64; 2];
+    let progress = |stamp_ns: i64, last: &[i64; 2], injected: u64| Progress {
+        stamp_ns,
+        last_stamps: outputs.iter().cloned().zip(last.iter().copied()).collect(),
+        injected,
+        ..Progress::default()
+    };
+    // Progress: the last sample filtered (a reading between it and the next sample is not out
+    // yet, so the input limit would claim too much).
+    let mut done_ns: i64 = 0;
+    link.publish(progress(done_ns, &last, 0))?;
+    // The parameter's tare requests come from no DDS writer: injected like an operator's.
+    let operator: lockstep::Source = [0; 12];
     log::info!(
-        "torque sensor at {} Hz, range +-{} N m, resolution {} N m",
+        "torque sensor at {} Hz, range +-{} N m, resolution {} N m, waits for {:?}",
         settings.sensor.sample_rate_hz,
         settings.sensor.torque_range_nm,
-        settings.sensor.torque_resolution_nm
+        settings.sensor.torque_resolution_nm,
+        settings.wait_for
     );
     loop {
         tokio::select! {
             biased;
             _ = shutdown.wait() => break,
+            r = link.recv() => {
+                r.context("stand/progress subscription closed")?;
+            }
             r = forces.recv() => {
-                let (m, _) = r.context("wing_forces subscription closed")?;
-                let (readings, note) = stage.push(&wrench_sample(&m));
-                for r in readings {
-                    saturated_since_diag |= r.saturated_yaw || r.saturated_pitch || r.saturated_lift;
-                    if torque_pub.publish(body_torque(r)).is_err() {
-                        publish_errors += 1;
-                    }
-                }
-                last_stamp = m.header.stamp;
-                if let Some(n) = note {
-                    limiter.log(log::Level::Warn, n);
-                }
+                let (m, info) = r.context("wing_forces subscription closed")?;
+                let stamp = m.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), FORCES, Some(stamp), Input::Forces(m));
             }
             r = tare.recv() => {
-                r.context("torque_sensor/tare subscription closed")?;
+                let (_, info) = r.context("torque_sensor/tare subscription closed")?;
                 log::info!("tare requested on torque_sensor/tare");
-                stage.sensor().request_tare();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), TARE, None, Input::Tare);
             }
             Ok(()) = updates.changed() => {
                 let v = updates.borrow_and_update().i64("tare_request").unwrap_or(tare_request);
                 if v != tare_request {
                     tare_request = v;
                     log::info!("tare requested by parameter tare_request = {v}");
-                    stage.sensor().request_tare();
+                    intake.arrive(&mut link.tracker, operator, TARE, None, Input::Tare);
                 }
             }
-            _ = status_tick.tick() => {
-                let s = stage.sensor().take_status();
-                if status_pub.publish(status_msg(&s, last_stamp.clone())).is_err() {
+            _ = diag_tick.tick() => {
+                let s = stage.sensor().status();
+                update_diag(&diagnostics, &s, saturated_since_diag, stage.restarts, publish_errors);
+                saturated_since_diag = false;
+                continue;
+            }
+        }
+        for t in intake.take(&link.tracker) {
+            let o = take(&mut stage, &mut schedule, &t.msg);
+            saturated_since_diag |= o.saturated;
+            for m in o.torques {
+                last[0] = m.header.stamp.to_nanos();
+                if torque_pub.publish(m).is_err() {
                     publish_errors += 1;
                 }
-                saturated_since_diag |= s.saturated_yaw || s.saturated_pitch || s.saturated_lift;
-                update_diag(&diagnostics, &s, saturated_since_diag, stage.restarts, publish_errors);
             }
-            _ = diag_tick.tick() => saturated_since_diag = false,
+            if let Some(m) = o.status {
+                last[1] = m.header.stamp.to_nanos();
+                if status_pub.publish(m).is_err() {
+                    publish_errors += 1;
+                }
+            }
+            if let Some(n) = o.note {
+                limiter.log(log::Level::Warn, n);
+            }
+            if !t.injected && matches!(t.msg, Input::Forces(_)) {
+                done_ns = done_ns.max(t.stamp_ns);
+            }
+        }
+        if let Err(e) = link.publish(progress(done_ns, &last, intake.injected())) {
+            limiter.log(log::Level::Warn, format_args!("stand/progress: {e}"));
         }
     }
     log::info!("fly_torque_sensor stopped cleanly");
@@ -457,7 +585,75 @@ mod tests {
             (1e-6, -2e-6, 1e-3)
         );
         assert_eq!(m.header.frame_id, "body");
-        assert_eq!(m.header.stamp.to_nanos(), 250_000_000);
+        assert_eq!(stand_time::nanos(&m.header.stamp), 250_000_000);
+    }
+
+    fn forces(k: u64, yaw: f64) -> WingForces {
+        let mut m = WingForces::default();
+        m.header.stamp = stand_time::stamp(k as f64 / 2000.0);
+        m.body_wrench.torque.z = yaw;
+        m.body_wrench.force.x = 1e-3;
+        m
+    }
+
+    #[test]
+    fn outputs_do_not_depend_on_the_order_inputs_arrive_in() {
+        let cfg = Config {
+            torque_noise_std_nm: 1e-8,
+            ..Config::default()
+        };
+        let inputs: Vec<_> = (0..400)
+            .map(|k| forces(k, 1e-6 * (k as f64 * 0.1).sin()))
+            .collect();
+        let run = |order: &[usize]| {
+            let mut inbox = lockstep::Inbox::new();
+            for &k in order {
+                let m = inputs[k].clone();
+                inbox.push(m.header.stamp.to_nanos(), FORCES, Input::Forces(m));
+            }
+            let mut st = Stage::new(cfg.clone()).expect("stage");
+            let mut sch = StatusSchedule::new(10.0);
+            let mut out = Vec::new();
+            while let Some((_, m)) = inbox.pop_until(i64::MAX) {
+                out.push(take(&mut st, &mut sch, &m));
+            }
+            out
+        };
+        let forward: Vec<usize> = (0..400).collect();
+        let mut shuffled = forward.clone();
+        shuffled.reverse();
+        shuffled.swap(3, 200);
+        let a = run(&forward);
+        assert_eq!(
+            a.iter().map(|o| o.torques.len()).sum::<usize>(),
+            200,
+            "0.2 s at 1 kHz"
+        );
+        assert_eq!(
+            a.iter().filter(|o| o.status.is_some()).count(),
+            2,
+            "0 s and 0.1 s"
+        );
+        assert_eq!(a, run(&shuffled));
+    }
+
+    #[test]
+    fn status_is_due_every_period_of_stand_time() {
+        let mut s = StatusSchedule::new(10.0);
+        let due: Vec<bool> = [0.0, 0.05, 0.0999, 0.1, 0.35, 0.39, 0.4]
+            .iter()
+            .map(|t| s.due(*t))
+            .collect();
+        assert_eq!(due, [true, false, false, true, true, false, true]);
+    }
+
+    #[test]
+    fn a_tare_applies_to_the_samples_taken_after_it() {
+        let mut st = Stage::new(Config::default()).expect("stage");
+        let mut sch = StatusSchedule::new(10.0);
+        take(&mut st, &mut sch, &Input::Forces(forces(0, 1e-6)));
+        take(&mut st, &mut sch, &Input::Tare);
+        assert!(st.sensor().status().tare_in_progress);
     }
 
     #[test]

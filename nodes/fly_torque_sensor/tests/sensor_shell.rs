@@ -29,6 +29,9 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No plant in lockstep here: the test's samples are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 
