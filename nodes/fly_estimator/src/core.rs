@@ -75,7 +75,7 @@ impl Default for Config {
             max_missing_fraction: 0.2,
             reorder_depth: 4,
             torque_wait_s: 0.1,
-            wait_for_drive: false,
+            wait_for_drive: true,
         }
     }
 }
@@ -402,6 +402,23 @@ impl Estimator {
         self.counters
     }
 
+    /// The earliest stand time [s] a cycle not yet emitted could end (its stamp): the first
+    /// pending cycle's end, else the crossing being refined (it lies between two held samples),
+    /// else the last wing sample processed (a later crossing lies after it). `None` before any
+    /// sample was processed: then the earliest sample held, if any.
+    pub fn next_end_bound_s(&self) -> Option<f64> {
+        let crossing = match self.crossing_at {
+            Some(i) => self.history.get(i.saturating_sub(1)).map(|s| s.stamp_s),
+            None => self.released_s,
+        }
+        .or_else(|| self.reorder.first().map(|s| s.stamp_s));
+        let pending = self.pending.front().map(|p| p.est.stamp_s);
+        match (pending, crossing) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
     /// Feeds one wing-angle sample; appends completed cycles to `out`.
     pub fn push_wing(
         &mut self,
@@ -589,6 +606,7 @@ impl Estimator {
         let k = self.cfg.crossing_fit_samples;
         let reference = self.cfg.reference;
         let (a, b) = (self.history[i - 1], self.history[i]);
+        let bracket = |t: f64| t.clamp(a.stamp_s, b.stamp_s);
         let (va, vb) = (value(&a, reference), value(&b, reference));
         let h = b.stamp_s - a.stamp_s;
         let linear = a.stamp_s + (centre - va) / (vb - va) * h;
@@ -599,22 +617,22 @@ impl Estimator {
             .map(|s| (s.stamp_s, value(s, reference)))
             .collect();
         let Some(c) = polyfit::<4>(&pts, linear, h) else {
-            return linear;
+            return bracket(linear);
         };
         let mut x = 0.0f64;
         for _ in 0..8 {
             let f = c[0] + x * (c[1] + x * (c[2] + x * c[3])) - centre;
             let d = c[1] + x * (2.0 * c[2] + x * 3.0 * c[3]);
             if d <= 0.0 {
-                return linear;
+                return bracket(linear);
             }
             x -= f / d;
         }
         // Trust the fit only near the bracketing samples.
         if x.is_finite() && x.abs() <= 1.0 {
-            linear + x * h
+            bracket(linear + x * h)
         } else {
-            linear
+            bracket(linear)
         }
     }
 

@@ -8,6 +8,10 @@
 //! `valid = false` past `max_missing_fraction`); reordered or duplicate stamps are sorted or
 //! dropped by a reorder buffer. A stream that jumps back in time (the stand restarted) restarts
 //! the estimator.
+//!
+//! Lockstep (docs/stand-time.md): inputs are taken in stamp order up to the slowest of their
+//! producers' progress; the node's progress is the earliest time a stroke not yet published
+//! could end ([`Stage::progress_ns`]).
 
 use std::time::Duration;
 
@@ -17,11 +21,13 @@ use fly_msgs::{
     fly::{ActuatorSamples, StrokeEstimate as StrokeMsg, WingStroke as WingStrokeMsg},
     geometry_msgs::WrenchStamped,
     sensor_msgs::JointState,
+    stand_time,
     std_msgs::Header,
     topics,
 };
 use fly_node::{
     diagnostics::{Diagnostics, Level},
+    lockstep::{self, Intake, Link, Progress},
     topic::LogLimiter,
     FlyNode, NodeConfig, ParamSpec, ParamValues,
 };
@@ -118,8 +124,13 @@ pub fn param_specs() -> Vec<ParamSpec> {
             10.0,
             "longest wait for body_torque to pass a cycle's end (stand time)",
         ),
-        ParamSpec::bool("phase_from_drive", true)
-            .describe("read drive/samples so the wing phase is relative to the power drive"),
+        ParamSpec::bool("phase_from_drive", d.wait_for_drive).describe(
+            "read drive/samples so the wing phase is relative to the power drive (and wait for them)",
+        ),
+        ParamSpec::string(lockstep::WAIT_FOR, "").describe(
+            "comma-separated nodes whose stand/progress this node waits for before it takes any \
+             input; empty: fly_plant, fly_torque_sensor and, with phase_from_drive, fly_drive",
+        ),
     ]
 }
 
@@ -130,6 +141,17 @@ pub struct Settings {
     pub estimator: Config,
     /// Subscribe to drive/samples.
     pub phase_from_drive: bool,
+    /// Nodes waited for before any input is taken (`lockstep_wait_for`).
+    pub wait_for: Vec<String>,
+}
+
+/// `lockstep_wait_for` default: the producers of the inputs.
+pub fn default_wait_for(phase_from_drive: bool) -> Vec<String> {
+    let mut v = vec!["fly_plant".to_string(), "fly_torque_sensor".to_string()];
+    if phase_from_drive {
+        v.push("fly_drive".to_string());
+    }
+    v
 }
 
 impl Settings {
@@ -157,9 +179,17 @@ impl Settings {
             wait_for_drive: p.bool("phase_from_drive")?,
         };
         estimator.validate()?;
+        let phase_from_drive = estimator.wait_for_drive;
+        let named = p.string(lockstep::WAIT_FOR)?;
+        let wait_for = if named.trim().is_empty() {
+            default_wait_for(phase_from_drive)
+        } else {
+            lockstep::parse_names(&named)
+        };
         Ok(Settings {
             estimator,
-            phase_from_drive: p.bool("phase_from_drive")?,
+            phase_from_drive,
+            wait_for,
         })
     }
 }
@@ -195,7 +225,7 @@ pub fn wing_sample(m: &JointState) -> Result<WingSample, JointError> {
             })
     };
     Ok(WingSample {
-        stamp_s: m.header.stamp.to_secs_f64(),
+        stamp_s: stand_time::seconds(&m.header.stamp),
         left_rad: get("left_stroke")?,
         right_rad: get("right_stroke")?,
     })
@@ -204,7 +234,7 @@ pub fn wing_sample(m: &JointState) -> Result<WingSample, JointError> {
 /// The sensor sample of a `body_torque` message.
 pub fn torque_sample(m: &WrenchStamped) -> TorqueSample {
     TorqueSample {
-        stamp_s: m.header.stamp.to_secs_f64(),
+        stamp_s: stand_time::seconds(&m.header.stamp),
         torque_yaw_nm: m.wrench.torque.z,
         torque_pitch_nm: m.wrench.torque.y,
         lift_n: m.wrench.force.x,
@@ -244,11 +274,11 @@ pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
     let torque_pitch_nm = finite(e.torque_pitch_nm, &mut valid);
     StrokeMsg {
         header: Header {
-            stamp: Time::from_secs_f64(e.stamp_s),
+            stamp: stand_time::stamp(e.stamp_s),
             frame_id: "body".into(),
         },
         cycle: e.cycle,
-        cycle_start: Time::from_secs_f64(e.cycle_start_s),
+        cycle_start: stand_time::stamp(e.cycle_start_s),
         frequency_hz,
         left,
         right,
@@ -324,7 +354,7 @@ impl Stage {
 
     /// Feeds a drive block (power channel only).
     pub fn drive(&mut self, b: &ActuatorSamples) {
-        let t0 = b.header.stamp.to_secs_f64();
+        let t0 = stand_time::seconds(&b.header.stamp);
         self.est.push_drive_commands(
             t0,
             DriveCommands {
@@ -334,6 +364,15 @@ impl Stage {
         );
         for (i, d) in b.delta1_m.iter().enumerate() {
             self.est.push_drive(t0 + i as f64 / b.sample_rate_hz, *d);
+        }
+    }
+
+    /// The node's progress given that its inputs were taken up to `taken_ns` [wire ns]: that, or
+    /// just before the earliest time a stroke not yet published could end.
+    pub fn progress_ns(&self, taken_ns: i64) -> i64 {
+        match self.est.next_end_bound_s() {
+            Some(b) => taken_ns.min(stand_time::stamp(b).to_nanos() - 1),
+            None => taken_ns,
         }
     }
 
@@ -354,6 +393,38 @@ fn add(a: &Counters, b: &Counters) -> Counters {
     }
 }
 
+/// One input of the node.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// `drive/samples`.
+    Drive(ActuatorSamples),
+    /// `body_torque`.
+    Torque(WrenchStamped),
+    /// `wing_angle`.
+    Wing(JointState),
+}
+
+/// Input indices in the [`Intake`]: at equal stamps the drive and the torque go before the wing
+/// sample that may complete a cycle.
+const DRIVE: u8 = 0;
+const TORQUE: u8 = 1;
+const WING: u8 = 2;
+
+/// Takes one input (pure); a note when it was not used, and whether the message was unusable.
+pub fn take(stage: &mut Stage, input: &Input) -> (Option<String>, bool) {
+    match input {
+        Input::Drive(b) => {
+            stage.drive(b);
+            (None, false)
+        }
+        Input::Torque(m) => (stage.torque(torque_sample(m)).err(), false),
+        Input::Wing(m) => match wing_sample(m) {
+            Ok(s) => (stage.wing(s).err(), false),
+            Err(e) => (Some(e.to_string()), true),
+        },
+    }
+}
+
 /// Runs the node until SIGINT/SIGTERM.
 pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut stage = Stage::new(settings.estimator.clone()).context("estimator configuration")?;
@@ -365,6 +436,19 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         None
     };
     let stroke_pub = node.publisher::<StrokeMsg>(&topics::STROKE)?;
+    let mut link = Link::new(&mut node)?;
+    // Topics by input index; without drive/samples its slot names no topic anyone publishes.
+    let drive_topic = drive
+        .as_ref()
+        .map_or_else(String::new, |d| d.topic().to_string());
+    let inputs = vec![
+        drive_topic,
+        torques.topic().to_string(),
+        angles.topic().to_string(),
+    ];
+    link.tracker
+        .reading(inputs.iter().map(String::as_str).filter(|t| !t.is_empty()));
+    let mut intake: Intake<Input> = Intake::new(settings.wait_for.clone(), inputs, 0);
     let diagnostics = Diagnostics::start(&mut node)?;
     let shutdown = node.shutdown();
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
@@ -372,29 +456,38 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     let mut unusable: u64 = 0;
     let mut last_valid: Option<bool> = None;
+    let stroke_topic = stroke_pub.topic().to_string();
+    let mut last_stroke_ns: i64 = 0;
+    let progress = |stamp_ns: i64, last: i64, injected: u64| Progress {
+        stamp_ns,
+        last_stamps: vec![(stroke_topic.clone(), last)],
+        injected,
+        ..Progress::default()
+    };
+    link.publish(progress(0, 0, 0))?;
     log::info!(
-        "estimator: reference wing {:?}, wing_angle nominal {} Hz, phase from drive: {}",
+        "estimator: reference wing {:?}, wing_angle nominal {} Hz, phase from drive: {}, waits for {:?}",
         settings.estimator.reference,
         settings.estimator.wing_sample_rate_hz,
-        settings.phase_from_drive
+        settings.phase_from_drive,
+        settings.wait_for
     );
     loop {
-        let note = tokio::select! {
+        tokio::select! {
             biased;
             _ = shutdown.wait() => break,
+            r = link.recv() => {
+                r.context("stand/progress subscription closed")?;
+            }
             r = angles.recv() => {
-                let (m, _) = r.context("wing_angle subscription closed")?;
-                match wing_sample(&m) {
-                    Ok(s) => stage.wing(s).err(),
-                    Err(e) => {
-                        unusable += 1;
-                        Some(e.to_string())
-                    }
-                }
+                let (m, info) = r.context("wing_angle subscription closed")?;
+                let stamp = m.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), WING, Some(stamp), Input::Wing(m));
             }
             r = torques.recv() => {
-                let (m, _) = r.context("body_torque subscription closed")?;
-                stage.torque(torque_sample(&m)).err()
+                let (m, info) = r.context("body_torque subscription closed")?;
+                let stamp = m.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), TORQUE, Some(stamp), Input::Torque(m));
             }
             r = async {
                 match &drive {
@@ -402,23 +495,33 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                     None => std::future::pending().await,
                 }
             } => {
-                let (b, _) = r.context("drive/samples subscription closed")?;
-                stage.drive(&b);
-                None
+                let (b, info) = r.context("drive/samples subscription closed")?;
+                let stamp = b.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), DRIVE, Some(stamp), Input::Drive(b));
             }
             _ = diag_tick.tick() => {
                 update_diag(&diagnostics, &stage.counters(), stage.restarts, unusable, last_valid);
-                None
+                continue;
             }
-        };
-        if let Some(n) = note {
-            limiter.log(log::Level::Warn, format_args!("input not used: {n}"));
+        }
+        for t in intake.take(&link.tracker) {
+            let (note, bad) = take(&mut stage, &t.msg);
+            unusable += u64::from(bad);
+            if let Some(n) = note {
+                limiter.log(log::Level::Warn, format_args!("input not used: {n}"));
+            }
         }
         for e in stage.out.drain(..) {
             last_valid = Some(e.valid);
-            if let Err(err) = stroke_pub.publish(stroke_msg(&e)) {
+            let m = stroke_msg(&e);
+            last_stroke_ns = m.header.stamp.to_nanos();
+            if let Err(err) = stroke_pub.publish(m) {
                 publish_log.log(log::Level::Warn, err);
             }
+        }
+        let stamp = stage.progress_ns(intake.present_ns()).max(0);
+        if let Err(e) = link.publish(progress(stamp, last_stroke_ns, intake.injected())) {
+            publish_log.log(log::Level::Warn, format_args!("stand/progress: {e}"));
         }
     }
     log::info!(
@@ -473,12 +576,89 @@ mod tests {
             .expect("defaults");
         let s = Settings::from_params(&p).expect("valid");
         // The node feeds drive samples by default, so its cycles wait for them.
-        let core = Config {
-            wait_for_drive: true,
-            ..Config::default()
-        };
-        assert_eq!(s.estimator, core);
+        assert_eq!(s.estimator, Config::default());
         assert!(s.phase_from_drive);
+        assert_eq!(s.wait_for, ["fly_plant", "fly_torque_sensor", "fly_drive"]);
+    }
+
+    #[test]
+    fn outputs_do_not_depend_on_the_order_inputs_arrive_in() {
+        let w = std::f64::consts::TAU * 80.0;
+        let mut inputs = Vec::new();
+        for k in 0..1200u64 {
+            let t = k as f64 / 2000.0;
+            let mut js = JointState {
+                name: vec!["left_stroke".into(), "right_stroke".into()],
+                position: vec![(w * t).sin(), 0.8 * (w * t).sin()],
+                ..Default::default()
+            };
+            js.header.stamp = stand_time::stamp(t);
+            inputs.push((WING, Input::Wing(js)));
+            if k % 2 == 0 {
+                let mut m = WrenchStamped::default();
+                m.header.stamp = stand_time::stamp(t);
+                m.wrench.torque.z = 1e-6 * (1.0 + (3.0 * t).sin());
+                inputs.push((TORQUE, Input::Torque(m)));
+            }
+            if k % 20 == 0 {
+                let b = ActuatorSamples {
+                    header: Header {
+                        stamp: stand_time::stamp(t),
+                        frame_id: String::new(),
+                    },
+                    sample_rate_hz: 20_000.0,
+                    delta1_m: (0..200)
+                        .map(|i| 3e-4 * (w * (t + i as f64 / 20_000.0)).sin())
+                        .collect(),
+                    ..Default::default()
+                };
+                inputs.push((DRIVE, Input::Drive(b)));
+            }
+        }
+        let stamp = |i: &Input| match i {
+            Input::Wing(m) => m.header.stamp.to_nanos(),
+            Input::Torque(m) => m.header.stamp.to_nanos(),
+            Input::Drive(m) => m.header.stamp.to_nanos(),
+        };
+        let run = |order: &[usize]| {
+            let mut inbox = lockstep::Inbox::new();
+            for &k in order {
+                let (input, m) = inputs[k].clone();
+                inbox.push(stamp(&m), input, m);
+            }
+            let mut st = Stage::new(Config::default()).expect("stage");
+            while let Some((_, m)) = inbox.pop_until(i64::MAX) {
+                take(&mut st, &m);
+            }
+            st.out.iter().map(stroke_msg).collect::<Vec<_>>()
+        };
+        let forward: Vec<usize> = (0..inputs.len()).collect();
+        // Each stream arrives in order but the streams interleave differently: all torques
+        // first, then the drive, then the wings.
+        let mut by_stream = forward.clone();
+        by_stream.sort_by_key(|&k| match inputs[k].1 {
+            Input::Torque(_) => 0,
+            Input::Drive(_) => 1,
+            Input::Wing(_) => 2,
+        });
+        let a = run(&forward);
+        assert!(a.len() > 40, "{} strokes", a.len());
+        assert!(a.iter().all(|m| m.torque_yaw_nm != 0.0));
+        assert_eq!(a, run(&by_stream));
+    }
+
+    #[test]
+    fn progress_stops_short_of_the_next_stroke_end() {
+        let mut st = Stage::new(Config::default()).expect("stage");
+        assert_eq!(st.progress_ns(123), 123);
+        st.wing(WingSample {
+            stamp_s: 0.01,
+            left_rad: 0.0,
+            right_rad: 0.0,
+        })
+        .expect("sample");
+        let held = stand_time::stamp(0.01).to_nanos();
+        assert_eq!(st.progress_ns(held + 1000), held - 1);
     }
 
     #[test]
@@ -537,7 +717,12 @@ mod tests {
 
     #[test]
     fn a_sine_pair_gives_one_estimate_per_cycle_and_a_jump_back_restarts() {
-        let mut st = Stage::new(Config::default()).expect("stage");
+        // No drive fed: cycles do not wait for it.
+        let cfg = Config {
+            wait_for_drive: false,
+            ..Config::default()
+        };
+        let mut st = Stage::new(cfg).expect("stage");
         let w = std::f64::consts::TAU * 80.0;
         for k in 0..3000 {
             let t = k as f64 / 2000.0;

@@ -42,7 +42,7 @@ fn block(k: u64) -> ActuatorSamples {
         .collect();
     ActuatorSamples {
         header: fly_msgs::std_msgs::Header {
-            stamp: fly_msgs::builtin_interfaces::Time::from_nanos(first as i64 * 100_000),
+            stamp: fly_msgs::stand_time::of_sample(first, FS),
             frame_id: String::new(),
         },
         sample_rate_hz: FS,

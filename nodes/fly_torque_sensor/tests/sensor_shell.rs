@@ -39,7 +39,7 @@ fn stand_args() -> Vec<String> {
 fn forces(k: u64, yaw: f64, pitch: f64, lift: f64) -> WingForces {
     WingForces {
         header: Header {
-            stamp: Time::from_nanos(k as i64 * 500_000),
+            stamp: fly_msgs::stand_time::stamp(k as f64 * 5e-4),
             frame_id: "body".into(),
         },
         body_wrench: Wrench {
