@@ -1,7 +1,13 @@
 //! The `fly_controller` DDS shell around the pure [`crate::core::Controller`]: `torque_setpoint`
 //! (Vector3Stamped: z yaw, y pitch), `stroke` (cycle-averaged measurement), `actuator_setpoint`
-//! (open loop) and `drive/state` in; `drive/command` at `command_rate_hz` of wall time (also the
-//! drive's watchdog keep-alive) and `controller/status` once per stroke out.
+//! (open loop) and `drive/state` in; one `drive/command` (also the drive's watchdog keep-alive)
+//! and one `controller/status` per stroke out, both stamped with the stroke's stamp.
+//!
+//! Lockstep (docs/stand-time.md): strokes and setpoints are taken in stamp order up to their
+//! producers' progress (setpoints before a stroke of the same stamp), so a setpoint stamped `T`
+//! takes effect at the first stroke stamped at or after `T`; setpoints from an operator's tool are
+//! injected at the present stand time. Strokes stamped at or before `lockstep_start_s` are
+//! ignored (a restarted controller resumes after its predecessor).
 //!
 //! In `closed_loop` and `feedforward_only` the command sets all five drive fields: the power
 //! frequency and amplitude the torque map holds for, and the core's offset, delta2, delta3. In
@@ -13,6 +19,9 @@ use std::{
     path::Path,
     time::{Duration, Instant},
 };
+
+use fly_msgs::stand_time;
+use fly_node::lockstep::{self, Intake, Link, Progress};
 
 use anyhow::Context as _;
 use fly_model::{FlyParams, SteadyOptions};
@@ -36,6 +45,9 @@ use crate::{
 
 /// The node's name (and executable).
 pub const NODE_NAME: &str = "fly_controller";
+/// `lockstep_wait_for` default: strokes come from the estimator (setpoints: from the experiment
+/// when it announces progress, else injected).
+pub const WAIT_FOR_DEFAULT: &str = "fly_estimator";
 
 /// Mode names as the `mode` parameter spells them.
 pub fn mode_from_name(name: &str) -> Option<Mode> {
@@ -164,7 +176,16 @@ pub fn param_specs() -> Vec<ParamSpec> {
             "Hz",
             1.0,
             1000.0,
-            "drive/command rate (wall time; watchdog keep-alive)",
+            "unused: drive/command answers each stroke (kept so parameter files load)",
+        ),
+        lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
+        f(
+            "lockstep_start_s",
+            0.0,
+            "s",
+            0.0,
+            1e6,
+            "stand time (since the first drive sample) the node starts at: strokes stamped at or before it are ignored",
         ),
         ParamSpec::string("torque_map_file", "").describe(
             "JSON torque map (torque_map.rs format); empty: computed from fly_model at start-up",
@@ -221,8 +242,12 @@ pub fn param_specs() -> Vec<ParamSpec> {
 pub struct Settings {
     /// The core's configuration (validated).
     pub controller: Config,
-    /// drive/command rate [Hz].
+    /// `command_rate_hz` [Hz]: unused since commands answer strokes.
     pub command_rate_hz: f64,
+    /// Nodes waited for before any input is taken (`lockstep_wait_for`).
+    pub wait_for: Vec<String>,
+    /// `lockstep_start_s` [s of stand time].
+    pub start_s: f64,
     /// Map file, if any.
     pub torque_map_file: Option<String>,
     /// Preset of the computed map.
@@ -277,6 +302,8 @@ impl Settings {
         Ok(Settings {
             controller: core_config(p)?,
             command_rate_hz: p.f64("command_rate_hz")?,
+            wait_for: lockstep::parse_names(&p.string(lockstep::WAIT_FOR)?),
+            start_s: p.f64("lockstep_start_s")?,
             torque_map_file: if file.is_empty() { None } else { Some(file) },
             map_preset,
             grid: ModelGrid {
@@ -323,7 +350,7 @@ pub fn setpoint_of(m: &Vector3Stamped) -> Setpoint {
 /// The core measurement of a stroke estimate.
 pub fn measurement_of(m: &StrokeEstimate) -> Measurement {
     Measurement {
-        stamp_s: m.header.stamp.to_secs_f64(),
+        stamp_s: stand_time::seconds(&m.header.stamp),
         torque_yaw_nm: m.torque_yaw_nm,
         torque_pitch_nm: m.torque_pitch_nm,
         valid: m.valid,
@@ -534,6 +561,74 @@ pub fn prepare(settings: &Settings) -> anyhow::Result<Prepared> {
     })
 }
 
+/// One input of the node.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// `torque_setpoint`.
+    Setpoint(Vector3Stamped),
+    /// `actuator_setpoint`.
+    Actuator(DriveCommand),
+    /// `stroke`.
+    Stroke(StrokeEstimate),
+}
+
+/// Input indices in the [`Intake`]: setpoints before a stroke of the same stamp.
+pub const SETPOINT: u8 = 0;
+/// See [`SETPOINT`].
+pub const ACTUATOR: u8 = 1;
+/// See [`SETPOINT`].
+pub const STROKE: u8 = 2;
+
+/// What the node publishes for one input taken.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Outputs {
+    /// The stroke's answer (open loop: none before the first actuator setpoint).
+    pub command: Option<DriveCommand>,
+    /// The status after a stroke.
+    pub status: Option<ControllerStatus>,
+    /// Why an input was not used.
+    pub note: Option<String>,
+}
+
+/// Takes one input stamped `stamp_ns` (wire ns; for an injected one the present time) (pure):
+/// a setpoint takes effect from then on; a stroke stamped after `start_ns` is answered with one
+/// command and one status stamped with its stamp, one at or before it is ignored.
+pub fn take(
+    stage: &mut Stage,
+    stamp_ns: i64,
+    input: &Input,
+    start_ns: i64,
+    rejected_on_wire: u64,
+) -> Outputs {
+    let mut o = Outputs::default();
+    match input {
+        Input::Setpoint(m) => {
+            if let Err(e) = stage.setpoint(m, Some(stamp_ns)) {
+                o.note = Some(format!("torque_setpoint rejected: {e}"));
+            }
+        }
+        Input::Actuator(m) => match stage.actuator(m) {
+            Ok(()) | Err(ActuatorError::NotOpenLoop) => {}
+            Err(e) => o.note = Some(format!("actuator_setpoint rejected: {e}")),
+        },
+        Input::Stroke(m) => {
+            if m.header.stamp.to_nanos() <= start_ns {
+                return o;
+            }
+            if let Err(e) = stage.stroke(m) {
+                o.note = Some(format!("stroke not used: {e}"));
+            }
+            o.command = stage.command(m.header.stamp.clone());
+            o.status = Some(status_msg(
+                &stage.ctl,
+                m.header.stamp.clone(),
+                rejected_on_wire,
+            ));
+        }
+    }
+    o
+}
+
 /// The node: [`prepare`]d core, then DDS.
 pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> anyhow::Result<()> {
     log::info!("{}", prepared.map_note);
@@ -544,57 +639,67 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
     let drive_state = node.subscription::<DriveState>(&topics::DRIVE_STATE)?;
     let command_pub = node.publisher::<DriveCommand>(&topics::DRIVE_COMMAND)?;
     let status_pub = node.publisher::<ControllerStatus>(&topics::CONTROLLER_STATUS)?;
+    let mut link = Link::new(&mut node)?;
+    let inputs = vec![
+        setpoints.topic().to_string(),
+        actuator.topic().to_string(),
+        strokes.topic().to_string(),
+    ];
+    link.tracker.reading(inputs.iter().map(String::as_str));
+    let start_ns = stand_time::stamp(settings.start_s).to_nanos();
+    let mut intake: Intake<Input> = Intake::new(settings.wait_for.clone(), inputs, start_ns);
     let diagnostics = Diagnostics::start(&mut node)?;
-    let clock = node.clock();
     let shutdown = node.shutdown();
     let mut updates = node.param_updates();
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / settings.command_rate_hz));
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut reject_log = LogLimiter::new(Duration::from_secs(1));
-    let mut actuator_log = LogLimiter::new(Duration::from_secs(1));
     let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     let mut last_drive: Option<DriveState> = None;
     let mut commands_sent: u64 = 0;
     let wire_rejected = || setpoints.stats().rejected();
+    let outputs = [
+        command_pub.topic().to_string(),
+        status_pub.topic().to_string(),
+    ];
+    let mut last = [0i64; 2];
+    let progress = |stamp_ns: i64, last: &[i64; 2], injected: u64| Progress {
+        stamp_ns,
+        last_stamps: outputs.iter().cloned().zip(last.iter().copied()).collect(),
+        injected,
+        ..Progress::default()
+    };
+    link.publish(progress(start_ns, &last, 0))?;
+    log::info!(
+        "controller: waits for {:?}, starts at {} s of stand time",
+        settings.wait_for,
+        settings.start_s
+    );
     loop {
         tokio::select! {
             biased;
             _ = shutdown.wait() => break,
-            _ = tick.tick() => {
-                if let Some(m) = stage.command(clock.now()) {
-                    match command_pub.publish(m) {
-                        Ok(()) => commands_sent += 1,
-                        Err(e) => publish_log.log(log::Level::Warn, e),
-                    }
-                }
+            r = link.recv() => {
+                r.context("stand/progress subscription closed")?;
             }
             r = setpoints.recv() => {
-                let (m, _) = r.context("torque_setpoint subscription closed")?;
-                if let Err(e) = stage.setpoint(&m, Some(clock.now_ns())) {
-                    reject_log.log(log::Level::Warn, format_args!("torque_setpoint rejected: {e}"));
-                }
+                let (m, info) = r.context("torque_setpoint subscription closed")?;
+                let stamp = m.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), SETPOINT, Some(stamp), Input::Setpoint(m));
             }
             r = strokes.recv() => {
-                let (m, _) = r.context("stroke subscription closed")?;
-                if let Err(e) = stage.stroke(&m) {
-                    log::debug!("stroke not used: {e}");
-                }
-                if let Err(e) = status_pub.publish(status_msg(&stage.ctl, m.header.stamp, wire_rejected())) {
-                    publish_log.log(log::Level::Warn, e);
-                }
+                let (m, info) = r.context("stroke subscription closed")?;
+                let stamp = m.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), STROKE, Some(stamp), Input::Stroke(m));
             }
             r = actuator.recv() => {
-                let (m, _) = r.context("actuator_setpoint subscription closed")?;
-                match stage.actuator(&m) {
-                    Ok(()) => {}
-                    Err(e @ ActuatorError::NotOpenLoop) => log::debug!("{e}"),
-                    Err(e) => actuator_log.log(log::Level::Warn, format_args!("actuator_setpoint rejected: {e}")),
-                }
+                let (m, info) = r.context("actuator_setpoint subscription closed")?;
+                let stamp = m.header.stamp.to_nanos();
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), ACTUATOR, Some(stamp), Input::Actuator(m));
             }
             r = drive_state.recv() => {
                 let (m, _) = r.context("drive/state subscription closed")?;
                 last_drive = Some(m);
+                continue;
             }
             Ok(()) = updates.changed() => {
                 let p = updates.borrow_and_update().clone();
@@ -602,10 +707,34 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
                     Ok(()) => log::info!("controller parameters updated (mode {:?})", stage.ctl.config().mode),
                     Err(e) => log::error!("parameter update not applied: {e}"),
                 }
+                continue;
             }
             _ = diag_tick.tick() => {
                 update_diag(&diagnostics, &stage.ctl, wire_rejected(), commands_sent, last_drive.as_ref());
+                continue;
             }
+        }
+        for t in intake.take(&link.tracker) {
+            let o = take(&mut stage, t.stamp_ns, &t.msg, start_ns, wire_rejected());
+            if let Some(n) = o.note {
+                reject_log.log(log::Level::Warn, n);
+            }
+            if let Some(m) = o.command {
+                last[0] = m.header.stamp.to_nanos();
+                match command_pub.publish(m) {
+                    Ok(()) => commands_sent += 1,
+                    Err(e) => publish_log.log(log::Level::Warn, e),
+                }
+            }
+            if let Some(m) = o.status {
+                last[1] = m.header.stamp.to_nanos();
+                if let Err(e) = status_pub.publish(m) {
+                    publish_log.log(log::Level::Warn, e);
+                }
+            }
+        }
+        if let Err(e) = link.publish(progress(intake.present_ns(), &last, intake.injected())) {
+            publish_log.log(log::Level::Warn, format_args!("stand/progress: {e}"));
         }
     }
     log::info!("fly_controller stopped cleanly after {commands_sent} drive commands");
@@ -750,6 +879,119 @@ mod tests {
         );
         assert_eq!(out.fields, acc.fields);
         assert_eq!((out.power_frequency_hz, out.delta2_m), (90.0, 4e-5));
+    }
+
+    fn map() -> TorqueMap {
+        TorqueMap::from_model(
+            &FlyParams::paper(),
+            &ModelGrid::default(),
+            &SteadyOptions::default(),
+        )
+        .expect("map")
+    }
+
+    fn stroke(t: f64, yaw: f64) -> StrokeEstimate {
+        let mut m = StrokeEstimate {
+            torque_yaw_nm: yaw,
+            valid: true,
+            ..Default::default()
+        };
+        m.header.stamp = stand_time::stamp(t);
+        m
+    }
+
+    fn setpoint(t: f64, yaw: f64) -> Vector3Stamped {
+        let mut m = Vector3Stamped::default();
+        m.header.stamp = stand_time::stamp(t);
+        m.vector.z = yaw;
+        m
+    }
+
+    fn stamp_of(i: &Input) -> i64 {
+        match i {
+            Input::Setpoint(m) => m.header.stamp.to_nanos(),
+            Input::Actuator(m) => m.header.stamp.to_nanos(),
+            Input::Stroke(m) => m.header.stamp.to_nanos(),
+        }
+    }
+
+    /// Runs `inputs` (by index, in `order` of arrival) through an Inbox and the stage.
+    fn run(cfg: Config, inputs: &[(u8, Input)], order: &[usize], start_ns: i64) -> Vec<Outputs> {
+        let mut inbox = fly_node::lockstep::Inbox::new();
+        for &k in order {
+            let (i, m) = inputs[k].clone();
+            inbox.push(stamp_of(&m), i, m);
+        }
+        let mut stage = Stage::new(Controller::new(cfg, map()).expect("controller"));
+        let mut out = Vec::new();
+        while let Some((t, m)) = inbox.pop_until(i64::MAX) {
+            out.push(take(&mut stage, t, &m, start_ns, 0));
+        }
+        out
+    }
+
+    fn inputs() -> Vec<(u8, Input)> {
+        let mut v = Vec::new();
+        for k in 0..40 {
+            let t = 0.0125 * f64::from(k + 1);
+            v.push((STROKE, Input::Stroke(stroke(t, 1e-7 * f64::from(k % 5)))));
+        }
+        v.push((SETPOINT, Input::Setpoint(setpoint(0.1, 2e-6))));
+        v.push((SETPOINT, Input::Setpoint(setpoint(0.2625, -1e-6))));
+        v
+    }
+
+    #[test]
+    fn outputs_do_not_depend_on_the_order_inputs_arrive_in() {
+        let inputs = inputs();
+        let forward: Vec<usize> = (0..inputs.len()).collect();
+        let mut setpoints_first = forward.clone();
+        setpoints_first.rotate_right(2);
+        let a = run(Config::default(), &inputs, &forward, 0);
+        let commands = a.iter().filter(|o| o.command.is_some()).count();
+        assert_eq!(commands, 40, "one command per stroke");
+        assert_eq!(a, run(Config::default(), &inputs, &setpoints_first, 0));
+    }
+
+    #[test]
+    fn a_setpoint_takes_effect_at_the_first_stroke_stamped_at_or_after_it() {
+        let cfg = Config {
+            mode: Mode::FeedforwardOnly,
+            ..Config::default()
+        };
+        let inputs = inputs();
+        let order: Vec<usize> = (0..inputs.len()).rev().collect();
+        let out = run(cfg, &inputs, &order, 0);
+        let commands: Vec<&DriveCommand> = out.iter().filter_map(|o| o.command.as_ref()).collect();
+        let at = |t: f64| {
+            commands
+                .iter()
+                .position(|c| c.header.stamp == stand_time::stamp(t))
+                .expect("a command answers the stroke")
+        };
+        // Strokes at 0.0875 s and 0.1 s (the setpoint's stamp): the first answer using it is 0.1 s.
+        let (before, first) = (commands[at(0.0875)], commands[at(0.1)]);
+        assert_eq!(before.delta2_m, commands[0].delta2_m);
+        assert_ne!(first.delta2_m, before.delta2_m);
+        // The second setpoint (0.2625 s) also lands on the stroke stamped with it.
+        assert_eq!(commands[at(0.25)].delta2_m, first.delta2_m);
+        assert_ne!(commands[at(0.2625)].delta2_m, first.delta2_m);
+    }
+
+    #[test]
+    fn strokes_at_or_before_the_start_are_ignored() {
+        let inputs = inputs();
+        let order: Vec<usize> = (0..inputs.len()).collect();
+        let start = stand_time::stamp(0.25).to_nanos();
+        let out = run(Config::default(), &inputs, &order, start);
+        let answered: Vec<i64> = out
+            .iter()
+            .filter_map(|o| o.command.as_ref())
+            .map(|c| c.header.stamp.to_nanos())
+            .collect();
+        assert_eq!(answered.len(), 20, "strokes 0.2625 s .. 0.5 s");
+        assert!(answered.iter().all(|&t| t > start));
+        assert_eq!(out.iter().filter(|o| o.status.is_some()).count(), 20);
     }
 
     #[test]
