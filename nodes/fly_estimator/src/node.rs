@@ -127,10 +127,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ParamSpec::bool("phase_from_drive", d.wait_for_drive).describe(
             "read drive/samples so the wing phase is relative to the power drive (and wait for them)",
         ),
-        ParamSpec::string(lockstep::WAIT_FOR, "").describe(
-            "comma-separated nodes whose stand/progress this node waits for before it takes any \
-             input; empty: fly_plant, fly_torque_sensor and, with phase_from_drive, fly_drive",
-        ),
+        lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
     ]
 }
 
@@ -145,14 +142,9 @@ pub struct Settings {
     pub wait_for: Vec<String>,
 }
 
-/// `lockstep_wait_for` default: the producers of the inputs.
-pub fn default_wait_for(phase_from_drive: bool) -> Vec<String> {
-    let mut v = vec!["fly_plant".to_string(), "fly_torque_sensor".to_string()];
-    if phase_from_drive {
-        v.push("fly_drive".to_string());
-    }
-    v
-}
+/// `lockstep_wait_for` default: the producers of the inputs (fly_drive is dropped without
+/// `phase_from_drive`: the node then reads nothing of it).
+pub const WAIT_FOR_DEFAULT: &str = "fly_plant,fly_torque_sensor,fly_drive";
 
 impl Settings {
     /// From resolved parameters; the core's cross-checks name the parameter and range.
@@ -180,12 +172,10 @@ impl Settings {
         };
         estimator.validate()?;
         let phase_from_drive = estimator.wait_for_drive;
-        let named = p.string(lockstep::WAIT_FOR)?;
-        let wait_for = if named.trim().is_empty() {
-            default_wait_for(phase_from_drive)
-        } else {
-            lockstep::parse_names(&named)
-        };
+        let wait_for = lockstep::parse_names(&p.string(lockstep::WAIT_FOR)?)
+            .into_iter()
+            .filter(|n| phase_from_drive || n != "fly_drive")
+            .collect();
         Ok(Settings {
             estimator,
             phase_from_drive,
@@ -579,6 +569,19 @@ mod tests {
         assert_eq!(s.estimator, Config::default());
         assert!(s.phase_from_drive);
         assert_eq!(s.wait_for, ["fly_plant", "fly_torque_sensor", "fly_drive"]);
+        let a = fly_node::args::RosArgs::parse(["--ros-args", "-p", "phase_from_drive:=false"])
+            .expect("args");
+        let p = fly_node::params::resolve(
+            &param_specs(),
+            &[],
+            &a.params,
+            "/fly/e",
+            NODE_NAME,
+            NODE_NAME,
+        )
+        .expect("resolve");
+        let s = Settings::from_params(&p).expect("valid");
+        assert_eq!(s.wait_for, ["fly_plant", "fly_torque_sensor"]);
     }
 
     #[test]

@@ -33,6 +33,9 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No plant, sensor or drive in lockstep here: the test's inputs are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 
@@ -42,7 +45,7 @@ fn angle(k: u64) -> JointState {
     let s = (std::f64::consts::TAU * 80.0 * t).sin();
     JointState {
         header: Header {
-            stamp: Time::from_nanos(k as i64 * 500_000),
+            stamp: fly_msgs::stand_time::stamp(k as f64 * 5e-4),
             frame_id: "body".into(),
         },
         name: [
@@ -62,7 +65,7 @@ fn angle(k: u64) -> JointState {
 fn torque(k: u64) -> WrenchStamped {
     WrenchStamped {
         header: Header {
-            stamp: Time::from_nanos(k as i64 * 1_000_000),
+            stamp: fly_msgs::stand_time::stamp(k as f64 * 1e-3),
             frame_id: "body".into(),
         },
         wrench: Wrench {
