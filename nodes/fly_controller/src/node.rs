@@ -586,8 +586,8 @@ pub struct Outputs {
     pub command: Option<DriveCommand>,
     /// The status after a stroke.
     pub status: Option<ControllerStatus>,
-    /// Why an input was not used.
-    pub note: Option<String>,
+    /// Why an input was not used, and how loud to log it.
+    pub note: Option<(log::Level, String)>,
 }
 
 /// Takes one input stamped `stamp_ns` (wire ns; for an injected one the present time) (pure):
@@ -604,19 +604,24 @@ pub fn take(
     match input {
         Input::Setpoint(m) => {
             if let Err(e) = stage.setpoint(m, Some(stamp_ns)) {
-                o.note = Some(format!("torque_setpoint rejected: {e}"));
+                o.note = Some((log::Level::Warn, format!("torque_setpoint rejected: {e}")));
             }
         }
         Input::Actuator(m) => match stage.actuator(m) {
-            Ok(()) | Err(ActuatorError::NotOpenLoop) => {}
-            Err(e) => o.note = Some(format!("actuator_setpoint rejected: {e}")),
+            Ok(()) => {}
+            Err(e @ ActuatorError::NotOpenLoop) => {
+                o.note = Some((log::Level::Debug, e.to_string()))
+            }
+            Err(e) => {
+                o.note = Some((log::Level::Warn, format!("actuator_setpoint rejected: {e}")));
+            }
         },
         Input::Stroke(m) => {
             if m.header.stamp.to_nanos() <= start_ns {
                 return o;
             }
             if let Err(e) = stage.stroke(m) {
-                o.note = Some(format!("stroke not used: {e}"));
+                o.note = Some((log::Level::Debug, format!("stroke not used: {e}")));
             }
             o.command = stage.command(m.header.stamp.clone());
             o.status = Some(status_msg(
@@ -716,8 +721,10 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
         }
         for t in intake.take(&link.tracker) {
             let o = take(&mut stage, t.stamp_ns, &t.msg, start_ns, wire_rejected());
-            if let Some(n) = o.note {
-                reject_log.log(log::Level::Warn, n);
+            match o.note {
+                Some((log::Level::Debug, n)) => log::debug!("{n}"),
+                Some((level, n)) => reject_log.log(level, n),
+                None => {}
             }
             if let Some(m) = o.command {
                 last[0] = m.header.stamp.to_nanos();

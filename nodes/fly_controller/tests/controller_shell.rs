@@ -1,15 +1,14 @@
-//! The `fly_controller` executable over real DDS (run inside `unshare -n`): drive/command at
-//! 100 Hz (all five fields in closed loop), the feedforward moving with the torque setpoint, a
-//! status per stroke, NaN/inf and out-of-range setpoints rejected and counted, open-loop
+//! The `fly_controller` executable over real DDS (run inside `unshare -n`): a drive/command
+//! answering each stroke, stamped with it (all five fields in closed loop), the feedforward moving
+//! with the torque setpoint, a status per stroke, NaN/inf and out-of-range setpoints rejected and counted, open-loop
 //! forwarding with clamping, and bad or unknown parameters stopping it at start-up.
 
 #[path = "../../fly_drive/tests/support/mod.rs"]
 mod support;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use fly_msgs::{
-    builtin_interfaces::Time,
     diagnostic_msgs::DiagnosticArray,
     fly::{ControllerStatus, DriveCommand, StrokeEstimate},
     geometry_msgs::{Vector3, Vector3Stamped},
@@ -26,6 +25,9 @@ fn stand_args(extra: &[&str]) -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No estimator in lockstep here: the test's strokes and setpoints are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ];
     v.extend(extra.iter().map(|s| s.to_string()));
     v
@@ -45,7 +47,7 @@ fn setpoint(yaw: f64, pitch: f64) -> Vector3Stamped {
 fn stroke(cycle: u64, yaw: f64, pitch: f64) -> StrokeEstimate {
     StrokeEstimate {
         header: Header {
-            stamp: Time::from_secs_f64(cycle as f64 / 80.0),
+            stamp: fly_msgs::stand_time::stamp(cycle as f64 / 80.0),
             frame_id: "body".into(),
         },
         cycle,
@@ -71,30 +73,31 @@ fn commands_follow_the_setpoint_and_bad_setpoints_are_rejected_and_counted() {
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let mut ctl = NodeProc::spawn(EXE, &args, domain, &dir);
     ctl.wait_log(T, "torque map from model");
-    commands.wait_for(T, "50 drive commands", |c| c.len() >= 50);
-    let t = commands.timed();
-    let rate = (t.len() - 1) as f64 / (t[t.len() - 1].0 - t[0].0).as_secs_f64();
-    assert!(
-        (60.0..140.0).contains(&rate),
-        "drive/command at {rate} Hz (100 Hz wanted)"
-    );
+    // Each stroke is answered by one command stamped with it; no stroke, no command.
+    peer.publish_until(&strokes, &stroke(1, 0.0, 0.0), T, "a command", || {
+        commands.count() >= 1
+    });
     let c = commands.last().expect("command");
+    assert_eq!(c.header.stamp, stroke(1, 0.0, 0.0).header.stamp);
     assert_eq!(c.fields, DriveCommand::SET_ALL);
     assert_eq!((c.power_frequency_hz, c.power_amplitude_m), (80.0, 300e-6));
     assert_eq!(c.delta2_m, 0.0);
+    status.wait_for(T, "one status per command", |v| v.len() == commands.count());
 
-    // +1 uN m yaw: the feedforward moves the control actuators at once, antisymmetrically.
+    // +1 uN m yaw: the feedforward moves the control actuators at the next stroke, antisymmetrically.
     peer.publish_until(&sp, &setpoint(1e-6, 0.0), T, "delta2 moves", || {
+        let _ = strokes.publish(stroke(2, 0.0, 0.0));
         commands.last().is_some_and(|c| c.delta2_m != 0.0)
     });
     let c = commands.last().expect("command");
+    assert_eq!(c.header.stamp, stroke(2, 0.0, 0.0).header.stamp);
     assert!(
         c.delta2_m.abs() <= 100e-6 && (c.delta2_m + c.delta3_m).abs() < 1e-12,
         "{c:?}"
     );
     // A stroke measurement gives a status.
-    peer.publish_until(&strokes, &stroke(1, 0.5e-6, 0.0), T, "a status", || {
-        status.count() >= 1
+    peer.publish_until(&strokes, &stroke(3, 0.5e-6, 0.0), T, "a status", || {
+        status.last().is_some_and(|s| s.measured_yaw_nm == 0.5e-6)
     });
     let s = status.last().expect("status");
     assert_eq!(s.mode, ControllerStatus::MODE_CLOSED_LOOP);
@@ -127,7 +130,7 @@ fn commands_follow_the_setpoint_and_bad_setpoints_are_rejected_and_counted() {
     ctl.assert_running();
     peer.publish_until(
         &strokes,
-        &stroke(2, 0.5e-6, 0.0),
+        &stroke(4, 0.5e-6, 0.0),
         T,
         "status counting rejections",
         || status.last().is_some_and(|s| s.setpoints_rejected >= 3),
@@ -147,16 +150,17 @@ fn open_loop_forwards_actuator_setpoints_clamped_and_sends_nothing_before() {
     let dir = test_dir("controller_open");
     let mut peer = Peer::new(domain);
     let commands = peer.collect::<DriveCommand>(&topics::DRIVE_COMMAND);
+    let status = peer.collect::<ControllerStatus>(&topics::CONTROLLER_STATUS);
     let actuator = peer.publisher::<DriveCommand>(&topics::ACTUATOR_SETPOINT);
+    let strokes = peer.publisher::<StrokeEstimate>(&topics::STROKE);
     let args = stand_args(&["-p", "mode:=open_loop"]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let mut ctl = NodeProc::spawn(EXE, &args, domain, &dir);
     ctl.wait_log(T, "torque map from model");
-    // Wait long enough for a dozen commands at 100 Hz had there been any.
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_millis(300) {
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    // Strokes are answered by a status, but by no command before the first actuator_setpoint.
+    peer.publish_until(&strokes, &stroke(1, 0.0, 0.0), T, "a status", || {
+        status.count() >= 3
+    });
     assert_eq!(
         commands.count(),
         0,
@@ -171,7 +175,10 @@ fn open_loop_forwards_actuator_setpoints_clamped_and_sends_nothing_before() {
         delta2_m: 300e-6,
         ..Default::default()
     };
-    peer.publish_until(&actuator, &cmd, T, "forwarded", || commands.count() >= 5);
+    peer.publish_until(&actuator, &cmd, T, "forwarded", || {
+        let _ = strokes.publish(stroke(2, 0.0, 0.0));
+        commands.count() >= 5
+    });
     let c = commands.last().expect("command");
     assert_eq!(c.fields, cmd.fields);
     assert_eq!((c.power_frequency_hz, c.power_amplitude_m), (95.0, 250e-6));
