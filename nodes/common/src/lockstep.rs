@@ -109,7 +109,7 @@ impl Producer {
         };
         // Progress is monotone per node: the newest confirmed one wins.
         if let Some(i) = self.pending.iter().rposition(ok) {
-            let p = self.pending.drain(..=i).last();
+            let p = self.pending.drain(..=i).next_back();
             self.confirmed = p;
         }
     }

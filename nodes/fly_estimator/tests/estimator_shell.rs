@@ -9,7 +9,6 @@ mod support;
 use std::time::Duration;
 
 use fly_msgs::{
-    builtin_interfaces::Time,
     diagnostic_msgs::DiagnosticArray,
     fly::StrokeEstimate,
     geometry_msgs::{Vector3, Wrench, WrenchStamped},

@@ -367,7 +367,7 @@ impl StatusSchedule {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Input {
     /// A `wing_forces` message.
-    Forces(WingForces),
+    Forces(Box<WingForces>),
     /// A tare request (message or parameter).
     Tare,
 }
@@ -470,7 +470,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             r = forces.recv() => {
                 let (m, info) = r.context("wing_forces subscription closed")?;
                 let stamp = m.header.stamp.to_nanos();
-                intake.arrive(&mut link.tracker, lockstep::source_of(&info), FORCES, Some(stamp), Input::Forces(m));
+                intake.arrive(&mut link.tracker, lockstep::source_of(&info), FORCES, Some(stamp), Input::Forces(Box::new(m)));
             }
             r = tare.recv() => {
                 let (_, info) = r.context("torque_sensor/tare subscription closed")?;
@@ -609,7 +609,11 @@ mod tests {
             let mut inbox = lockstep::Inbox::new();
             for &k in order {
                 let m = inputs[k].clone();
-                inbox.push(m.header.stamp.to_nanos(), FORCES, Input::Forces(m));
+                inbox.push(
+                    m.header.stamp.to_nanos(),
+                    FORCES,
+                    Input::Forces(Box::new(m)),
+                );
             }
             let mut st = Stage::new(cfg.clone()).expect("stage");
             let mut sch = StatusSchedule::new(10.0);
@@ -651,7 +655,7 @@ mod tests {
     fn a_tare_applies_to_the_samples_taken_after_it() {
         let mut st = Stage::new(Config::default()).expect("stage");
         let mut sch = StatusSchedule::new(10.0);
-        take(&mut st, &mut sch, &Input::Forces(forces(0, 1e-6)));
+        take(&mut st, &mut sch, &Input::Forces(Box::new(forces(0, 1e-6))));
         take(&mut st, &mut sch, &Input::Tare);
         assert!(st.sensor().status().tare_in_progress);
     }

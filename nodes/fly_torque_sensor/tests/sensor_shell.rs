@@ -8,7 +8,6 @@ mod support;
 use std::time::Duration;
 
 use fly_msgs::{
-    builtin_interfaces::Time,
     diagnostic_msgs::DiagnosticArray,
     fly::{TorqueSensorStatus, WingForces},
     geometry_msgs::{Vector3, Wrench, WrenchStamped},
