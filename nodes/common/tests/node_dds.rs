@@ -100,14 +100,16 @@ async fn typed_topics_deliver_valid_messages_and_reject_bad_ones() {
         .unwrap()
         .unwrap();
     assert_eq!(got.position[0], 0.75);
-    assert_eq!(b.topic_stats().len(), 1);
+    // wing_angle and /clock (use_sim_time defaults to true: the node follows stand time).
+    assert_eq!(b.topic_stats().len(), 2);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sim_time_follows_rosgraph_clock() {
     assert_private_netns();
-    let mut drive = node("clock_src", "/t_clock", &[]);
-    let follower = node("clock_sink", "/t_clock", &["-p", "use_sim_time:=true"]);
+    // The clock's source runs on the wall clock; every other node follows /clock by default.
+    let mut drive = node("clock_src", "/t_clock", &["-p", "use_sim_time:=false"]);
+    let follower = node("clock_sink", "/t_clock", &[]);
     let clock = follower.clock();
     assert!(clock.is_sim() && !clock.has_time());
     let p = drive.publisher::<Clock>(&topics::CLOCK).unwrap();
