@@ -57,7 +57,8 @@ pub struct Config {
     pub torque_wait_s: f64,
     /// Drive samples will be fed ([`Estimator::push_drive`]): a cycle then also waits (up to
     /// `torque_wait_s`) for the drive stream to pass its end, so its phase is relative to the
-    /// drive however late the drive's messages arrive.
+    /// drive however late the drive's messages arrive. Default true, the stand's: the node's
+    /// `phase_from_drive` takes its default from here.
     pub wait_for_drive: bool,
 }
 
