@@ -57,8 +57,10 @@ pub struct Config {
     pub torque_wait_s: f64,
     /// Drive samples will be fed ([`Estimator::push_drive`]): a cycle then also waits (up to
     /// `torque_wait_s`) for the drive stream to pass its end, so its phase is relative to the
-    /// drive however late the drive's messages arrive. Default true, the stand's: the node's
-    /// `phase_from_drive` takes its default from here.
+    /// drive however late the drive's messages arrive. Default false: a core is fed no drive
+    /// stream unless its user says so (waiting for one never fed delays every cycle by
+    /// `torque_wait_s`); the node sets it from `phase_from_drive`, whose default (true) is the
+    /// stand's.
     pub wait_for_drive: bool,
 }
 
@@ -76,7 +78,7 @@ impl Default for Config {
             max_missing_fraction: 0.2,
             reorder_depth: 4,
             torque_wait_s: 0.1,
-            wait_for_drive: true,
+            wait_for_drive: false,
         }
     }
 }

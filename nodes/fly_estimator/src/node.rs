@@ -39,6 +39,11 @@ use crate::core::{
 
 /// The node's name (and executable).
 pub const NODE_NAME: &str = "fly_estimator";
+/// `phase_from_drive` default: the stand feeds drive/samples, so the phase is relative to the
+/// power drive and each cycle waits for the drive stream to pass its end (a function of the
+/// streams, not of arrival order). The one home of the stand's choice; the core's
+/// `wait_for_drive` follows it.
+pub const PHASE_FROM_DRIVE: bool = true;
 /// A wing stamp this much before the previous one means the stand restarted.
 pub const RESTART_JUMP_S: f64 = 1.0;
 
@@ -124,7 +129,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             10.0,
             "longest wait for body_torque to pass a cycle's end (stand time)",
         ),
-        ParamSpec::bool("phase_from_drive", d.wait_for_drive).describe(
+        ParamSpec::bool("phase_from_drive", PHASE_FROM_DRIVE).describe(
             "read drive/samples so the wing phase is relative to the power drive (and wait for them)",
         ),
         lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
@@ -566,7 +571,11 @@ mod tests {
             .expect("defaults");
         let s = Settings::from_params(&p).expect("valid");
         // The node feeds drive samples by default, so its cycles wait for them.
-        assert_eq!(s.estimator, Config::default());
+        let core = Config {
+            wait_for_drive: PHASE_FROM_DRIVE,
+            ..Config::default()
+        };
+        assert_eq!(s.estimator, core);
         assert!(s.phase_from_drive);
         assert_eq!(s.wait_for, ["fly_plant", "fly_torque_sensor", "fly_drive"]);
         let a = fly_node::args::RosArgs::parse(["--ros-args", "-p", "phase_from_drive:=false"])
@@ -629,7 +638,11 @@ mod tests {
                 let (input, m) = inputs[k].clone();
                 inbox.push(stamp(&m), input, m);
             }
-            let mut st = Stage::new(Config::default()).expect("stage");
+            let cfg = Config {
+                wait_for_drive: PHASE_FROM_DRIVE,
+                ..Config::default()
+            };
+            let mut st = Stage::new(cfg).expect("stage");
             while let Some((_, m)) = inbox.pop_until(i64::MAX) {
                 take(&mut st, &m);
             }
@@ -720,12 +733,7 @@ mod tests {
 
     #[test]
     fn a_sine_pair_gives_one_estimate_per_cycle_and_a_jump_back_restarts() {
-        // No drive fed: cycles do not wait for it.
-        let cfg = Config {
-            wait_for_drive: false,
-            ..Config::default()
-        };
-        let mut st = Stage::new(cfg).expect("stage");
+        let mut st = Stage::new(Config::default()).expect("stage");
         let w = std::f64::consts::TAU * 80.0;
         for k in 0..3000 {
             let t = k as f64 / 2000.0;
