@@ -9,7 +9,6 @@ mod support;
 use std::time::Duration;
 
 use fly_msgs::{
-    builtin_interfaces::Time,
     diagnostic_msgs::DiagnosticArray,
     fly::StrokeEstimate,
     geometry_msgs::{Vector3, Wrench, WrenchStamped},
@@ -33,6 +32,9 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No plant, sensor or drive in lockstep here: the test's inputs are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 
@@ -42,7 +44,7 @@ fn angle(k: u64) -> JointState {
     let s = (std::f64::consts::TAU * 80.0 * t).sin();
     JointState {
         header: Header {
-            stamp: Time::from_nanos(k as i64 * 500_000),
+            stamp: fly_msgs::stand_time::stamp(k as f64 * 5e-4),
             frame_id: "body".into(),
         },
         name: [
@@ -62,7 +64,7 @@ fn angle(k: u64) -> JointState {
 fn torque(k: u64) -> WrenchStamped {
     WrenchStamped {
         header: Header {
-            stamp: Time::from_nanos(k as i64 * 1_000_000),
+            stamp: fly_msgs::stand_time::stamp(k as f64 * 1e-3),
             frame_id: "body".into(),
         },
         wrench: Wrench {
