@@ -279,6 +279,7 @@ fn replay(stand: &mut Stand, golden: &Path) -> PathBuf {
                             .is_some_and(|p| Some(&p) != before.as_ref())
                 })
                 .unwrap_or_else(|e| panic!("{e}"));
+                player.resend_setpoints();
                 for (s, h) in std::mem::take(&mut held) {
                     play(&mut player, s, h, &mut exp_played);
                 }

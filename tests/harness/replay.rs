@@ -136,6 +136,9 @@ pub struct Player {
     drive_progress: Progress,
     exp_progress: Progress,
     tares: u64,
+    /// The last setpoints played (sent again to a restarted controller).
+    last_setpoint: Option<Vector3Stamped>,
+    last_actuator: Option<DriveCommand>,
 }
 
 fn last(p: &mut Progress, topic: &str, stamp_ns: i64) {
@@ -208,6 +211,8 @@ impl Player {
             drive_progress,
             exp_progress,
             tares: 0,
+            last_setpoint: None,
+            last_actuator: None,
         };
         p.publish_progress();
         p
@@ -308,11 +313,24 @@ impl Player {
                 self.actuator
                     .publish(c.clone())
                     .expect("publish actuator_setpoint");
+                self.last_actuator = Some(c.clone());
                 let topic = self.actuator.topic().to_string();
                 last(&mut self.exp_progress, &topic, stamp_ns);
             }
         }
         self.publish_progress();
+    }
+
+    /// As the experiment runner does for a controller that never received them: the last
+    /// setpoints go out again, identical (same stamps and values), so a restarted controller
+    /// can trust the experiment's progress, which names them.
+    pub fn resend_setpoints(&mut self) {
+        if let Some(c) = self.last_actuator.clone() {
+            self.actuator.publish(c).expect("publish actuator_setpoint");
+        }
+        if let Some(v) = self.last_setpoint.clone() {
+            self.setpoint.publish(v).expect("publish torque_setpoint");
+        }
     }
 
     /// Both nodes have published everything: progress far past the bag.
