@@ -18,7 +18,7 @@ use std::time::Duration;
 use fly_msgs::fly::{ActuatorSamples, DriveCommand, DriveState, StrokeEstimate};
 use fly_msgs::geometry_msgs::Vector3Stamped;
 use fly_msgs::std_msgs::Empty;
-use fly_msgs::{stand_time, topics, RosMessage};
+use fly_msgs::{stand_time, topics};
 use fly_node::lockstep::{Link, Progress};
 use fly_node::topic::Pub;
 use fly_node::{FlyNode, NodeBuilder};
@@ -350,14 +350,4 @@ impl Player {
         };
         node.ros_node().subscription_count(topic)
     }
-
-    /// Keeps the nodes alive until the end of the test.
-    pub fn nodes(&self) -> (&FlyNode, &FlyNode) {
-        (&self.drive, &self.exp)
-    }
-}
-
-/// The type name of a message type (for [`compare`]).
-pub fn type_of<T: RosMessage>() -> &'static str {
-    T::TYPE_NAME
 }
