@@ -28,6 +28,19 @@ pub struct RecordArgs {
     /// Replace an existing output directory.
     #[arg(long)]
     pub force: bool,
+    /// `KEY=VALUE` stored in metadata.yaml's `custom_data` and the bag's `flystand` metadata
+    /// record (as `ros2 bag record --custom-data`); may be given more than once. The stand stores
+    /// `clock_mode` and `loop_delay_s` so.
+    #[arg(long = "custom-data", value_name = "KEY=VALUE", value_parser = parse_custom_data)]
+    pub custom_data: Vec<(String, String)>,
+}
+
+/// `--custom-data KEY=VALUE`.
+fn parse_custom_data(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_string(), v.to_string())),
+        _ => Err(format!("{s:?}: expected KEY=VALUE with a non-empty KEY")),
+    }
 }
 
 /// `play` flags.
@@ -103,6 +116,7 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         "command_line".to_string(),
         std::env::args().collect::<Vec<_>>().join(" "),
     );
+    params.extend(a.custom_data.iter().cloned());
     let topics = if a.all { Vec::new() } else { a.topics.clone() };
     let cfg = RecordConfig {
         output: a.output.clone(),
@@ -136,9 +150,9 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
     }
     let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
     let outcome = rt.block_on(async {
-        let node = config.start()?;
+        let mut node = config.start()?;
         let shutdown = node.shutdown();
-        dds::record(&node, cfg, shutdown).await
+        dds::record(&mut node, cfg, shutdown).await
     })?;
     println!("bag {}", outcome.dir.display());
     // dropped: sequence gaps (lost on the way); before match: published before the recorder

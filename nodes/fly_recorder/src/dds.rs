@@ -18,7 +18,11 @@ use crate::pacing::{self, PlayerClock};
 use crate::qos;
 use crate::reader::{BagReader, MessageFilter};
 use crate::session::{system_clock, Recorder, TopicReport, TopicSink};
+use crate::stand::{self, StampField};
 use crate::writer::{TopicSpec, WriterOptions};
+use fly_node::lockstep::{self, Link, Progress, Source};
+use std::sync::atomic::AtomicI64;
+use std::sync::Arc;
 
 /// RTPS time (32.32 fixed point seconds, as `Timestamp::to_ticks`) to ns since the epoch.
 pub fn rtps_ticks_to_ns(ticks: u64) -> u64 {
@@ -214,9 +218,41 @@ pub struct RecordOutcome {
     pub topics: Vec<TopicReport>,
 }
 
+/// The stand time the recorder has reached [ns on the wire]: the latest `/clock` or fly_drive
+/// progress seen; 0 while none is known (then messages without a stamp keep their receive time).
+#[derive(Debug, Default)]
+struct Present(AtomicI64);
+
+impl Present {
+    fn get(&self) -> Option<i64> {
+        Some(self.0.load(Ordering::Relaxed)).filter(|t| *t > 0)
+    }
+    fn reached(&self, t: i64) {
+        self.0.fetch_max(t, Ordering::Relaxed);
+    }
+}
+
+/// A stamped message received (for the lockstep tracker): sender, topic, stamp [ns].
+type DataNote = (Source, Arc<str>, i64);
+
+/// The recorder's progress: the input watermark of the recorded topics (never before the stand
+/// epoch, and never going back), horizon 0 and no topics of its own (docs/stand-time.md).
+fn recorder_progress(tracker: &lockstep::Tracker, topics: &[String], last: i64) -> Progress {
+    let limit = lockstep::input_limit_ns(tracker, topics.iter().map(String::as_str))
+        .unwrap_or(i64::MIN)
+        .max(fly_msgs::stand_time::EPOCH_NS)
+        .max(last);
+    Progress {
+        stamp_ns: limit,
+        ..Progress::default()
+    }
+}
+
 /// Records until `shutdown` (SIGINT/SIGTERM) or a write error. Runs on the node's runtime.
+/// The recorder is a lockstep node: it publishes on `stand/progress` how far it has taken every
+/// recorded topic, so fly_drive never runs more than its window ahead of it.
 pub async fn record(
-    node: &FlyNode,
+    node: &mut FlyNode,
     cfg: RecordConfig,
     shutdown: Shutdown,
 ) -> anyhow::Result<RecordOutcome> {
@@ -236,7 +272,11 @@ pub async fn record(
         ..WriterOptions::default()
     };
     let (recorder, sinks) = Recorder::start(&dir, opts, specs.clone(), system_clock())?;
+    let mut link = Link::new(node)?;
+    let present = Arc::new(Present::default());
+    let (notes_tx, mut notes) = tokio::sync::mpsc::unbounded_channel::<DataNote>();
     let participant = node.context().domain_participant();
+    let clock_topic = table::CLOCK.resolve(&ns);
     let mut tasks = Vec::new();
     for (spec, sink) in specs.iter().zip(sinks) {
         let q = policies(&reader_qos(&table_qos(spec)));
@@ -251,8 +291,19 @@ pub async fn record(
         let reader = subscriber
             .create_simple_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(q.clone()))
             .map_err(|e| anyhow::anyhow!("reader for {}: {e}", spec.name))?;
-        tasks.push(tokio::spawn(pump(reader, sink)));
+        let stamps = Stamps {
+            field: StampField::of_definition(&spec.definition),
+            is_clock: spec.name == clock_topic,
+            present: present.clone(),
+            notes: notes_tx.clone(),
+        };
+        tasks.push(tokio::spawn(pump(reader, sink, stamps)));
     }
+    drop(notes_tx);
+    let recorded: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    let drive = "fly_drive";
+    let mut last_progress = i64::MIN;
+    let mut progress_log = LogLimiter::new(Duration::from_secs(1));
     log::info!("recording {} topic(s) to {}", specs.len(), dir.display());
     let mut tick = tokio::time::interval(Duration::from_millis(100));
     let mut ticks = 0u64;
@@ -269,6 +320,31 @@ pub async fn record(
                     recorder.update_counts();
                 }
             }
+            r = link.recv() => {
+                if let Ok(Some((_, p))) = &r {
+                    if p.node == drive {
+                        present.reached(p.stamp_ns);
+                    }
+                }
+                link.drain();
+            }
+            Some((source, topic, stamp)) = notes.recv() => {
+                link.tracker.data(source, &topic, stamp);
+                while let Ok((source, topic, stamp)) = notes.try_recv() {
+                    link.tracker.data(source, &topic, stamp);
+                }
+            }
+        }
+        if let Some(p) = link.tracker.latest(drive) {
+            present.reached(p.stamp_ns);
+        }
+        let p = recorder_progress(&link.tracker, &recorded, last_progress);
+        last_progress = p.stamp_ns;
+        if let Err(e) = link.publish(p) {
+            progress_log.log(
+                log::Level::Warn,
+                format_args!("stand/progress: publish failed: {e}"),
+            );
         }
     }
     for t in &tasks {
@@ -304,18 +380,46 @@ pub async fn record(
     })
 }
 
-async fn pump(reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>, sink: TopicSink) {
+/// How a pump stamps its topic's messages.
+struct Stamps {
+    field: StampField,
+    /// The topic is `/clock`: its messages move the present stand time.
+    is_clock: bool,
+    present: Arc<Present>,
+    notes: tokio::sync::mpsc::UnboundedSender<DataNote>,
+}
+
+async fn pump(
+    reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
+    sink: TopicSink,
+    stamps: Stamps,
+) {
     let mut gaps = GapCounter::default();
     let mut read_log = LogLimiter::new(Duration::from_secs(1));
     let mut stream = std::pin::pin!(reader.as_async_stream());
+    let topic: Arc<str> = Arc::from(sink.name());
     while let Some(item) = stream.next().await {
         match item {
             Ok(dcc) => {
-                let log_ns = rtps_ticks_to_ns(dcc.receive_instant.to_ticks());
+                let receive_ns = rtps_ticks_to_ns(dcc.receive_instant.to_ticks());
                 let publish_ns = dcc
                     .write_options
                     .source_timestamp()
-                    .map_or(log_ns, |t| rtps_ticks_to_ns(t.to_ticks()));
+                    .map_or(receive_ns, |t| rtps_ticks_to_ns(t.to_ticks()));
+                let stamp = match stamps.field {
+                    StampField::None => None,
+                    _ => stand::leading_time_ns(&dcc.sample.bytes),
+                };
+                if let (true, Some(s)) = (stamps.is_clock, stamp) {
+                    stamps.present.reached(s);
+                }
+                let log_ns =
+                    stand::log_time_ns(stamps.field, stamp, stamps.present.get(), receive_ns);
+                if let Some(s) = stamp {
+                    let mut source = [0u8; 12];
+                    source.copy_from_slice(&dcc.writer_guid.to_bytes()[..12]);
+                    let _ = stamps.notes.send((source, topic.clone(), s));
+                }
                 let news = gaps.observe_sample(dcc.writer_guid, i64::from(dcc.sequence_number));
                 sink.adjust_missing(news.gap, news.before_first);
                 if sink.record(log_ns, publish_ns, dcc.sample.bytes).is_err() {

@@ -32,12 +32,18 @@ pub fn spec_for_type(name: &str, type_name: &str, qos: &Qos) -> BagResult<TopicS
     })
 }
 
-/// Table topics for `record`: all (`-a` or an empty selection) or the named ones, resolved in
-/// `namespace`. An unknown name is an error listing the known ones.
+/// Table topics for `record`: all (`-a` or an empty selection) but `stand/progress`, or the
+/// named ones, resolved in `namespace`. An unknown name is an error listing the known ones.
+/// `stand/progress` is recorded only when named: how the nodes batch their progress depends on
+/// the scheduling, so a bag holding it would differ between two runs of a plan.
 pub fn select(names: &[String], namespace: &str) -> BagResult<Vec<TopicSpec>> {
     let all = fly_msgs::topics::all();
     if names.is_empty() {
-        return Ok(all.iter().map(|t| spec_for(t, namespace)).collect());
+        return Ok(all
+            .iter()
+            .filter(|t| t.name != fly_msgs::topics::STAND_PROGRESS.name)
+            .map(|t| spec_for(t, namespace))
+            .collect());
     }
     names
         .iter()
@@ -72,7 +78,8 @@ mod tests {
         let q = crate::qos::parse(&s.offered_qos_profiles).unwrap();
         assert_eq!(q[0].depth, 200);
         let all = select(&[], "/fly2").unwrap();
-        assert_eq!(all.len(), fly_msgs::topics::all().len());
+        assert_eq!(all.len(), fly_msgs::topics::all().len() - 1);
+        assert!(!all.iter().any(|t| t.name == "/fly2/stand/progress"));
         assert!(all.iter().any(|t| t.name == "/fly2/stroke"));
         assert!(all.iter().any(|t| t.name == "/clock"));
         let e = select(&["/fly/nope".into()], "/fly")

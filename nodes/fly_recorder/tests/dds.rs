@@ -47,7 +47,7 @@ async fn records_every_reliable_message_then_plays_them_back_with_clock() {
     let wing = format!("{ns}/wing_angle");
 
     // Recorder.
-    let rec_node = node("fly_recorder", ns);
+    let mut rec_node = node("fly_recorder", ns);
     let stop = Shutdown::new();
     let cfg = RecordConfig {
         output: Some(dir.clone()),
@@ -55,7 +55,7 @@ async fn records_every_reliable_message_then_plays_them_back_with_clock() {
         ..Default::default()
     };
     let sd = stop.clone();
-    let recording = tokio::spawn(async move { dds::record(&rec_node, cfg, sd).await });
+    let recording = tokio::spawn(async move { dds::record(&mut rec_node, cfg, sd).await });
 
     // Publisher: 3000 JointState in bursts of 10 per ms.
     let mut pub_node = node("wing_pub", ns);
