@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 mod experiment;
+mod supervisor;
 
 #[derive(Parser)]
 #[command(

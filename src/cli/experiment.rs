@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 
 use crate::experiment::plan::{DriveLimits, Plan, SectionBody};
-use crate::experiment::runner::{self, Ending, Options};
+use crate::experiment::runner::{self, ClockMode, Ending, Options};
 use crate::experiment::{analysis, report};
 
 #[derive(clap::Args)]
@@ -29,7 +29,12 @@ pub struct Args {
     /// Folder of the node executables (default: beside this executable).
     #[arg(long)]
     pub exe_dir: Option<PathBuf>,
-    /// fly_drive's real_time_factor (stand time per wall time) for this run.
+    /// One stand time (lockstep: the record is a function of the plan, parameters and seed; two
+    /// runs give the same bag and report) or samples paced by the wall clock (real_time).
+    #[arg(long, value_enum, default_value_t = ClockMode::Lockstep)]
+    pub clock_mode: ClockMode,
+    /// fly_drive's real_time_factor (stand time per wall time): lockstep default 0 (as fast as
+    /// the nodes go; 1 to watch at the speed of the wall clock), real_time default 1 (> 0).
     #[arg(long)]
     pub real_time_factor: Option<f64>,
     /// Seconds to wait for the stand to come up.
@@ -39,6 +44,9 @@ pub struct Args {
     #[arg(long)]
     pub check: bool,
 }
+
+/// fly_drive's loop delay when the parameter file sets none (its default).
+const DRIVE_LOOP_DELAY_S: f64 = 0.02;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let limits = DriveLimits::from_params_file(&args.params_file, &args.namespace)?;
@@ -71,11 +79,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.check {
         return Ok(());
     }
-    if let Some(r) = args.real_time_factor {
-        if !(r.is_finite() && r > 0.0 && r <= 100.0) {
-            bail!("--real-time-factor {r} is outside (0, 100]");
+    let rtf = match (args.clock_mode, args.real_time_factor) {
+        (ClockMode::Lockstep, None) => 0.0,
+        (ClockMode::RealTime, None) => 1.0,
+        (ClockMode::Lockstep, Some(r)) if r.is_finite() && (0.0..=100.0).contains(&r) => r,
+        (ClockMode::RealTime, Some(r)) if r.is_finite() && r > 0.0 && r <= 100.0 => r,
+        (ClockMode::Lockstep, Some(r)) => {
+            bail!("--real-time-factor {r} is outside [0, 100] (0: as fast as possible)")
         }
-    }
+        (ClockMode::RealTime, Some(r)) => {
+            bail!("--real-time-factor {r} is outside (0, 100] with --clock-mode real_time")
+        }
+    };
+    let params_text = std::fs::read_to_string(&args.params_file)
+        .with_context(|| format!("reading {}", args.params_file.display()))?;
+    let param = |name: &str| {
+        DriveLimits::drive_param(
+            &params_text,
+            &args.params_file.display().to_string(),
+            &args.namespace,
+            name,
+        )
+    };
+    let drive = fly_drive::core::Config::default();
+    let rate_hz = param("sample_rate_hz")?.unwrap_or(drive.sample_rate_hz);
+    let block_s = param("block_samples")?.unwrap_or(drive.block_size as f64) / rate_hz;
+    let loop_delay_s = param("loop_delay_s")?.unwrap_or(DRIVE_LOOP_DELAY_S);
     let out = args.out.unwrap_or_else(|| {
         let t = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -88,10 +117,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         namespace: args.namespace,
         use_running: args.use_running,
         exe_dir: args.exe_dir,
-        real_time_factor: args.real_time_factor,
+        clock_mode: args.clock_mode,
+        real_time_factor: Some(rtf),
+        loop_delay_s,
+        block_s,
         startup_timeout_s: args.startup_timeout_s,
     };
     let outcome = runner::run(&plan, &text, &opts)?;
+    // Wall time and the achieved factor vary from run to run: timing.json, not the report.
+    let achieved = if outcome.wall_s > 0.0 {
+        outcome.stand_s / outcome.wall_s
+    } else {
+        0.0
+    };
+    let timing = serde_json::json!({
+        "wall_s": outcome.wall_s,
+        "stand_s": outcome.stand_s,
+        "real_time_factor_achieved": achieved,
+    });
+    std::fs::write(
+        out.join("timing.json"),
+        serde_json::to_string_pretty(&timing)? + "\n",
+    )
+    .with_context(|| format!("writing {}", out.join("timing.json").display()))?;
+    println!(
+        "{}: {:.3} s of stand time in {:.3} s of wall time (real-time factor {:.3})",
+        args.clock_mode.name(),
+        outcome.stand_s,
+        outcome.wall_s,
+        achieved
+    );
     let analysed = analysis::analyse(&outcome.bag, true)
         .and_then(|run| report::write_all(&run, &out).map(|w| (run, w)));
     let summary = match &analysed {

@@ -2,6 +2,7 @@
 //! analysis of its bag, plots and the report (`flystand experiment`, `flystand report`).
 
 pub mod analysis;
+pub mod lockstep;
 pub mod plan;
 pub mod plots;
 pub mod report;

@@ -97,6 +97,38 @@ impl DriveLimits {
         Ok(lim)
     }
 
+    /// A numeric fly_drive parameter as the parameter file sets it for `namespace` (the last
+    /// matching section wins, as for the node); `None` when no section sets it.
+    pub fn drive_param(
+        text: &str,
+        path: &str,
+        namespace: &str,
+        name: &str,
+    ) -> Result<Option<f64>, PlanError> {
+        let bad = |message: String| PlanError::Params {
+            path: path.to_string(),
+            message,
+        };
+        let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let fqn = format!("{}/fly_drive", namespace.trim_end_matches('/'));
+        let mut found = None;
+        if let serde_yaml::Value::Mapping(m) = doc {
+            for (k, v) in m {
+                let Some(key) = k.as_str() else { continue };
+                if !fly_node::params::section_matches(key, &fqn, "fly_drive") {
+                    continue;
+                }
+                if let Some(x) = v.get("ros__parameters").and_then(|p| p.get(name)) {
+                    found =
+                        Some(x.as_f64().ok_or_else(|| {
+                            bad(format!("{key}: {name} = {x:?} is not a number"))
+                        })?);
+                }
+            }
+        }
+        Ok(found)
+    }
+
     /// Reads [`DriveLimits::from_params_text`] from a file.
     pub fn from_params_file(path: &Path, namespace: &str) -> Result<Self, PlanError> {
         let text = std::fs::read_to_string(path).map_err(|e| PlanError::Params {

@@ -20,8 +20,9 @@ use fly_node::{FlyNode, NodeBuilder, Pub, Sub};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::analysis::{self, Inputs, Marks, PointResult, Run};
+use super::lockstep::{self as ls, Input, Lock, Schedule};
 use super::plan::{FeedforwardSource, Plan, Point, Section, SectionBody, Settle};
-use crate::cli::launch::{self, describe, NodeSet};
+use crate::supervisor::{self as launch, describe, NodeSet};
 
 /// How to run a plan.
 #[derive(Debug, Clone)]
@@ -37,10 +38,46 @@ pub struct Options {
     pub use_running: bool,
     /// Folder of the node executables (default: beside this executable).
     pub exe_dir: Option<PathBuf>,
+    /// fly_drive's `clock_mode`: lockstep (the record is a function of the plan) or real_time.
+    pub clock_mode: ClockMode,
     /// fly_drive's `real_time_factor` (None: the parameter file's).
     pub real_time_factor: Option<f64>,
+    /// fly_drive's loop delay [s] (recorded in the bag's metadata) and block [s] (for the lead).
+    pub loop_delay_s: f64,
+    pub block_s: f64,
     /// Wait this long for the stand's first stroke [s].
     pub startup_timeout_s: f64,
+}
+
+/// fly_drive's `clock_mode` (docs/stand-time.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ClockMode {
+    /// One stand time: the record depends on the plan, the parameters and the seed only.
+    #[default]
+    Lockstep,
+    /// Samples paced by the wall clock, commands applied when they arrive (hardware in the loop).
+    RealTime,
+}
+
+impl ClockMode {
+    /// The parameter value (and the name in the bag's metadata and the report).
+    pub fn name(self) -> &'static str {
+        match self {
+            ClockMode::Lockstep => "lockstep",
+            ClockMode::RealTime => "real_time",
+        }
+    }
+}
+
+/// The nodes the drive waits for in lockstep before its first sample.
+pub fn drive_waits_for() -> String {
+    let mut v: Vec<&str> = launch::STAND_NODES
+        .iter()
+        .copied()
+        .filter(|n| *n != "fly_drive")
+        .collect();
+    v.extend([ls::NODE_NAME, "fly_recorder"]);
+    v.join(",")
 }
 
 /// How a run ended.
@@ -62,6 +99,9 @@ pub struct Outcome {
     pub ending: Ending,
     pub bag: PathBuf,
     pub points_done: usize,
+    /// Wall time of the run [s] and the stand time it reached [s since the first sample].
+    pub wall_s: f64,
+    pub stand_s: f64,
 }
 
 enum Stop {
@@ -83,9 +123,32 @@ impl From<Stop> for Ending {
 /// The controller configuration a section needs.
 #[derive(Debug, Clone, PartialEq)]
 struct CtlConfig {
-    mode: &'static str,
+    mode: ControllerMode,
     map_file: Option<PathBuf>,
 }
+
+use fly_controller::core::Mode as ControllerMode;
+
+/// The controller's `mode` parameter value of `m`, spelled by the controller's own parser.
+fn mode_parameter(m: ControllerMode) -> &'static str {
+    ["closed_loop", "open_loop", "feedforward_only"]
+        .into_iter()
+        .find(|n| fly_controller::node::mode_from_name(n) == Some(m))
+        .unwrap_or("closed_loop")
+}
+
+/// The controller mode of a closed-loop section.
+fn loop_mode(m: super::plan::LoopMode) -> ControllerMode {
+    match m {
+        super::plan::LoopMode::ClosedLoop => ControllerMode::ClosedLoop,
+        super::plan::LoopMode::FeedforwardOnly => ControllerMode::FeedforwardOnly,
+    }
+}
+
+const OPEN_LOOP: CtlConfig = CtlConfig {
+    mode: ControllerMode::OpenLoop,
+    map_file: None,
+};
 
 /// fly_recorder, started here with its own command line (`-o BAG -a --ros-args ...`).
 struct Recorder {
@@ -98,6 +161,7 @@ impl Recorder {
         exe_dir: &std::path::Path,
         bag: &std::path::Path,
         a: &launch::Args,
+        custom: &[(String, String)],
     ) -> Result<Recorder> {
         let exe = exe_dir.join("fly_recorder");
         if !exe.is_file() {
@@ -111,20 +175,21 @@ impl Recorder {
         let log_path = log_dir.join("fly_recorder.log");
         let log = std::fs::File::create(&log_path)?;
         let mut cmd = std::process::Command::new(&exe);
-        cmd.arg("-o")
-            .arg(bag)
-            .arg("-a")
-            .args([
-                "--ros-args",
-                "-r",
-                &format!("__ns:={}", a.namespace),
-                "--params-file",
-            ])
-            .arg(&a.params_file)
-            .args(["--log-level", "warn"])
-            .stdin(std::process::Stdio::null())
-            .stdout(log.try_clone()?)
-            .stderr(log);
+        cmd.arg("-o").arg(bag).arg("-a");
+        for (k, v) in custom {
+            cmd.arg("--custom-data").arg(format!("{k}={v}"));
+        }
+        cmd.args([
+            "--ros-args",
+            "-r",
+            &format!("__ns:={}", a.namespace),
+            "--params-file",
+        ])
+        .arg(&a.params_file)
+        .args(["--log-level", "warn"])
+        .stdin(std::process::Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log);
         let child = cmd
             .spawn()
             .with_context(|| format!("starting {}", exe.display()))?;
@@ -188,18 +253,42 @@ impl Stand {
         None
     }
 
-    fn start_controller(&mut self, cfg: CtlConfig) -> Result<()> {
-        if self.ctl_config.as_ref() == Some(&cfg) {
-            return Ok(());
-        }
+    fn stop_controller(&mut self) {
         if let Some(mut c) = self.controller.take() {
             c.stop_all();
         }
+    }
+
+    /// Starts the controller for `cfg` (stopping the old one); `start_s`: its
+    /// `lockstep_start_s` (lockstep: it takes no input stamped at or before it).
+    fn start_controller(&mut self, cfg: CtlConfig, lockstep: Option<f64>) -> Result<()> {
+        if self.ctl_config.as_ref() == Some(&cfg) {
+            return Ok(());
+        }
+        self.stop_controller();
         let mut args = self.launch_args.clone();
         args.nodes = vec!["fly_controller".into()];
         args.record = None;
-        args.ros_args
-            .extend(["-p".into(), format!("fly_controller:mode:={}", cfg.mode)]);
+        args.ros_args.extend([
+            "-p".into(),
+            format!("fly_controller:mode:={}", mode_parameter(cfg.mode)),
+        ]);
+        if let Some(start_s) = lockstep {
+            args.ros_args.extend([
+                "-p".into(),
+                format!(
+                    "fly_controller:{}:=fly_estimator,{}",
+                    fly_node::lockstep::WAIT_FOR,
+                    ls::NODE_NAME
+                ),
+            ]);
+            if start_s > 0.0 {
+                args.ros_args.extend([
+                    "-p".into(),
+                    format!("fly_controller:lockstep_start_s:={start_s}"),
+                ]);
+            }
+        }
         if let Some(f) = &cfg.map_file {
             args.ros_args.extend([
                 "-p".into(),
@@ -237,18 +326,43 @@ struct Io {
     /// The latest drive states, oldest first (the last is the drive's state now).
     drive_log: std::collections::VecDeque<DriveState>,
     plan_name: String,
-}
-
-fn header(node: &FlyNode) -> Header {
-    Header {
-        stamp: fly_msgs::builtin_interfaces::Time::from_nanos(node.clock().now_ns()),
-        frame_id: String::new(),
-    }
+    /// Lockstep: the experiment's stand time and link (None in real_time mode).
+    lock: Option<Lock>,
 }
 
 impl Io {
+    /// The header of a message on `topic` decided now: stamped `anchor + lead` in lockstep
+    /// (noted as the topic's last stamp), the node's clock in real_time mode.
+    fn header(&mut self, topic: &str) -> Header {
+        let ns = match &mut self.lock {
+            Some(l) => l.stamp_output(topic),
+            None => self.node.clock().now_ns(),
+        };
+        Header {
+            stamp: fly_msgs::builtin_interfaces::Time::from_nanos(ns),
+            frame_id: String::new(),
+        }
+    }
+
+    /// Lockstep: hold the stand until the controller took the setpoint stamped `h`.
+    fn await_controller(&mut self, h: &Header) {
+        if let Some(l) = &mut self.lock {
+            l.await_controller(h.stamp.to_nanos());
+        }
+    }
+
+    /// Lockstep: publish the experiment's progress (after its outputs).
+    fn progress(&mut self) -> Result<(), Stop> {
+        match &mut self.lock {
+            Some(l) => l
+                .publish()
+                .map_err(|e| Stop::Failed(format!("stand/progress: {e}"))),
+            None => Ok(()),
+        }
+    }
+
     fn event(
-        &self,
+        &mut self,
         kind: u8,
         section: &str,
         index: u32,
@@ -265,8 +379,9 @@ impl Io {
             setpoint_yaw_nm: nan,
             setpoint_pitch_nm: nan,
         });
+        let topic = self.events.topic().to_string();
         let e = ExperimentEvent {
-            header: header(&self.node),
+            header: self.header(&topic),
             kind,
             plan: self.plan_name.clone(),
             section: section.to_string(),
@@ -282,7 +397,8 @@ impl Io {
         };
         self.events
             .publish(e)
-            .map_err(|e| Stop::Failed(e.to_string()))
+            .map_err(|e| Stop::Failed(e.to_string()))?;
+        self.progress()
     }
 
     fn drain_drive(&mut self) {
@@ -305,9 +421,21 @@ impl Io {
         at_point_since_s(&self.drive_log, p)
     }
 
-    fn send_actuators(&self, p: &Point) -> Result<(), Stop> {
+    fn send_actuators(&mut self, p: &Point) -> Result<(), Stop> {
+        let topic = self.actuator.topic().to_string();
+        let header = self.header(&topic);
+        self.await_controller(&header);
+        if let Some(l) = &mut self.lock {
+            l.set_frequency(
+                p.frequency_hz.min(
+                    self.drive_log
+                        .back()
+                        .map_or(p.frequency_hz, |d| d.power_frequency_hz),
+                ),
+            );
+        }
         let c = DriveCommand {
-            header: header(&self.node),
+            header,
             fields: DriveCommand::SET_ALL,
             power_frequency_hz: p.frequency_hz,
             power_amplitude_m: p.amplitude_m,
@@ -317,11 +445,14 @@ impl Io {
         };
         self.actuator
             .publish(c)
-            .map_err(|e| Stop::Failed(e.to_string()))
+            .map_err(|e| Stop::Failed(e.to_string()))?;
+        self.progress()
     }
 
-    fn send_torque(&self, p: &Point) -> Result<(), Stop> {
-        let mut h = header(&self.node);
+    fn send_torque(&mut self, p: &Point) -> Result<(), Stop> {
+        let topic = self.torque.topic().to_string();
+        let mut h = self.header(&topic);
+        self.await_controller(&h);
         h.frame_id = "body".into();
         let v = Vector3Stamped {
             header: h,
@@ -333,7 +464,8 @@ impl Io {
         };
         self.torque
             .publish(v)
-            .map_err(|e| Stop::Failed(e.to_string()))
+            .map_err(|e| Stop::Failed(e.to_string()))?;
+        self.progress()
     }
 }
 
@@ -451,6 +583,9 @@ impl Runner<'_> {
         period_s: f64,
         resend: Option<&Point>,
     ) -> Result<StrokeEstimate, Stop> {
+        if self.io.lock.is_some() {
+            return self.lockstep_stroke(period_s).await;
+        }
         let limit = self.stroke_timeout + Duration::from_secs_f64(3.0 * period_s);
         let deadline = Instant::now() + limit;
         let shutdown = self.io.node.shutdown();
@@ -491,6 +626,174 @@ impl Runner<'_> {
         }
     }
 
+    /// Lockstep: the next stroke in stamp order (drive states before it go to the drive log).
+    /// The wall-clock limit only detects a stand that stopped.
+    async fn lockstep_stroke(&mut self, period_s: f64) -> Result<StrokeEstimate, Stop> {
+        let limit = self.stroke_timeout + Duration::from_secs_f64(3.0 * period_s);
+        let what = format!("a {} from fly_estimator", self.io.strokes.topic());
+        let st = self.pump(&what, limit, None, true, |_| false).await?;
+        self.stroke_timeout = Duration::from_secs(5).max(self.stroke_timeout / 2);
+        st.ok_or_else(|| Stop::Failed(format!("no stroke while waiting for {what}")))
+    }
+
+    /// Lockstep: takes inputs in stamp order (up to `cap`, if given) and publishes the progress
+    /// (`announce`), until a stroke is taken (returned, when `done` is never true) or `done`
+    /// holds with the anchor at `cap`. Fails when nothing moves for `limit` of wall time.
+    async fn pump(
+        &mut self,
+        what: &str,
+        limit: Duration,
+        cap: Option<i64>,
+        announce: bool,
+        done: impl Fn(&Lock) -> bool,
+    ) -> Result<Option<StrokeEstimate>, Stop> {
+        let shutdown = self.io.node.shutdown();
+        let mut deadline = Instant::now() + limit;
+        let stroke_topic = self.io.strokes.topic().to_string();
+        let drive_topic = self.io.drive.topic().to_string();
+        let mut anchor = i64::MIN;
+        loop {
+            let Some(lock) = self.io.lock.as_mut() else {
+                return Err(Stop::Failed("pump without lockstep".into()));
+            };
+            // Take what the watermark allows, one input at a time.
+            loop {
+                let at_cap = cap.is_some_and(|c| lock.schedule.anchor_ns >= c);
+                if at_cap {
+                    break;
+                }
+                let next = match cap {
+                    Some(c) => lock.next_until(c),
+                    None => lock.next(),
+                };
+                match next {
+                    Some(Input::Drive(d)) => {
+                        if self.io.drive_log.len() >= DRIVE_LOG_MAX {
+                            self.io.drive_log.pop_front();
+                        }
+                        self.io.drive_log.push_back(d);
+                    }
+                    Some(Input::Stroke(st)) if cap.is_none() => {
+                        if announce {
+                            self.io.progress()?;
+                        }
+                        return Ok(Some(st));
+                    }
+                    Some(Input::Stroke(_)) => {} // taken while holding: not the plan's
+                    None => break,
+                }
+            }
+            let Some(lock) = self.io.lock.as_mut() else {
+                return Err(Stop::Failed("pump without lockstep".into()));
+            };
+            if lock.schedule.anchor_ns != anchor {
+                anchor = lock.schedule.anchor_ns;
+                deadline = Instant::now() + limit;
+            }
+            if announce {
+                self.io.progress()?;
+            }
+            let Some(lock) = self.io.lock.as_ref() else {
+                return Err(Stop::Failed("pump without lockstep".into()));
+            };
+            if done(lock) && cap.is_none_or(|c| lock.schedule.anchor_ns >= c) {
+                return Ok(None);
+            }
+            if shutdown.is_triggered() {
+                return Err(Stop::Interrupted);
+            }
+            if let Some(d) = self.stand.poll() {
+                return Err(Stop::Died(d));
+            }
+            if Instant::now() > deadline {
+                return Err(Stop::Failed(format!(
+                    "the stand stopped at {:.6} s of stand time while waiting for {what} ({:.1} s)",
+                    fly_msgs::stand_time::seconds(&fly_msgs::builtin_interfaces::Time::from_nanos(
+                        anchor
+                    )),
+                    limit.as_secs_f64()
+                )));
+            }
+            let io = &mut self.io;
+            let Some(lock) = io.lock.as_mut() else {
+                return Err(Stop::Failed("pump without lockstep".into()));
+            };
+            tokio::select! {
+                _ = shutdown.wait() => return Err(Stop::Interrupted),
+                r = io.strokes.recv() => match r {
+                    Ok((m, info)) => {
+                        let t = m.header.stamp.to_nanos();
+                        lock.link.tracker.data(fly_node::lockstep::source_of(&info), &stroke_topic, t);
+                        lock.inbox.push(t, 0, Input::Stroke(m));
+                    }
+                    Err(e) => return Err(Stop::Failed(e.to_string())),
+                },
+                r = io.drive.recv() => match r {
+                    Ok((m, info)) => {
+                        let t = m.header.stamp.to_nanos();
+                        lock.link.tracker.data(fly_node::lockstep::source_of(&info), &drive_topic, t);
+                        lock.inbox.push(t, 1, Input::Drive(m));
+                    }
+                    Err(e) => return Err(Stop::Failed(e.to_string())),
+                },
+                r = lock.link.recv() => {
+                    if let Err(e) = r {
+                        return Err(Stop::Failed(format!("stand/progress: {e}")));
+                    }
+                    lock.link.drain();
+                }
+                _ = tokio::time::sleep(Duration::from_millis(100)) => {}
+            }
+        }
+    }
+
+    /// Lockstep, after the plan-end mark: hold the stand at it and wait until the recorder has
+    /// everything up to it, then until the stand is at rest (nothing more can be computed).
+    async fn finish(&mut self) -> Result<(), Stop> {
+        let Some(lock) = self.io.lock.as_mut() else {
+            return Ok(());
+        };
+        let end = lock.schedule.action_ns();
+        lock.schedule.hold_ns = Some(end);
+        let up = Duration::from_secs_f64(self.opts.startup_timeout_s);
+        let recorded = move |l: &Lock| {
+            l.link
+                .tracker
+                .latest("fly_recorder")
+                .is_some_and(|p| p.stamp_ns >= end)
+        };
+        self.pump(
+            "fly_recorder to record the plan's end",
+            up,
+            Some(end),
+            true,
+            recorded,
+        )
+        .await?;
+        // At rest: the recorder's progress has not moved for a while (the stand is held).
+        let mut last = None;
+        let mut still = Instant::now();
+        while still.elapsed() < Duration::from_millis(1500) {
+            let now = self
+                .io
+                .lock
+                .as_ref()
+                .and_then(|l| l.link.tracker.latest("fly_recorder").map(|p| p.stamp_ns));
+            if now != last {
+                last = now;
+                still = Instant::now();
+            }
+            if let Some(l) = self.io.lock.as_mut() {
+                l.link.drain();
+            }
+            if let Some(d) = self.stand.poll() {
+                return Err(Stop::Died(d));
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        Ok(())
+    }
+
     fn live_run(&self) -> Run {
         Run {
             plan: self.plan.name.clone(),
@@ -517,19 +820,13 @@ impl Runner<'_> {
         let measure = self.plan.measure_of(s).0 as usize;
         let (hold, closed) = match &s.body {
             SectionBody::Sweep(_) => {
-                self.controller(CtlConfig {
-                    mode: "open_loop",
-                    map_file: None,
-                })?;
+                self.controller(OPEN_LOOP).await?;
                 (None, None)
             }
             SectionBody::ClosedLoop(c) => {
                 // The controller commands the control actuators and the offset; bring the
                 // power drive to the plan's frequency and amplitude first, in open loop.
-                self.controller(CtlConfig {
-                    mode: "open_loop",
-                    map_file: None,
-                })?;
+                self.controller(OPEN_LOOP).await?;
                 let d = &self.plan.drive;
                 let base = Point {
                     frequency_hz: d.frequency_hz.0,
@@ -557,9 +854,10 @@ impl Runner<'_> {
                     }
                 };
                 self.controller(CtlConfig {
-                    mode: c.mode.parameter(),
+                    mode: loop_mode(c.mode),
                     map_file,
-                })?;
+                })
+                .await?;
                 // Lead-in (not measured): the restarted controller takes over the drive at the
                 // first step's setpoint before that step is marked; otherwise the first hold
                 // would measure its start-up (discovery, first commands) rather than tracking.
@@ -699,35 +997,97 @@ impl Runner<'_> {
         Ok(())
     }
 
-    fn controller(&mut self, cfg: CtlConfig) -> Result<(), Stop> {
+    /// Runs the controller `cfg` needs. Lockstep: hold the stand at `H = anchor + lead`, wait
+    /// until the old controller has taken everything up to `H`, stop it, start the new one with
+    /// `lockstep_start_s` at `H`, wait for its announcement, release.
+    async fn controller(&mut self, cfg: CtlConfig) -> Result<(), Stop> {
         let restart = self.stand.ctl_config.as_ref() != Some(&cfg);
-        self.stand
-            .start_controller(cfg)
-            .map_err(|e| Stop::Failed(format!("starting fly_controller: {e:#}")))?;
-        if restart {
-            self.io.drive_log.clear();
-            let deadline = Instant::now() + Duration::from_secs_f64(self.opts.startup_timeout_s);
-            loop {
-                let (at, tt) = (
-                    self.io.actuator.topic().to_string(),
-                    self.io.torque.topic().to_string(),
-                );
-                let ros = self.io.node.ros_node();
-                let (a, t) = (ros.subscription_count(&at), ros.subscription_count(&tt));
-                if a > 0 && t > 0 {
-                    break;
-                }
-                if let Some(d) = self.stand.poll() {
-                    return Err(Stop::Died(d));
-                }
-                if Instant::now() > deadline {
-                    return Err(Stop::Failed(
-                        "fly_controller did not subscribe to actuator_setpoint and torque_setpoint in time".into(),
-                    ));
-                }
-                std::thread::sleep(Duration::from_millis(50));
-            }
+        if !restart {
+            return Ok(());
         }
+        let up = Duration::from_secs_f64(self.opts.startup_timeout_s);
+        let lockstep_start = match self.io.lock.as_mut() {
+            None => None,
+            Some(_) if self.stand.controller.is_none() => Some(0.0),
+            Some(lock) => {
+                let hold = lock.schedule.action_ns();
+                lock.schedule.hold_ns = Some(hold);
+                let taken = move |l: &Lock| {
+                    l.link
+                        .tracker
+                        .latest(ls::CONTROLLER)
+                        .is_some_and(|p| p.stamp_ns >= hold)
+                };
+                self.pump(
+                    "fly_controller to take every input up to the hold",
+                    up,
+                    Some(hold),
+                    true,
+                    taken,
+                )
+                .await?;
+                self.stand.stop_controller();
+                Some(fly_msgs::stand_time::seconds(
+                    &fly_msgs::builtin_interfaces::Time::from_nanos(hold),
+                ))
+            }
+        };
+        let before = self
+            .io
+            .lock
+            .as_ref()
+            .and_then(|l| l.link.tracker.latest(ls::CONTROLLER).cloned());
+        self.stand
+            .start_controller(cfg, lockstep_start)
+            .map_err(|e| Stop::Failed(format!("starting fly_controller: {e:#}")))?;
+        self.io.drive_log.clear();
+        if let Some(hold) = self.io.lock.as_ref().and_then(|l| l.schedule.hold_ns) {
+            // The new controller announces itself (a progress other than the old one's last).
+            let announced = move |l: &Lock| {
+                l.link
+                    .tracker
+                    .latest(ls::CONTROLLER)
+                    .is_some_and(|p| Some(p) != before.as_ref())
+            };
+            self.pump(
+                "the restarted fly_controller to announce itself",
+                up,
+                Some(hold),
+                true,
+                announced,
+            )
+            .await?;
+        }
+        let deadline = Instant::now() + up;
+        loop {
+            let (at, tt) = (
+                self.io.actuator.topic().to_string(),
+                self.io.torque.topic().to_string(),
+            );
+            let ros = self.io.node.ros_node();
+            let (a, t) = (ros.subscription_count(&at), ros.subscription_count(&tt));
+            if a > 0 && t > 0 {
+                break;
+            }
+            if let Some(d) = self.stand.poll() {
+                return Err(Stop::Died(d));
+            }
+            if Instant::now() > deadline {
+                return Err(Stop::Failed(
+                    "fly_controller did not subscribe to actuator_setpoint and torque_setpoint in time".into(),
+                ));
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        if let Some(l) = self.io.lock.as_mut() {
+            // The new controller cannot have the setpoints sent to the old one: nothing of
+            // ours to wait for on its inputs (the topics stay listed: they are still ours).
+            for t in [self.io.actuator.topic(), self.io.torque.topic()] {
+                l.outputs.insert(t.to_string(), 0);
+            }
+            l.schedule.hold_ns = None;
+        }
+        self.io.progress()?;
         Ok(())
     }
 }
@@ -775,8 +1135,23 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
             plan.plant.model_preset
         );
     }
+    ros_args.extend([
+        "-p".into(),
+        format!("fly_drive:clock_mode:={}", opts.clock_mode.name()),
+    ]);
     if let Some(rtf) = opts.real_time_factor {
         ros_args.extend(["-p".into(), format!("fly_drive:real_time_factor:={rtf}")]);
+    }
+    let lockstep = opts.clock_mode == ClockMode::Lockstep;
+    if lockstep {
+        ros_args.extend([
+            "-p".into(),
+            format!(
+                "fly_drive:{}:={}",
+                fly_node::lockstep::WAIT_FOR,
+                drive_waits_for()
+            ),
+        ]);
     }
     let launch_args = launch::Args {
         params_file: opts.params_file.clone(),
@@ -802,7 +1177,12 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
             .to_path_buf(),
     };
     // The recorder first, so it hears the other nodes from their first message.
-    let recorder = Recorder::start(&exe_dir, &bag, &launch_args)?;
+    let custom = [
+        ("clock_mode".to_string(), opts.clock_mode.name().to_string()),
+        ("loop_delay_s".to_string(), format!("{}", opts.loop_delay_s)),
+    ];
+    let wall_start = Instant::now();
+    let recorder = Recorder::start(&exe_dir, &bag, &launch_args, &custom)?;
     let sets = if opts.use_running {
         vec![]
     } else {
@@ -815,12 +1195,48 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         ctl_config: None,
         launch_args,
     };
-    let node = NodeBuilder::new("flystand_experiment")
+    // Lockstep: the experiment is the lockstep node `experiment` the drive waits for.
+    let name = if lockstep {
+        ls::NODE_NAME
+    } else {
+        "flystand_experiment"
+    };
+    let mut node = NodeBuilder::new(name)
         .namespace(&opts.namespace)
         .args(["--ros-args", "--log-level", "warn"])
         .build()
         .context("starting the experiment's ROS 2 node")?;
-    let mut node = node;
+    let lock = if lockstep {
+        let first_hz = plan
+            .sections
+            .first()
+            .and_then(|s| plan.points(s).first().map(|p| p.frequency_hz))
+            .unwrap_or(1.0)
+            .min(1.0);
+        let margin = (2.0 * opts.block_s * 1e9).ceil() as i64;
+        let mut outputs = std::collections::BTreeMap::new();
+        for t in [
+            &topics::EXPERIMENT_EVENT,
+            &topics::ACTUATOR_SETPOINT,
+            &topics::TORQUE_SETPOINT,
+        ] {
+            outputs.insert(t.resolve(&opts.namespace), 0);
+        }
+        Some(Lock {
+            link: fly_node::lockstep::Link::new(&mut node)?,
+            inbox: fly_node::lockstep::Inbox::new(),
+            schedule: Schedule::new(ls::lead_ns(first_hz, opts.block_s, margin), margin),
+            inputs: vec![
+                topics::STROKE.resolve(&opts.namespace),
+                topics::DRIVE_STATE.resolve(&opts.namespace),
+            ],
+            outputs,
+            block_s: opts.block_s,
+            announced: false,
+        })
+    } else {
+        None
+    };
     let io = Io {
         events: node.publisher(&topics::EXPERIMENT_EVENT)?,
         actuator: node.publisher(&topics::ACTUATOR_SETPOINT)?,
@@ -832,6 +1248,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         node,
         drive_log: Default::default(),
         plan_name: plan.name.clone(),
+        lock,
     };
     let bar = ProgressBar::new(plan.point_count() as u64);
     bar.set_style(
@@ -853,6 +1270,12 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         Ok(()) => {
             let _ =
                 r.io.event(ExperimentEvent::KIND_PLAN_END, "", 0, None, String::new());
+            if r.io.lock.is_some() {
+                if let Err(e) = r.finish().await {
+                    let e: Ending = e.into();
+                    eprintln!("warning: the stand did not come to rest at the plan's end: {e:?}");
+                }
+            }
             Ending::Complete
         }
         Err(stop) => {
@@ -868,23 +1291,34 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         }
     };
     r.bar.finish_and_clear();
-    // Give the recorder the last marks (reliable, transient-local) before it is stopped.
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    if r.io.lock.is_none() {
+        // Give the recorder the last marks (reliable, transient-local) before it is stopped.
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    let stand_s = match &r.io.lock {
+        Some(l) => fly_msgs::stand_time::seconds(&fly_msgs::builtin_interfaces::Time::from_nanos(
+            l.schedule.anchor_ns,
+        )),
+        None => {
+            r.io.drive_log
+                .back()
+                .map_or(0.0, |d| fly_msgs::stand_time::seconds(&d.header.stamp))
+        }
+    };
     r.stand.stop();
     Ok(Outcome {
         ending,
         bag,
         points_done: r.live.len(),
+        wall_s: wall_start.elapsed().as_secs_f64(),
+        stand_s,
     })
 }
 
 async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
     // The stand is up when strokes arrive (the drive starts at zero amplitude: wait for the
     // controller's first forwarded command to move it, so start the controller first).
-    r.controller(CtlConfig {
-        mode: "open_loop",
-        map_file: None,
-    })?;
+    r.controller(OPEN_LOOP).await?;
     let up = Duration::from_secs_f64(r.opts.startup_timeout_s);
     let ns_events = r.io.events.topic().to_string();
     let matched = {
@@ -907,6 +1341,24 @@ async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
             "fly_recorder did not subscribe to {ns_events} within {:.0} s",
             up.as_secs_f64()
         )));
+    }
+    if r.io.lock.is_some() {
+        lockstep_tare(r).await?;
+        if let Some(l) = r.io.lock.as_mut() {
+            l.announced = true;
+        }
+        r.io.progress()?;
+        r.io.event(
+            ExperimentEvent::KIND_PLAN_START,
+            "",
+            0,
+            None,
+            plan_text.to_string(),
+        )?;
+        for s in &r.plan.sections {
+            r.section(s).await?;
+        }
+        return Ok(());
     }
     r.io.event(
         ExperimentEvent::KIND_PLAN_START,
@@ -952,6 +1404,46 @@ async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
     for s in &r.plan.sections {
         r.section(s).await?;
     }
+    Ok(())
+}
+
+/// Lockstep: the tare goes to the torque sensor before the stand starts (the drive waits for
+/// the experiment, which announces itself only afterwards): with the wings at rest, taken
+/// (`injected` grew in the sensor's progress) before the first sample in every run.
+async fn lockstep_tare(r: &mut Runner<'_>) -> Result<(), Stop> {
+    let up = Duration::from_secs_f64(r.opts.startup_timeout_s);
+    let epoch = Some(fly_msgs::stand_time::EPOCH_NS);
+    let sensor = |l: &Lock| l.link.tracker.latest(ls::TORQUE_SENSOR).map(|p| p.injected);
+    r.pump("fly_torque_sensor's progress", up, epoch, false, |l| {
+        sensor(l).is_some()
+    })
+    .await?;
+    let before = r.io.lock.as_ref().and_then(sensor).unwrap_or(0);
+    let topic = r.io.tare.topic().to_string();
+    let deadline = Instant::now() + up;
+    while r.io.node.ros_node().subscription_count(&topic) == 0 {
+        if let Some(d) = r.stand.poll() {
+            return Err(Stop::Died(d));
+        }
+        if Instant::now() > deadline {
+            return Err(Stop::Failed(format!(
+                "fly_torque_sensor did not subscribe to {topic} within {:.0} s",
+                up.as_secs_f64()
+            )));
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    r.io.tare
+        .publish(Empty::default())
+        .map_err(|e| Stop::Failed(e.to_string()))?;
+    r.pump(
+        "fly_torque_sensor to take the tare",
+        up,
+        epoch,
+        false,
+        move |l| sensor(l).is_some_and(|n| n > before),
+    )
+    .await?;
     Ok(())
 }
 

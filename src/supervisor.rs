@@ -1,0 +1,481 @@
+//! Process supervision of the stand's nodes (used by `flystand launch` and the experiment): starts
+//! the node set as separate processes from one parameter file (like `ros2 launch`), prefixes
+//! their logs, restarts none, and stops all of them on request or as soon as one exits (saying
+//! which and why), except the recorder: when it fails, [`OnRecorderFailure`] says what happens.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+
+/// The stand's nodes, in start order (the drive last: it is the clock everything follows).
+pub const STAND_NODES: [&str; 5] = [
+    "fly_plant",
+    "fly_torque_sensor",
+    "fly_estimator",
+    "fly_controller",
+    "fly_drive",
+];
+/// Every executable `launch` knows.
+pub const ALL_NODES: [&str; 6] = [
+    "fly_plant",
+    "fly_torque_sensor",
+    "fly_estimator",
+    "fly_controller",
+    "fly_drive",
+    "fly_recorder",
+];
+
+/// What `launch` does when fly_recorder exits while the stand runs (a full disk, a write error).
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnRecorderFailure {
+    /// Hold fly_drive safe (SIGUSR1: SAFE, no command taken until restarted); the other nodes
+    /// keep running.
+    #[default]
+    Safe,
+    /// Stop every node, like any other node's death.
+    Stop,
+    /// Keep every node running, unrecorded.
+    Continue,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct Args {
+    /// ROS 2 parameter file given to every node (`--params-file`).
+    #[arg(long, default_value = "config/stand.yaml")]
+    pub params_file: PathBuf,
+    /// Nodes to start, comma separated.
+    #[arg(long, value_delimiter = ',', default_values_t = STAND_NODES.map(String::from))]
+    pub nodes: Vec<String>,
+    /// Namespace of every node (`-r __ns:=`).
+    #[arg(long, default_value = "/fly")]
+    pub namespace: String,
+    /// Also start fly_recorder, recording every topic into this bag directory.
+    #[arg(long, value_name = "BAG_DIR")]
+    pub record: Option<PathBuf>,
+    /// When fly_recorder fails: hold the drive safe and keep the rest running (safe), stop
+    /// every node (stop), or keep everything running unrecorded (continue). Launch says what
+    /// happened and exits non-zero at the end in every case.
+    #[arg(long, value_enum, default_value_t = OnRecorderFailure::Safe)]
+    pub on_recorder_failure: OnRecorderFailure,
+    /// Folder holding the node executables (default: the folder of this executable).
+    #[arg(long)]
+    pub exe_dir: Option<PathBuf>,
+    /// Also write each node's log to DIR/<node>.log.
+    #[arg(long, value_name = "DIR")]
+    pub log_dir: Option<PathBuf>,
+    /// Extra ROS arguments for every node, after `--`. A parameter for one node takes its name,
+    /// as in ROS 2: `-- -p fly_drive:real_time_factor:=2.0` (a bare `-p` must be declared by all).
+    #[arg(last = true)]
+    pub ros_args: Vec<String>,
+}
+
+/// Why supervision ended.
+pub enum Outcome {
+    /// SIGINT or SIGTERM reached the launcher (or its caller set the flag).
+    Interrupted,
+    /// A node exited on its own.
+    Died { name: String, status: ExitStatus },
+}
+
+/// "exited with code 3" / "was killed by signal 9 (SIGKILL)".
+pub fn describe(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(c), _) if c == fly_node::dds_health::EXIT_DDS_STOPPED => {
+            format!("exited with code {c}: its DDS stack stopped (the cause is in its log)")
+        }
+        (Some(c), _) => format!("exited with code {c}"),
+        (None, Some(s)) => format!("was killed by signal {s} ({})", signal_name(s)),
+        _ => format!("ended ({status})"),
+    }
+}
+
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGINT => "SIGINT",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        libc::SIGHUP => "SIGHUP",
+        _ => "other",
+    }
+}
+
+/// One started node.
+struct Running {
+    name: String,
+    child: Child,
+    /// Exited and already handled (the recorder under a policy other than stop).
+    ended: bool,
+}
+
+/// The started node processes.
+pub struct NodeSet {
+    nodes: Vec<Running>,
+    log_threads: Vec<std::thread::JoinHandle<()>>,
+    /// What launch did when the recorder failed, for the final report.
+    recorder_failure: Option<String>,
+}
+
+/// The command line of one node:
+/// `<exe> [own...] --ros-args -r __ns:=NS --params-file FILE [extra...]`.
+pub fn node_command_line(
+    exe: &Path,
+    own: &[String],
+    namespace: &str,
+    params_file: &Path,
+    extra: &[String],
+) -> Vec<String> {
+    let mut v = vec![exe.display().to_string()];
+    v.extend(own.iter().cloned());
+    v.extend([
+        "--ros-args".into(),
+        "-r".into(),
+        format!("__ns:={namespace}"),
+        "--params-file".into(),
+        params_file.display().to_string(),
+    ]);
+    v.extend(extra.iter().cloned());
+    v
+}
+
+/// Checks the requested node names, returning an error that lists the valid ones.
+pub fn check_nodes(nodes: &[String]) -> anyhow::Result<()> {
+    for n in nodes {
+        if !ALL_NODES.contains(&n.as_str()) {
+            bail!("unknown node {n:?}; valid nodes: {}", ALL_NODES.join(", "));
+        }
+    }
+    if nodes.is_empty() {
+        bail!("no nodes to launch; valid nodes: {}", ALL_NODES.join(", "));
+    }
+    Ok(())
+}
+
+impl NodeSet {
+    /// Starts every node of `args` (and the recorder when asked).
+    pub fn start(args: &Args) -> anyhow::Result<NodeSet> {
+        check_nodes(&args.nodes)?;
+        if !args.params_file.is_file() {
+            bail!(
+                "parameter file {} not found (give one with --params-file)",
+                args.params_file.display()
+            );
+        }
+        if !args.namespace.starts_with('/') {
+            bail!(
+                "namespace {:?} must be absolute (start with '/')",
+                args.namespace
+            );
+        }
+        let exe_dir = match &args.exe_dir {
+            Some(d) => d.clone(),
+            None => std::env::current_exe()?
+                .parent()
+                .context("executable has no folder")?
+                .to_path_buf(),
+        };
+        if let Some(d) = &args.log_dir {
+            std::fs::create_dir_all(d).with_context(|| format!("create {}", d.display()))?;
+        }
+        let mut names: Vec<String> = Vec::new();
+        if args.record.is_some() && !args.nodes.iter().any(|n| n == "fly_recorder") {
+            // The recorder first, so it hears the other nodes from their first message.
+            names.push("fly_recorder".into());
+        }
+        names.extend(args.nodes.iter().cloned());
+        let width = names.iter().map(String::len).max().unwrap_or(0);
+        let mut set = NodeSet {
+            nodes: Vec::new(),
+            log_threads: Vec::new(),
+            recorder_failure: None,
+        };
+        for name in &names {
+            let exe = exe_dir.join(name);
+            if !exe.is_file() {
+                set.stop_all();
+                bail!(
+                    "executable {} not found (build with `cargo build --release --workspace --bins`, or give --exe-dir)",
+                    exe.display()
+                );
+            }
+            // The recorder takes `flystand bag record`'s flags before its ROS arguments.
+            let own: Vec<String> = match (&args.record, name.as_str()) {
+                (Some(bag), "fly_recorder") => {
+                    vec!["-o".into(), bag.display().to_string(), "-a".into()]
+                }
+                _ => Vec::new(),
+            };
+            let cl = node_command_line(
+                &exe,
+                &own,
+                &args.namespace,
+                &args.params_file,
+                &args.ros_args,
+            );
+            let mut cmd = Command::new(&cl[0]);
+            cmd.args(&cl[1..])
+                .stdin(Stdio::null())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped());
+            // SAFETY: prctl is async-signal-safe; runs in the child between fork and exec, so a
+            // launcher killed by SIGKILL takes its nodes with it.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                    Ok(())
+                });
+            }
+            let mut child = match cmd.spawn() {
+                Ok(c) => c,
+                Err(e) => {
+                    set.stop_all();
+                    bail!("cannot start {name} ({}): {e}", exe.display());
+                }
+            };
+            let prefix = format!("[{name:<width$}] ");
+            let log_file = match &args.log_dir {
+                Some(d) => Some(
+                    std::fs::File::create(d.join(format!("{name}.log")))
+                        .with_context(|| format!("create log for {name}"))?,
+                ),
+                None => None,
+            };
+            let out = child.stdout.take().context("child stdout")?;
+            let err = child.stderr.take().context("child stderr")?;
+            set.log_threads.push(pipe_lines(
+                out,
+                prefix.clone(),
+                log_file.as_ref().and_then(|f| f.try_clone().ok()),
+                false,
+            ));
+            set.log_threads
+                .push(pipe_lines(err, prefix, log_file, true));
+            set.nodes.push(Running {
+                name: name.clone(),
+                child,
+                ended: false,
+            });
+        }
+        Ok(set)
+    }
+
+    /// Names of the started nodes, in start order.
+    pub fn names(&self) -> Vec<String> {
+        self.nodes.iter().map(|n| n.name.clone()).collect()
+    }
+
+    /// The first node found to have exited, if any (does not block); a handled one is skipped.
+    pub fn poll(&mut self) -> Option<(String, ExitStatus)> {
+        for n in self.nodes.iter_mut().filter(|n| !n.ended) {
+            if let Ok(Some(st)) = n.child.try_wait() {
+                return Some((n.name.clone(), st));
+            }
+        }
+        None
+    }
+
+    /// What was done when the recorder failed (None: it did not).
+    pub fn recorder_failure(&self) -> Option<&str> {
+        self.recorder_failure.as_deref()
+    }
+
+    /// Blocks until `stop` is set or a node exits; a failed recorder is handled by `policy`
+    /// (and supervision goes on unless it is [`OnRecorderFailure::Stop`]).
+    pub fn supervise(&mut self, stop: &AtomicBool, policy: OnRecorderFailure) -> Outcome {
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return Outcome::Interrupted;
+            }
+            if let Some((name, status)) = self.poll() {
+                if name == "fly_recorder" && policy != OnRecorderFailure::Stop {
+                    self.recorder_failed(status, policy);
+                    continue;
+                }
+                eprintln!("[launch] {name} {}; stopping the others", describe(status));
+                return Outcome::Died { name, status };
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The recorder exited: say so, hold the drive safe if asked, keep the rest running.
+    fn recorder_failed(&mut self, status: ExitStatus, policy: OnRecorderFailure) {
+        for n in self.nodes.iter_mut().filter(|n| n.name == "fly_recorder") {
+            n.ended = true;
+        }
+        let done = match policy {
+            OnRecorderFailure::Safe => match self.running("fly_drive") {
+                Some(pid) => {
+                    // SAFETY: kill(2) on our own running child's pid.
+                    unsafe { libc::kill(pid, libc::SIGUSR1) };
+                    "fly_drive held safe (SIGUSR1; restart it to resume)"
+                }
+                None => "no running fly_drive to hold safe",
+            },
+            OnRecorderFailure::Continue | OnRecorderFailure::Stop => "the stand runs on unrecorded",
+        };
+        let what = format!(
+            "fly_recorder {}: recording stopped (the bag keeps what was flushed); {done}",
+            describe(status)
+        );
+        eprintln!("[launch] {what}; the other nodes keep running (--on-recorder-failure)");
+        self.recorder_failure = Some(what);
+    }
+
+    /// The pid of node `name` if it is still running.
+    fn running(&mut self, name: &str) -> Option<i32> {
+        self.nodes
+            .iter_mut()
+            .filter(|n| n.name == name && !n.ended)
+            .find_map(|n| match n.child.try_wait() {
+                Ok(None) => Some(n.child.id() as i32),
+                _ => None,
+            })
+    }
+
+    /// SIGINT to every node still running (last started first), SIGKILL to any still alive after
+    /// 5 s; waits for all and for their log pipes to drain.
+    pub fn stop_all(&mut self) {
+        for n in self.nodes.iter_mut().rev() {
+            if let Ok(None) = n.child.try_wait() {
+                // SAFETY: kill(2) on our own child's pid.
+                unsafe { libc::kill(n.child.id() as i32, libc::SIGINT) };
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        for n in self.nodes.iter_mut() {
+            loop {
+                match n.child.try_wait() {
+                    Ok(Some(_)) | Err(_) => break,
+                    Ok(None) if Instant::now() > deadline => {
+                        eprintln!("[launch] {} did not stop within 5 s; killing it", n.name);
+                        let _ = n.child.kill();
+                        let _ = n.child.wait();
+                        break;
+                    }
+                    Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+                }
+            }
+        }
+        for t in self.log_threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for NodeSet {
+    fn drop(&mut self) {
+        self.stop_all();
+    }
+}
+
+/// Copies a child's output line by line to our stdout or stderr with a prefix (and to a file).
+fn pipe_lines(
+    src: impl Read + Send + 'static,
+    prefix: String,
+    mut file: Option<std::fs::File>,
+    to_stderr: bool,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let reader = BufReader::new(src);
+        for line in reader.split(b'\n') {
+            let Ok(line) = line else { break };
+            let text = String::from_utf8_lossy(&line);
+            let out = format!("{prefix}{text}\n");
+            if to_stderr {
+                let _ = std::io::stderr().write_all(out.as_bytes());
+            } else {
+                let _ = std::io::stdout().write_all(out.as_bytes());
+            }
+            if let Some(f) = file.as_mut() {
+                let _ = f.write_all(text.as_bytes());
+                let _ = f.write_all(b"\n");
+            }
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn command_line_carries_namespace_params_and_extras() {
+        let cl = node_command_line(
+            Path::new("/x/fly_drive"),
+            &[],
+            "/fly2",
+            Path::new("config/stand.yaml"),
+            &["-p".into(), "drive_rate_hz:=5000.0".into()],
+        );
+        assert_eq!(
+            cl,
+            [
+                "/x/fly_drive",
+                "--ros-args",
+                "-r",
+                "__ns:=/fly2",
+                "--params-file",
+                "config/stand.yaml",
+                "-p",
+                "drive_rate_hz:=5000.0"
+            ]
+        );
+    }
+
+    #[test]
+    fn recorder_flags_come_before_the_ros_arguments() {
+        let own = ["-o".to_string(), "run/bag".into(), "-a".into()];
+        let cl = node_command_line(
+            Path::new("/x/fly_recorder"),
+            &own,
+            "/fly",
+            Path::new("s.yaml"),
+            &[],
+        );
+        assert_eq!(
+            cl,
+            [
+                "/x/fly_recorder",
+                "-o",
+                "run/bag",
+                "-a",
+                "--ros-args",
+                "-r",
+                "__ns:=/fly",
+                "--params-file",
+                "s.yaml"
+            ]
+        );
+    }
+
+    #[test]
+    fn unknown_node_lists_valid_ones() {
+        let e = check_nodes(&["fly_wing".into()]).unwrap_err().to_string();
+        assert!(
+            e.contains("fly_wing") && e.contains("fly_drive, fly_recorder"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn describes_signals_by_name() {
+        let st = ExitStatus::from_raw(libc::SIGKILL);
+        assert_eq!(describe(st), "was killed by signal 9 (SIGKILL)");
+        let st = ExitStatus::from_raw(3 << 8);
+        assert_eq!(describe(st), "exited with code 3");
+        let st = ExitStatus::from_raw(fly_node::dds_health::EXIT_DDS_STOPPED << 8);
+        assert!(
+            describe(st).contains("its DDS stack stopped"),
+            "{}",
+            describe(st)
+        );
+    }
+}
