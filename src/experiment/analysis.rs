@@ -269,6 +269,9 @@ pub struct Run {
     pub plant_preset: String,
     /// Namespace of the stand's topics.
     pub namespace: String,
+    /// fly_drive's clock mode, from the bag's metadata (`lockstep` or `real_time`; bags of
+    /// stands before lockstep say nothing and ran in real time).
+    pub clock_mode: String,
     /// Sections in schedule order.
     pub sections: Vec<String>,
     pub points: Vec<PointResult>,
@@ -424,6 +427,11 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
         plan_yaml: String::new(),
         plant_preset: "paper".into(),
         namespace,
+        clock_mode: bag
+            .run_parameters()
+            .get("clock_mode")
+            .cloned()
+            .unwrap_or_else(|| "real_time".into()),
         sections: Vec::new(),
         points: Vec::new(),
         loops: Vec::new(),

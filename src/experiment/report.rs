@@ -414,12 +414,18 @@ fn markdown(run: &Run, w: &Written, map: Option<&fly_controller::torque_map::Tor
     }
     let _ = writeln!(
         s,
-        "Status: {status}. Completed points: {} (started but not completed: {}). Strokes recorded: {} ({} flagged invalid by the estimator). Namespace `{}`.\n",
+        "Status: {status}. Completed points: {} (started but not completed: {}). Strokes recorded: {} ({} flagged invalid by the estimator). Namespace `{}`. Clock mode `{}`{}.\n",
         run.points.len(),
         run.incomplete_points,
         run.strokes_total,
         run.strokes_invalid,
-        run.namespace
+        run.namespace,
+        run.clock_mode,
+        if run.clock_mode == "lockstep" {
+            " (one stand time: another run of the plan gives this report again)"
+        } else {
+            " (paced by the wall clock: runs differ)"
+        }
     );
     for d in &run.damage {
         let _ = writeln!(s, "- bag damage: {d}");

@@ -800,6 +800,7 @@ impl Runner<'_> {
             plan_yaml: String::new(),
             plant_preset: self.plan.plant.model_preset.clone(),
             namespace: self.opts.namespace.clone(),
+            clock_mode: self.opts.clock_mode.name().to_string(),
             sections: self.plan.sections.iter().map(|s| s.name.clone()).collect(),
             points: self.live.clone(),
             loops: Vec::new(),

@@ -514,3 +514,52 @@ pub fn listed_counts(bag: &std::path::Path) -> BTreeMap<String, u64> {
         },
     )
 }
+
+/// Runs `flystand experiment PLAN --out OUT --params-file PARAMS EXTRA...` in a stand of its own
+/// (`name`); panics with its log unless it completes within `timeout`.
+pub fn run_experiment(
+    name: &str,
+    plan: &str,
+    out: &std::path::Path,
+    params_file: &std::path::Path,
+    extra: &[&str],
+    timeout: Duration,
+) {
+    assert_experiment_nodes_built();
+    let mut stand = Stand::new(name);
+    let mut args = vec![
+        "experiment".to_string(),
+        repo_root().join(plan).display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--params-file".into(),
+        params_file.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let p = stand.spawn("flystand", bin_path("flystand"), &args);
+    let status = p
+        .wait_exit(timeout)
+        .unwrap_or_else(|e| panic!("{name}: {e}\n{}", p.log()));
+    let log = p.log();
+    assert!(status.success(), "{name} failed:\n{log}");
+    assert!(log.contains("experiment complete"), "{name}:\n{log}");
+}
+
+/// `config/stand.yaml` with fly_drive's `name: value` set, written into `dir`.
+pub fn params_with_drive(dir: &std::path::Path, name: &str, value: &str) -> PathBuf {
+    let text = std::fs::read_to_string(params_file()).expect("config/stand.yaml");
+    let head = "fly_drive:\n  ros__parameters:\n";
+    assert!(text.contains(head), "config/stand.yaml has no fly_drive section");
+    // Any line of the file setting it already goes (the parameter is fly_drive's alone).
+    let key = format!("    {name}:");
+    let text: String = text
+        .lines()
+        .filter(|l| !l.starts_with(&key))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let text = text.replacen(head, &format!("{head}    {name}: {value}\n"), 1);
+    let p = dir.join(format!("stand_{name}_{value}.yaml"));
+    std::fs::write(&p, text).expect("write parameter file");
+    p
+}

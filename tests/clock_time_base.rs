@@ -1,0 +1,86 @@
+//! The bag's time base (docs/stand-time.md, "Time base"): a lockstep experiment's bag has every
+//! stamp within one drive block (0.01 s) of its log time, stamps in stand time (from the stand
+//! epoch, 2000-01-01), `/clock` of one type, and `clock_mode` and `loop_delay_s` in its
+//! metadata. Run inside a private network namespace:
+//! `unshare -n sh -c 'ip link set lo up && cargo test --test clock_time_base'`.
+
+mod harness;
+
+use std::time::Duration;
+
+use fly_msgs::stand_time::EPOCH_NS;
+use harness::stand_set;
+
+/// One drive block at the stand's defaults (100 samples at 10 kHz) [ns].
+const BLOCK_NS: i64 = 10_000_000;
+
+#[test]
+fn every_stamp_lies_within_a_block_of_its_log_time() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    stand_set::run_experiment(
+        "clock_time_base",
+        "config/experiments/closed_loop_short.yaml",
+        &out,
+        &stand_set::params_file(),
+        &[],
+        Duration::from_secs(170),
+    );
+    let bag = fly_recorder::BagReader::open(out.join("bag")).expect("open bag");
+    let clocks: Vec<_> = bag.topics().iter().filter(|t| t.name == "/clock").collect();
+    assert_eq!(clocks.len(), 1, "one /clock topic: {clocks:?}");
+    assert_eq!(&*clocks[0].type_name, "rosgraph_msgs/msg/Clock");
+    let meta = bag.run_parameters();
+    assert_eq!(meta.get("clock_mode").map(String::as_str), Some("lockstep"), "{meta:?}");
+    assert!(meta.get("loop_delay_s").is_some_and(|v| v.parse::<f64>().is_ok()), "{meta:?}");
+    let (mut stamped, mut far) = (0usize, Vec::new());
+    let all = fly_recorder::MessageFilter::default();
+    for m in bag.messages(&all).expect("messages") {
+        let m = m.expect("message");
+        let log = m.log_time_ns as i64;
+        assert!(
+            log >= EPOCH_NS - BLOCK_NS,
+            "{}: log time {log} ns before the stand epoch (not stand time)",
+            m.topic
+        );
+        // Header or own time first (std_msgs/Header, rosgraph_msgs/Clock): sec, nanosec.
+        let Some(t) = leading_time(&m.data) else {
+            continue;
+        };
+        if t <= 0 || m.topic.ends_with("/rosout") {
+            continue;
+        }
+        let def = fly_msgs::lookup(&m.type_name).map(|i| i.definition).unwrap_or("");
+        let first = def
+            .lines()
+            .map(|l| l.split('#').next().unwrap_or("").trim())
+            .find(|l| !l.is_empty() && !l.contains('='))
+            .unwrap_or("");
+        if !(first.starts_with("std_msgs/Header") || first.starts_with("builtin_interfaces/Time"))
+        {
+            continue;
+        }
+        stamped += 1;
+        if (t - log).abs() > BLOCK_NS {
+            far.push(format!("{} stamp {t} log {log}", m.topic));
+        }
+    }
+    assert!(stamped > 1000, "only {stamped} stamped messages");
+    assert!(far.is_empty(), "{} far from their log time: {:?}", far.len(), &far[..far.len().min(10)]);
+}
+
+fn leading_time(cdr: &[u8]) -> Option<i64> {
+    let h = cdr.get(..12)?;
+    let (sec, nsec) = if h[1] == 1 {
+        (
+            i32::from_le_bytes([h[4], h[5], h[6], h[7]]),
+            u32::from_le_bytes([h[8], h[9], h[10], h[11]]),
+        )
+    } else {
+        (
+            i32::from_be_bytes([h[4], h[5], h[6], h[7]]),
+            u32::from_be_bytes([h[8], h[9], h[10], h[11]]),
+        )
+    };
+    Some(i64::from(sec) * 1_000_000_000 + i64::from(nsec))
+}

@@ -1,0 +1,149 @@
+//! One stand time (docs/stand-time.md): `flystand experiment` in lockstep (the default) run twice
+//! on the real node set, the second time with both cores kept busy by two other processes,
+//! records the same messages on every stand topic, byte for byte and at the same log times, and
+//! writes the same report. Run inside a private network namespace:
+//! `unshare -n sh -c 'ip link set lo up && cargo test --test stand_determinism'`.
+
+mod harness;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use harness::stand_set;
+
+/// The stand's topics whose records must agree (resolved in `/fly`).
+const TOPICS: [&str; 12] = [
+    "/fly/drive/samples",
+    "/fly/drive/command",
+    "/fly/wing_angle",
+    "/fly/wing_forces",
+    "/fly/body_torque",
+    "/fly/stroke",
+    "/fly/controller/status",
+    "/fly/drive/state",
+    "/fly/torque_sensor/status",
+    "/fly/experiment/event",
+    "/fly/torque_setpoint",
+    "/fly/actuator_setpoint",
+];
+
+/// Processes that keep the cores busy; killed when dropped.
+struct Busy(Vec<Child>);
+
+impl Busy {
+    fn start(n: usize) -> Busy {
+        Busy(
+            (0..n)
+                .map(|_| {
+                    Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .stdin(Stdio::null())
+                        .spawn()
+                        .expect("busy loop")
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for Busy {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs `plan` with `flystand experiment` into `out` (each run well under 3 min).
+fn run(plan: &str, out: &Path, name: &str) {
+    let params = stand_set::params_file();
+    stand_set::run_experiment(name, plan, out, &params, &[], Duration::from_secs(170));
+}
+
+/// Per topic: the (log time, CDR bytes) of every message, in bag order.
+type Record = BTreeMap<String, Vec<(u64, Vec<u8>)>>;
+
+fn record(bag: &Path) -> Record {
+    let reader = fly_recorder::BagReader::open(bag).expect("open bag");
+    let mut r: Record = TOPICS.iter().map(|t| (t.to_string(), Vec::new())).collect();
+    let filter = fly_recorder::MessageFilter::topics(TOPICS);
+    for m in reader.messages(&filter).expect("messages") {
+        let m = m.expect("message");
+        if let Some(v) = r.get_mut(&*m.topic) {
+            v.push((m.log_time_ns, m.data.to_vec()));
+        }
+    }
+    for v in r.values_mut() {
+        // Messages at one log time keep their publisher's order; the bag's order among
+        // topics is the recorder's (per topic it is the writer's order).
+        v.sort_by_key(|(t, _)| *t);
+    }
+    r
+}
+
+fn assert_same_record(a: &Record, b: &Record) {
+    for t in TOPICS {
+        let (x, y) = (&a[t], &b[t]);
+        assert!(!x.is_empty(), "{t}: nothing recorded");
+        let first_diff = x.iter().zip(y.iter()).position(|(p, q)| p != q);
+        assert!(
+            x.len() == y.len() && first_diff.is_none(),
+            "{t}: the runs differ ({} vs {} messages; first difference at #{:?}: log times {:?} vs {:?})",
+            x.len(),
+            y.len(),
+            first_diff,
+            first_diff.map(|i| x[i].0),
+            first_diff.map(|i| y[i].0),
+        );
+    }
+}
+
+fn assert_same_file(a: &Path, b: &Path) {
+    let x = std::fs::read(a).unwrap_or_else(|e| panic!("{}: {e}", a.display()));
+    let y = std::fs::read(b).unwrap_or_else(|e| panic!("{}: {e}", b.display()));
+    assert!(
+        x == y,
+        "{} and {} differ:\n{}\n---\n{}",
+        a.display(),
+        b.display(),
+        String::from_utf8_lossy(&x),
+        String::from_utf8_lossy(&y)
+    );
+}
+
+fn twice_alike(plan: &str, name: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
+    run(plan, &one, &format!("{name}_idle"));
+    {
+        let _busy = Busy::start(2);
+        run(plan, &two, &format!("{name}_busy"));
+    }
+    assert_same_record(&record(&one.join("bag")), &record(&two.join("bag")));
+    assert_same_file(&one.join("report.md"), &two.join("report.md"));
+    assert_same_file(&one.join("analysis.json"), &two.join("analysis.json"));
+    let report = std::fs::read_to_string(one.join("report.md")).unwrap();
+    assert!(report.contains("Clock mode `lockstep`"), "{report}");
+    // The wall time goes to timing.json, apart from the report.
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(two.join("timing.json")).unwrap()).unwrap();
+    for k in ["wall_s", "stand_s", "real_time_factor_achieved"] {
+        assert!(timing[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {timing}");
+    }
+}
+
+#[test]
+fn the_smoke_plan_records_alike_on_an_idle_and_a_busy_machine() {
+    twice_alike("config/experiments/smoke.yaml", "determinism_smoke");
+}
+
+#[test]
+fn a_closed_loop_plan_records_alike_on_an_idle_and_a_busy_machine() {
+    twice_alike(
+        "config/experiments/closed_loop_short.yaml",
+        "determinism_closed_loop",
+    );
+}
