@@ -12,7 +12,7 @@
   ros__parameters:
     # bool: follow /clock (stand time from fly_drive) instead of the wall clock for message stamps
     # and timers of the node. fly_drive is the clock and ignores it.
-    use_sim_time: false
+    use_sim_time: true
 
 fly_drive:
   ros__parameters:

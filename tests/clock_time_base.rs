@@ -31,8 +31,16 @@ fn every_stamp_lies_within_a_block_of_its_log_time() {
     assert_eq!(clocks.len(), 1, "one /clock topic: {clocks:?}");
     assert_eq!(&*clocks[0].type_name, "rosgraph_msgs/msg/Clock");
     let meta = bag.run_parameters();
-    assert_eq!(meta.get("clock_mode").map(String::as_str), Some("lockstep"), "{meta:?}");
-    assert!(meta.get("loop_delay_s").is_some_and(|v| v.parse::<f64>().is_ok()), "{meta:?}");
+    assert_eq!(
+        meta.get("clock_mode").map(String::as_str),
+        Some("lockstep"),
+        "{meta:?}"
+    );
+    assert!(
+        meta.get("loop_delay_s")
+            .is_some_and(|v| v.parse::<f64>().is_ok()),
+        "{meta:?}"
+    );
     let (mut stamped, mut far) = (0usize, Vec::new());
     let all = fly_recorder::MessageFilter::default();
     for m in bag.messages(&all).expect("messages") {
@@ -50,14 +58,15 @@ fn every_stamp_lies_within_a_block_of_its_log_time() {
         if t <= 0 || m.topic.ends_with("/rosout") {
             continue;
         }
-        let def = fly_msgs::lookup(&m.type_name).map(|i| i.definition).unwrap_or("");
+        let def = fly_msgs::lookup(&m.type_name)
+            .map(|i| i.definition)
+            .unwrap_or("");
         let first = def
             .lines()
             .map(|l| l.split('#').next().unwrap_or("").trim())
             .find(|l| !l.is_empty() && !l.contains('='))
             .unwrap_or("");
-        if !(first.starts_with("std_msgs/Header") || first.starts_with("builtin_interfaces/Time"))
-        {
+        if !(first.starts_with("std_msgs/Header") || first.starts_with("builtin_interfaces/Time")) {
             continue;
         }
         stamped += 1;
@@ -66,7 +75,12 @@ fn every_stamp_lies_within_a_block_of_its_log_time() {
         }
     }
     assert!(stamped > 1000, "only {stamped} stamped messages");
-    assert!(far.is_empty(), "{} far from their log time: {:?}", far.len(), &far[..far.len().min(10)]);
+    assert!(
+        far.is_empty(),
+        "{} far from their log time: {:?}",
+        far.len(),
+        &far[..far.len().min(10)]
+    );
 }
 
 fn leading_time(cdr: &[u8]) -> Option<i64> {

@@ -22,7 +22,11 @@ fn applied(bag: &std::path::Path) -> Vec<(i64, u64, f64)> {
         let b: ActuatorSamples = fly_msgs::cdr::decode(&m.expect("message").data).expect("decode");
         assert_eq!(b.applied_command_stamps.len(), b.applied_at.len());
         for (s, at) in b.applied_command_stamps.iter().zip(&b.applied_at) {
-            v.push((stand_time::nanos(s), b.first_index + u64::from(*at), b.sample_rate_hz));
+            v.push((
+                stand_time::nanos(s),
+                b.first_index + u64::from(*at),
+                b.sample_rate_hz,
+            ));
         }
     }
     v

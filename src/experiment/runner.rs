@@ -1223,14 +1223,17 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         ] {
             outputs.insert(t.resolve(&opts.namespace), 0);
         }
+        let inputs = vec![
+            topics::STROKE.resolve(&opts.namespace),
+            topics::DRIVE_STATE.resolve(&opts.namespace),
+        ];
+        let mut link = fly_node::lockstep::Link::new(&mut node)?;
+        link.tracker.reading(inputs.iter().map(String::as_str));
         Some(Lock {
-            link: fly_node::lockstep::Link::new(&mut node)?,
+            link,
             inbox: fly_node::lockstep::Inbox::new(),
             schedule: Schedule::new(ls::lead_ns(first_hz, opts.block_s, margin), margin),
-            inputs: vec![
-                topics::STROKE.resolve(&opts.namespace),
-                topics::DRIVE_STATE.resolve(&opts.namespace),
-            ],
+            inputs,
             outputs,
             block_s: opts.block_s,
             announced: false,

@@ -550,7 +550,10 @@ pub fn run_experiment(
 pub fn params_with_drive(dir: &std::path::Path, name: &str, value: &str) -> PathBuf {
     let text = std::fs::read_to_string(params_file()).expect("config/stand.yaml");
     let head = "fly_drive:\n  ros__parameters:\n";
-    assert!(text.contains(head), "config/stand.yaml has no fly_drive section");
+    assert!(
+        text.contains(head),
+        "config/stand.yaml has no fly_drive section"
+    );
     // Any line of the file setting it already goes (the parameter is fly_drive's alone).
     let key = format!("    {name}:");
     let text: String = text

@@ -301,6 +301,7 @@ pub async fn record(
     }
     drop(notes_tx);
     let recorded: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    link.tracker.reading(recorded.iter().map(String::as_str));
     let drive = "fly_drive";
     let mut last_progress = i64::MIN;
     let mut progress_log = LogLimiter::new(Duration::from_secs(1));
