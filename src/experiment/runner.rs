@@ -1145,6 +1145,25 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
     }
     let lockstep = opts.clock_mode == ClockMode::Lockstep;
     if lockstep {
+        // The controller answers strokes, and an idle drive makes none: the drive starts at the
+        // plan's power drive (a start-up command at stand time 0, the same in every run), and
+        // its watchdog allows the slowest stroke of the plan between two commands.
+        let d = &plan.drive;
+        let f_min = plan
+            .sections
+            .iter()
+            .flat_map(|s| plan.points(s))
+            .map(|p| p.frequency_hz)
+            .fold(d.frequency_hz.0, f64::min);
+        let watchdog_s = (2.0 / f_min + 2.0 * opts.block_s + opts.loop_delay_s).max(0.25);
+        ros_args.extend([
+            "-p".into(),
+            format!("fly_drive:power_frequency_hz:={}", d.frequency_hz.0),
+            "-p".into(),
+            format!("fly_drive:power_amplitude_m:={}", d.amplitude_m.0),
+            "-p".into(),
+            format!("fly_drive:watchdog_timeout_s:={watchdog_s}"),
+        ]);
         ros_args.extend([
             "-p".into(),
             format!(

@@ -726,6 +726,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut updates = node.param_updates();
     let mut params = node.params();
     let command_topic = commands.topic().to_string();
+    // A peer's progress is confirmed by the data it names on drive/command alone (the drive
+    // reads no other topic: the plant's or the experiment's outputs never reach it).
+    link.tracker.reading([command_topic.as_str()]);
     let samples_topic = samples_pub.topic().to_string();
     let state_topic = state_pub.topic().to_string();
 

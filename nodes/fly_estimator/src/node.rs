@@ -438,7 +438,10 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     ];
     link.tracker
         .reading(inputs.iter().map(String::as_str).filter(|t| !t.is_empty()));
-    let mut intake: Intake<Input> = Intake::new(settings.wait_for.clone(), inputs, 0);
+    // Before any input: just before the first sample, so the allowance reaches block 0's end
+    // (docs/stand-time.md, fly_drive).
+    let before_start = fly_msgs::stand_time::EPOCH_NS - 1;
+    let mut intake: Intake<Input> = Intake::new(settings.wait_for.clone(), inputs, before_start);
     let diagnostics = Diagnostics::start(&mut node)?;
     let shutdown = node.shutdown();
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
@@ -454,7 +457,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
         injected,
         ..Progress::default()
     };
-    link.publish(progress(0, 0, 0))?;
+    link.publish(progress(before_start, 0, 0))?;
     log::info!(
         "estimator: reference wing {:?}, wing_angle nominal {} Hz, phase from drive: {}, waits for {:?}",
         settings.estimator.reference,
@@ -509,7 +512,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 publish_log.log(log::Level::Warn, err);
             }
         }
-        let stamp = stage.progress_ns(intake.present_ns()).max(0);
+        let stamp = stage.progress_ns(intake.present_ns()).max(before_start);
         if let Err(e) = link.publish(progress(stamp, last_stroke_ns, intake.injected())) {
             publish_log.log(log::Level::Warn, format_args!("stand/progress: {e}"));
         }

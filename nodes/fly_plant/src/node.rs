@@ -384,7 +384,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
     let mut publish_errors: u64 = 0;
     // Progress: the last sample integrated, and the last stamp on each output.
-    let mut done_ns: i64 = 0;
+    // Before any input: just before the first sample, so the allowance reaches block 0's end
+    // (docs/stand-time.md, fly_drive).
+    let mut done_ns: i64 = fly_msgs::stand_time::EPOCH_NS - 1;
     let mut last = [0i64; 2];
     let outputs = [
         angle_pub.topic().to_string(),

@@ -449,7 +449,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     };
     // Progress: the last sample filtered (a reading between it and the next sample is not out
     // yet, so the input limit would claim too much).
-    let mut done_ns: i64 = 0;
+    // Before any input: just before the first sample, so the allowance reaches block 0's end
+    // (docs/stand-time.md, fly_drive).
+    let mut done_ns: i64 = fly_msgs::stand_time::EPOCH_NS - 1;
     link.publish(progress(done_ns, &last, 0))?;
     // The parameter's tare requests come from no DDS writer: injected like an operator's.
     let operator: lockstep::Source = [0; 12];
