@@ -69,6 +69,10 @@ impl ClockMode {
     }
 }
 
+/// Lockstep: what fly_drive's watchdog allows beyond the plan's slowest stroke, for the
+/// start-up (the power amplitude ramps from zero before the estimator sees a stroke) [s].
+const WATCHDOG_START_S: f64 = 1.0;
+
 /// The nodes the drive waits for in lockstep before its first sample.
 pub fn drive_waits_for() -> String {
     let mut v: Vec<&str> = launch::STAND_NODES
@@ -1155,7 +1159,9 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
             .flat_map(|s| plan.points(s))
             .map(|p| p.frequency_hz)
             .fold(d.frequency_hz.0, f64::min);
-        let watchdog_s = (2.0 / f_min + 2.0 * opts.block_s + opts.loop_delay_s).max(0.25);
+        // Plus the start-up: the amplitude ramps from zero before the first stroke is seen.
+        let watchdog_s = (2.0 / f_min + 2.0 * opts.block_s + opts.loop_delay_s).max(0.25)
+            + WATCHDOG_START_S;
         ros_args.extend([
             "-p".into(),
             format!("fly_drive:power_frequency_hz:={}", d.frequency_hz.0),
