@@ -73,6 +73,13 @@ impl ClockMode {
 /// start-up (the power amplitude ramps from zero before the estimator sees a stroke) [s].
 const WATCHDOG_START_S: f64 = 1.0;
 
+/// Lockstep: wall time the stand may stand still on a setpoint the controller has not taken
+/// before the setpoints are sent again (failure recovery, see [`Io::resend_setpoints`]).
+const RESEND_AFTER: Duration = Duration::from_secs(3);
+
+/// Lockstep: stand time without a stroke (or 20 stroke periods, if longer) that ends a run [s].
+const NO_STROKE_S: f64 = 5.0;
+
 /// The nodes the drive waits for in lockstep before its first sample.
 pub fn drive_waits_for() -> String {
     let mut v: Vec<&str> = launch::STAND_NODES
@@ -332,6 +339,10 @@ struct Io {
     plan_name: String,
     /// Lockstep: the experiment's stand time and link (None in real_time mode).
     lock: Option<Lock>,
+    /// The last setpoints sent (lockstep: sent again, unchanged, to a controller that shows it
+    /// never received them; see [`Io::resend_setpoints`]).
+    last_actuator: Option<DriveCommand>,
+    last_torque: Option<Vector3Stamped>,
 }
 
 impl Io {
@@ -447,10 +458,29 @@ impl Io {
             delta2_m: p.delta2_m,
             delta3_m: p.delta3_m,
         };
+        self.last_actuator = Some(c.clone());
         self.actuator
             .publish(c)
             .map_err(|e| Stop::Failed(e.to_string()))?;
         self.progress()
+    }
+
+    /// Lockstep: the controller has not taken a setpoint for long (a volatile reader that
+    /// matched our writer just after the sample went out never gets it, and then cannot trust
+    /// our progress): the last setpoints go out again, identical (same stamp and values), so
+    /// the controller takes the same inputs as when nothing was lost.
+    fn resend_setpoints(&mut self) -> Result<(), Stop> {
+        if let Some(c) = self.last_actuator.clone() {
+            self.actuator
+                .publish(c)
+                .map_err(|e| Stop::Failed(e.to_string()))?;
+        }
+        if let Some(v) = self.last_torque.clone() {
+            self.torque
+                .publish(v)
+                .map_err(|e| Stop::Failed(e.to_string()))?;
+        }
+        Ok(())
     }
 
     fn send_torque(&mut self, p: &Point) -> Result<(), Stop> {
@@ -466,6 +496,7 @@ impl Io {
                 z: p.setpoint_yaw_nm,
             },
         };
+        self.last_torque = Some(v.clone());
         self.torque
             .publish(v)
             .map_err(|e| Stop::Failed(e.to_string()))?;
@@ -635,9 +666,22 @@ impl Runner<'_> {
     async fn lockstep_stroke(&mut self, period_s: f64) -> Result<StrokeEstimate, Stop> {
         let limit = self.stroke_timeout + Duration::from_secs_f64(3.0 * period_s);
         let what = format!("a {} from fly_estimator", self.io.strokes.topic());
-        let st = self.pump(&what, limit, None, true, |_| false).await?;
+        // A stand that runs on without strokes (the drive held safe, ...) fails in stand time.
+        let since = self.io.lock.as_ref().map_or(0, |l| l.schedule.anchor_ns);
+        let give_up = since + (NO_STROKE_S.max(20.0 * period_s) * 1e9) as i64;
+        let st = self
+            .pump(&what, limit, None, true, move |l: &Lock| {
+                l.schedule.anchor_ns > give_up
+            })
+            .await?;
         self.stroke_timeout = Duration::from_secs(5).max(self.stroke_timeout / 2);
-        st.ok_or_else(|| Stop::Failed(format!("no stroke while waiting for {what}")))
+        st.ok_or_else(|| {
+            Stop::Failed(format!(
+                "no {} from fly_estimator for {:.1} s of stand time",
+                self.io.strokes.topic(),
+                NO_STROKE_S.max(20.0 * period_s)
+            ))
+        })
     }
 
     /// Lockstep: takes inputs in stamp order (up to `cap`, if given) and publishes the progress
@@ -656,6 +700,7 @@ impl Runner<'_> {
         let stroke_topic = self.io.strokes.topic().to_string();
         let drive_topic = self.io.drive.topic().to_string();
         let mut anchor = i64::MIN;
+        let mut stuck_since = Instant::now();
         loop {
             let Some(lock) = self.io.lock.as_mut() else {
                 return Err(Stop::Failed("pump without lockstep".into()));
@@ -693,6 +738,12 @@ impl Runner<'_> {
             if lock.schedule.anchor_ns != anchor {
                 anchor = lock.schedule.anchor_ns;
                 deadline = Instant::now() + limit;
+                stuck_since = Instant::now();
+            }
+            let waiting_for_controller = !lock.schedule.pending.is_empty();
+            if waiting_for_controller && stuck_since.elapsed() > RESEND_AFTER {
+                stuck_since = Instant::now();
+                self.io.resend_setpoints()?;
             }
             if announce {
                 self.io.progress()?;
@@ -1160,8 +1211,8 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
             .map(|p| p.frequency_hz)
             .fold(d.frequency_hz.0, f64::min);
         // Plus the start-up: the amplitude ramps from zero before the first stroke is seen.
-        let watchdog_s = (2.0 / f_min + 2.0 * opts.block_s + opts.loop_delay_s).max(0.25)
-            + WATCHDOG_START_S;
+        let watchdog_s =
+            (2.0 / f_min + 2.0 * opts.block_s + opts.loop_delay_s).max(0.25) + WATCHDOG_START_S;
         ros_args.extend([
             "-p".into(),
             format!("fly_drive:power_frequency_hz:={}", d.frequency_hz.0),
@@ -1233,12 +1284,8 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         .build()
         .context("starting the experiment's ROS 2 node")?;
     let lock = if lockstep {
-        let first_hz = plan
-            .sections
-            .first()
-            .and_then(|s| plan.points(s).first().map(|p| p.frequency_hz))
-            .unwrap_or(1.0)
-            .min(1.0);
+        // The drive starts at the plan's power drive frequency.
+        let first_hz = plan.drive.frequency_hz.0;
         let margin = (2.0 * opts.block_s * 1e9).ceil() as i64;
         let mut outputs = std::collections::BTreeMap::new();
         for t in [
@@ -1278,6 +1325,8 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         drive_log: Default::default(),
         plan_name: plan.name.clone(),
         lock,
+        last_actuator: None,
+        last_torque: None,
     };
     let bar = ProgressBar::new(plan.point_count() as u64);
     bar.set_style(
