@@ -116,12 +116,20 @@ fn assert_same_file(a: &Path, b: &Path) {
 
 fn twice_alike(plan: &str, name: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
-    run(plan, &one, &format!("{name}_idle"));
+    // Both runs write to the same folder (the controller names its torque map file by path in
+    // controller/status), moved aside after each.
+    let (out, one, two) = (
+        tmp.path().join("run"),
+        tmp.path().join("one"),
+        tmp.path().join("two"),
+    );
+    run(plan, &out, &format!("{name}_idle"));
+    std::fs::rename(&out, &one).unwrap();
     {
         let _busy = Busy::start(2);
-        run(plan, &two, &format!("{name}_busy"));
+        run(plan, &out, &format!("{name}_busy"));
     }
+    std::fs::rename(&out, &two).unwrap();
     assert_same_record(&record(&one.join("bag")), &record(&two.join("bag")));
     assert_same_file(&one.join("report.md"), &two.join("report.md"));
     assert_same_file(&one.join("analysis.json"), &two.join("analysis.json"));

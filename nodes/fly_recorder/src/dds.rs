@@ -399,6 +399,7 @@ async fn pump(
     let mut read_log = LogLimiter::new(Duration::from_secs(1));
     let mut stream = std::pin::pin!(reader.as_async_stream());
     let topic: Arc<str> = Arc::from(sink.name());
+    let mut last_of: HashMap<rustdds::GUID, Vec<u8>> = HashMap::new();
     while let Some(item) = stream.next().await {
         match item {
             Ok(dcc) => {
@@ -423,6 +424,15 @@ async fn pump(
                 }
                 let news = gaps.observe_sample(dcc.writer_guid, i64::from(dcc.sequence_number));
                 sink.adjust_missing(news.gap, news.before_first);
+                // A stamped message repeated unchanged by its writer (the experiment's resent
+                // setpoint) is one message: recorded once.
+                if stamp.is_some_and(|s| s > 0) {
+                    let repeat = last_of.get(&dcc.writer_guid) == Some(&dcc.sample.bytes);
+                    if repeat {
+                        continue;
+                    }
+                    last_of.insert(dcc.writer_guid, dcc.sample.bytes.clone());
+                }
                 if sink.record(log_ns, publish_ns, dcc.sample.bytes).is_err() {
                     return;
                 }
