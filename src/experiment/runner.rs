@@ -56,6 +56,7 @@ pub enum ClockMode {
     #[default]
     Lockstep,
     /// Samples paced by the wall clock, commands applied when they arrive (hardware in the loop).
+    #[value(name = "real_time")]
     RealTime,
 }
 
@@ -1199,10 +1200,11 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         ros_args.extend(["-p".into(), format!("fly_drive:real_time_factor:={rtf}")]);
     }
     let lockstep = opts.clock_mode == ClockMode::Lockstep;
-    if lockstep {
-        // The controller answers strokes, and an idle drive makes none: the drive starts at the
-        // plan's power drive (a start-up command at stand time 0, the same in every run), and
-        // its watchdog allows the slowest stroke of the plan between two commands.
+    {
+        // The controller answers strokes (in both clock modes) and an idle drive makes none: the
+        // drive starts at the plan's power drive (a start-up command at stand time 0, the same
+        // in every run), and its watchdog allows the slowest stroke of the plan between two
+        // commands.
         let d = &plan.drive;
         let f_min = plan
             .sections
@@ -1221,6 +1223,8 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
             "-p".into(),
             format!("fly_drive:watchdog_timeout_s:={watchdog_s}"),
         ]);
+    }
+    if lockstep {
         ros_args.extend([
             "-p".into(),
             format!(
