@@ -78,6 +78,9 @@ const WATCHDOG_START_S: f64 = 1.0;
 /// before the setpoints are sent again (failure recovery, see [`Io::resend_setpoints`]).
 const RESEND_AFTER: Duration = Duration::from_secs(3);
 
+/// Lockstep: readings the start-up tare averages (at the sensor's 1 kHz, the first 10 ms).
+const LOCKSTEP_TARE_SAMPLES: u32 = 10;
+
 /// Lockstep: stand time without a stroke (or 20 stroke periods, if longer) that ends a run [s].
 const NO_STROKE_S: f64 = 5.0;
 
@@ -1225,6 +1228,13 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         ]);
     }
     if lockstep {
+        // The tare is taken at the stand's first samples, while the power amplitude ramps up
+        // from zero: averaging only the first LOCKSTEP_TARE_SAMPLES readings keeps the wings
+        // nearly at rest during it (real_time tares later, in steady flapping).
+        ros_args.extend([
+            "-p".into(),
+            format!("fly_torque_sensor:tare_samples:={LOCKSTEP_TARE_SAMPLES}"),
+        ]);
         ros_args.extend([
             "-p".into(),
             format!(
