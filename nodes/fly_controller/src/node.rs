@@ -176,7 +176,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             "Hz",
             1.0,
             1000.0,
-            "unused: drive/command answers each stroke (kept so parameter files load)",
+            "stand-time rate of the keep-alive drive/command while no stroke is answered (each stroke is answered with its own command)",
         ),
         lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
         f(
@@ -242,7 +242,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
 pub struct Settings {
     /// The core's configuration (validated).
     pub controller: Config,
-    /// `command_rate_hz` [Hz]: unused since commands answer strokes.
+    /// `command_rate_hz` [Hz of stand time]: the keep-alive rate while no stroke is answered.
     pub command_rate_hz: f64,
     /// Nodes waited for before any input is taken (`lockstep_wait_for`).
     pub wait_for: Vec<String>,
@@ -634,6 +634,46 @@ pub fn take(
     o
 }
 
+/// The stand-time keep-alive (pure): while no stroke is answered, the present command goes out
+/// at `command_rate_hz` of stand time, stamped at its tick. It keeps the drive's watchdog fed,
+/// brings an idle drive to the map's frequency and amplitude in closed loop (no strokes before
+/// the wings move), and forwards an open-loop setpoint before the first stroke. Ticks are stand
+/// instants `start + k / rate`, so they are the same in every run.
+#[derive(Debug, Clone)]
+pub struct KeepAlive {
+    next_ns: i64,
+    period_ns: i64,
+}
+
+impl KeepAlive {
+    /// Ticks from `start_ns + 1 / rate_hz` on.
+    pub fn new(start_ns: i64, rate_hz: f64) -> KeepAlive {
+        let period_ns = ((1e9 / rate_hz).round() as i64).max(1);
+        KeepAlive {
+            next_ns: start_ns + period_ns,
+            period_ns,
+        }
+    }
+
+    /// The commands of every tick at or before `until_ns`, given the stamp of the last command
+    /// sent (`last_ns`): a tick sends only when no command went out within one period before it.
+    pub fn until(&mut self, stage: &Stage, until_ns: i64, mut last_ns: i64) -> Vec<DriveCommand> {
+        let mut out = Vec::new();
+        while self.next_ns <= until_ns {
+            let tick = self.next_ns;
+            self.next_ns += self.period_ns;
+            if last_ns > tick - self.period_ns {
+                continue;
+            }
+            if let Some(m) = stage.command(Time::from_nanos(tick)) {
+                last_ns = tick;
+                out.push(m);
+            }
+        }
+        out
+    }
+}
+
 /// The node: [`prepare`]d core, then DDS.
 pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> anyhow::Result<()> {
     log::info!("{}", prepared.map_note);
@@ -674,6 +714,7 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
         ..Progress::default()
     };
     link.publish(progress(start_ns, &last, 0))?;
+    let mut keep_alive = KeepAlive::new(start_ns, settings.command_rate_hz);
     log::info!(
         "controller: waits for {:?}, starts at {} s of stand time",
         settings.wait_for,
@@ -719,7 +760,17 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
                 continue;
             }
         }
+        let send = |m: DriveCommand, last: &mut [i64; 2], sent: &mut u64, log: &mut LogLimiter| {
+            last[0] = m.header.stamp.to_nanos();
+            match command_pub.publish(m) {
+                Ok(()) => *sent += 1,
+                Err(e) => log.log(log::Level::Warn, e),
+            }
+        };
         for t in intake.take(&link.tracker) {
+            for m in keep_alive.until(&stage, t.stamp_ns - 1, last[0]) {
+                send(m, &mut last, &mut commands_sent, &mut publish_log);
+            }
             let o = take(&mut stage, t.stamp_ns, &t.msg, start_ns, wire_rejected());
             match o.note {
                 Some((log::Level::Debug, n)) => log::debug!("{n}"),
@@ -727,11 +778,7 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
                 None => {}
             }
             if let Some(m) = o.command {
-                last[0] = m.header.stamp.to_nanos();
-                match command_pub.publish(m) {
-                    Ok(()) => commands_sent += 1,
-                    Err(e) => publish_log.log(log::Level::Warn, e),
-                }
+                send(m, &mut last, &mut commands_sent, &mut publish_log);
             }
             if let Some(m) = o.status {
                 last[1] = m.header.stamp.to_nanos();
@@ -739,6 +786,9 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
                     publish_log.log(log::Level::Warn, e);
                 }
             }
+        }
+        for m in keep_alive.until(&stage, intake.present_ns(), last[0]) {
+            send(m, &mut last, &mut commands_sent, &mut publish_log);
         }
         if let Err(e) = link.publish(progress(intake.present_ns(), &last, intake.injected())) {
             publish_log.log(log::Level::Warn, format_args!("stand/progress: {e}"));
@@ -817,6 +867,42 @@ mod tests {
             e.contains("mode") && e.contains("fast") && e.contains("open_loop"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_keep_alive_ticks_in_stand_time_only_while_no_stroke_is_answered() {
+        let map = TorqueMap::from_model(
+            &FlyParams::paper(),
+            &ModelGrid::default(),
+            &SteadyOptions::default(),
+        )
+        .unwrap();
+        let stage = Stage::new(Controller::new(Config::default(), map).unwrap());
+        let start = 1_000_000_000;
+        let mut k = KeepAlive::new(start, 100.0);
+        // Nothing sent yet: one command per 10 ms tick, stamped at the tick.
+        let out = k.until(&stage, start + 35_000_000, 0);
+        let stamps: Vec<i64> = out.iter().map(|m| m.header.stamp.to_nanos()).collect();
+        assert_eq!(stamps, [start + 10_000_000, start + 20_000_000, start + 30_000_000]);
+        assert!(out.iter().all(|m| m.fields == DriveCommand::SET_ALL));
+        // A stroke answered at +45 ms: the +40 ms tick stays quiet, the +50 ms one too (a
+        // command went out within the period before it), +60 ms sends again.
+        let out = k.until(&stage, start + 60_000_000, start + 45_000_000);
+        let stamps: Vec<i64> = out.iter().map(|m| m.header.stamp.to_nanos()).collect();
+        assert_eq!(stamps, [start + 60_000_000]);
+        // Open loop with no setpoint yet: ticks send nothing.
+        let open = Config {
+            mode: Mode::OpenLoop,
+            ..Config::default()
+        };
+        let map = TorqueMap::from_model(
+            &FlyParams::paper(),
+            &ModelGrid::default(),
+            &SteadyOptions::default(),
+        )
+        .unwrap();
+        let idle = Stage::new(Controller::new(open, map).unwrap());
+        assert!(KeepAlive::new(start, 100.0).until(&idle, start + 1_000_000_000, 0).is_empty());
     }
 
     #[test]
