@@ -83,6 +83,8 @@ fn check_counts(name: &str, plant_rate_hz: f64) -> Vec<String> {
     let reliable: Vec<(String, u64)> = topics::ALL
         .iter()
         .filter(|t| t.qos.reliability == Reliability::Reliable)
+        // Not recorded by `-a` (fly_recorder::topics::select): its batching is scheduling.
+        .filter(|t| t.name != topics::STAND_PROGRESS.name)
         .filter_map(|t| {
             let n = stand_set::name(t);
             published.get(&n).map(|c| (n, *c))
