@@ -33,8 +33,18 @@ fn setpoint(yaw_nm: f64, pitch_nm: f64) -> Vector3Stamped {
     }
 }
 
+/// Starts the set in real-time mode (`clock_mode: real_time`, as a stand with hardware in the
+/// loop): the drive keeps its wall-clock pace whatever the other nodes do, so a dead node shows
+/// as the drive's watchdog and a gap in its outputs. (In lockstep a dead node stops the stand
+/// instead: docs/stand-time.md.)
 fn start_set(stand: &mut Stand) {
-    stand_set::spawn_set(stand, &|_| Vec::new());
+    stand_set::spawn_set(stand, &|n| {
+        if n == "fly_drive" {
+            vec!["-p".into(), "clock_mode:=real_time".into()]
+        } else {
+            Vec::new()
+        }
+    });
 }
 
 /// Waits until the set flies: valid strokes come out of the estimator.

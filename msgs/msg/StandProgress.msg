@@ -18,3 +18,5 @@ builtin_interfaces/Time[] last_stamps
 # Messages this node has taken from outside the lockstep so far (an operator's input, or an
 # input the experiment injects while it holds the stand): an injector waits for it to grow.
 uint64 injected
+# fly_drive only: the stand's clock mode, `lockstep` or `real_time` (empty from other nodes).
+string clock_mode

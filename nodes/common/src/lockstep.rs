@@ -38,6 +38,8 @@ pub struct Progress {
     pub last_stamps: Vec<(String, i64)>,
     /// Inputs taken from outside the lockstep so far.
     pub injected: u64,
+    /// fly_drive only: the stand's clock mode (`lockstep`, `real_time`); empty otherwise.
+    pub clock_mode: String,
 }
 
 impl Progress {
@@ -63,6 +65,7 @@ pub fn to_msg(p: &Progress) -> StandProgress {
             .map(|(_, s)| Time::from_nanos(*s))
             .collect(),
         injected: p.injected,
+        clock_mode: p.clock_mode.clone(),
     }
 }
 
@@ -82,6 +85,7 @@ pub fn from_msg(m: &StandProgress) -> Option<Progress> {
             .zip(m.last_stamps.iter().map(|t| t.to_nanos()))
             .collect(),
         injected: m.injected,
+        clock_mode: m.clock_mode.clone(),
     })
 }
 
@@ -178,6 +182,14 @@ impl Tracker {
             .filter(|n| !self.by_name.contains_key(*n))
             .map(str::to_string)
             .collect()
+    }
+
+    /// The stand's clock mode as fly_drive announces it (`lockstep`, `real_time`); `None`
+    /// before its first progress.
+    pub fn stand_clock_mode(&self) -> Option<&str> {
+        self.latest("fly_drive")
+            .map(|p| p.clock_mode.as_str())
+            .filter(|m| !m.is_empty())
     }
 
     /// The confirmed progress of the live node `name`.

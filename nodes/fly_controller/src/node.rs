@@ -697,6 +697,13 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
     let shutdown = node.shutdown();
     let mut updates = node.param_updates();
     let mut diag_tick = tokio::time::interval(Duration::from_secs(1));
+    // Real-time mode (the drive says so in its progress): the keep-alive runs on the node's
+    // clock (/clock, paced by the wall) so the drive stays fed while no stroke comes; in
+    // lockstep it runs on the input watermark ([`KeepAlive`]) and is the same in every run.
+    let clock = node.clock();
+    let period_ns = (1e9 / settings.command_rate_hz).round() as i64;
+    let mut rt_tick = tokio::time::interval(Duration::from_nanos(period_ns.max(1) as u64));
+    rt_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut reject_log = LogLimiter::new(Duration::from_secs(1));
     let mut publish_log = LogLimiter::new(Duration::from_secs(1));
     let mut last_drive: Option<DriveState> = None;
@@ -759,7 +766,21 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
                 update_diag(&diagnostics, &stage.ctl, wire_rejected(), commands_sent, last_drive.as_ref());
                 continue;
             }
+            _ = rt_tick.tick(), if link.tracker.stand_clock_mode() == Some("real_time") => {
+                let now = clock.now_ns();
+                if clock.has_time() && now - last[0] >= period_ns {
+                    if let Some(m) = stage.command(Time::from_nanos(now)) {
+                        last[0] = now;
+                        match command_pub.publish(m) {
+                            Ok(()) => commands_sent += 1,
+                            Err(e) => publish_log.log(log::Level::Warn, e),
+                        }
+                    }
+                }
+                continue;
+            }
         }
+        let real_time = link.tracker.stand_clock_mode() == Some("real_time");
         let send = |m: DriveCommand, last: &mut [i64; 2], sent: &mut u64, log: &mut LogLimiter| {
             last[0] = m.header.stamp.to_nanos();
             match command_pub.publish(m) {
@@ -768,8 +789,10 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
             }
         };
         for t in intake.take(&link.tracker) {
-            for m in keep_alive.until(&stage, t.stamp_ns - 1, last[0]) {
-                send(m, &mut last, &mut commands_sent, &mut publish_log);
+            if !real_time {
+                for m in keep_alive.until(&stage, t.stamp_ns - 1, last[0]) {
+                    send(m, &mut last, &mut commands_sent, &mut publish_log);
+                }
             }
             let o = take(&mut stage, t.stamp_ns, &t.msg, start_ns, wire_rejected());
             match o.note {
@@ -787,8 +810,10 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
                 }
             }
         }
-        for m in keep_alive.until(&stage, intake.present_ns(), last[0]) {
-            send(m, &mut last, &mut commands_sent, &mut publish_log);
+        if !real_time {
+            for m in keep_alive.until(&stage, intake.present_ns(), last[0]) {
+                send(m, &mut last, &mut commands_sent, &mut publish_log);
+            }
         }
         if let Err(e) = link.publish(progress(intake.present_ns(), &last, intake.injected())) {
             publish_log.log(log::Level::Warn, format_args!("stand/progress: {e}"));
@@ -883,7 +908,10 @@ mod tests {
         // Nothing sent yet: one command per 10 ms tick, stamped at the tick.
         let out = k.until(&stage, start + 35_000_000, 0);
         let stamps: Vec<i64> = out.iter().map(|m| m.header.stamp.to_nanos()).collect();
-        assert_eq!(stamps, [start + 10_000_000, start + 20_000_000, start + 30_000_000]);
+        assert_eq!(
+            stamps,
+            [start + 10_000_000, start + 20_000_000, start + 30_000_000]
+        );
         assert!(out.iter().all(|m| m.fields == DriveCommand::SET_ALL));
         // A stroke answered at +45 ms: the +40 ms tick stays quiet, the +50 ms one too (a
         // command went out within the period before it), +60 ms sends again.
@@ -902,7 +930,9 @@ mod tests {
         )
         .unwrap();
         let idle = Stage::new(Controller::new(open, map).unwrap());
-        assert!(KeepAlive::new(start, 100.0).until(&idle, start + 1_000_000_000, 0).is_empty());
+        assert!(KeepAlive::new(start, 100.0)
+            .until(&idle, start + 1_000_000_000, 0)
+            .is_empty());
     }
 
     #[test]

@@ -492,6 +492,7 @@ pub fn progress(
             (state_topic.to_string(), state_stamp.to_nanos()),
         ],
         injected,
+        clock_mode: String::new(),
     }
 }
 
@@ -774,7 +775,10 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut started = !in_lockstep;
     let mut wait_log: Option<Instant> = None;
     let mut stall = StallWatch::default();
-    let publish_progress = |link: &mut lockstep::Link, p: Progress| {
+    let mode_name = settings.clock_mode.name();
+    let publish_progress = |link: &mut lockstep::Link, mut p: Progress| {
+        // Every node learns the stand's clock mode from the drive's progress.
+        p.clock_mode = mode_name.to_string();
         if let Err(e) = link.publish(p) {
             log::warn!("stand/progress: {e}");
         }
