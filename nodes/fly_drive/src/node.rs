@@ -492,6 +492,7 @@ pub fn progress(
             (state_topic.to_string(), state_stamp.to_nanos()),
         ],
         injected,
+        clock_mode: String::new(),
     }
 }
 
@@ -726,6 +727,9 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut updates = node.param_updates();
     let mut params = node.params();
     let command_topic = commands.topic().to_string();
+    // A peer's progress is confirmed by the data it names on drive/command alone (the drive
+    // reads no other topic: the plant's or the experiment's outputs never reach it).
+    link.tracker.reading([command_topic.as_str()]);
     let samples_topic = samples_pub.topic().to_string();
     let state_topic = state_pub.topic().to_string();
 
@@ -771,7 +775,10 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let mut started = !in_lockstep;
     let mut wait_log: Option<Instant> = None;
     let mut stall = StallWatch::default();
-    let publish_progress = |link: &mut lockstep::Link, p: Progress| {
+    let mode_name = settings.clock_mode.name();
+    let publish_progress = |link: &mut lockstep::Link, mut p: Progress| {
+        // Every node learns the stand's clock mode from the drive's progress.
+        p.clock_mode = mode_name.to_string();
         if let Err(e) = link.publish(p) {
             log::warn!("stand/progress: {e}");
         }
