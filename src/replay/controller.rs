@@ -163,10 +163,22 @@ pub fn replay(
             Some(_) => statuses[p.statuses.end - 1].header.stamp.to_nanos(),
             None => i64::MAX,
         };
+        // The stand-time keep-alive: ticks while no stroke is answered, as the shell sends them
+        // (before each input, the ticks stamped before it; at the end, those up to the present).
+        let mut keep_alive = node::KeepAlive::new(start_ns, s.command_rate_hz);
+        let mut last_ns = 0i64;
+        let mut tick =
+            |stage: &node::Stage, until: i64, last_ns: &mut i64, out: &mut Vec<Replayed>| {
+                for c in keep_alive.until(stage, until, *last_ns) {
+                    *last_ns = c.header.stamp.to_nanos();
+                    out.push(Replayed::of(&c.header.stamp, &c));
+                }
+            };
         for i in all
             .iter()
             .filter(|i| i.stamp_ns > after_ns && i.stamp_ns <= until_ns)
         {
+            tick(&stage, i.stamp_ns - 1, &mut last_ns, &mut out_commands);
             let input = match i.input as u8 {
                 node::SETPOINT => node::Input::Setpoint(i.decode::<Vector3Stamped>()?),
                 node::ACTUATOR => node::Input::Actuator(i.decode::<DriveCommand>()?),
@@ -174,12 +186,20 @@ pub fn replay(
             };
             let o = node::take(&mut stage, i.stamp_ns, &input, start_ns, 0);
             if let Some(c) = o.command {
+                last_ns = c.header.stamp.to_nanos();
                 out_commands.push(Replayed::of(&c.header.stamp, &c));
             }
             if let Some(m) = o.status {
                 out_status.push(Replayed::of(&m.header.stamp, &m));
             }
         }
+        // The present the process reached: the last process, the recording's end; an earlier
+        // one, the last stroke it answered.
+        let present = match procs.get(k + 1) {
+            Some(_) => until_ns,
+            None => rec.stamped_end_ns as i64,
+        };
+        tick(&stage, present, &mut last_ns, &mut out_commands);
     }
     report.checks.push(compare_topic(
         rec,

@@ -607,6 +607,18 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
             with_plan.params.push(("fly_drive".into(), d));
         }
     }
+    if rec
+        .custom
+        .get(CLOCK_MODE_KEY)
+        .is_some_and(|m| m == "lockstep")
+    {
+        // The runner tares a lockstep stand over its first readings (its
+        // LOCKSTEP_TARE_SAMPLES, which the bag does not record).
+        with_plan.params.push((
+            "fly_torque_sensor".into(),
+            format!("tare_samples:={LOCKSTEP_TARE_SAMPLES}"),
+        ));
+    }
     with_plan.params.extend(overrides.params.iter().cloned());
     let overrides = &with_plan;
     let mut report = Report::new(dir);
@@ -618,6 +630,10 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
     controller::replay(&rec, setup, overrides, &mut report)?;
     Ok(report)
 }
+
+/// `tare_samples` the experiment runner gives fly_torque_sensor in lockstep (the runner's
+/// `LOCKSTEP_TARE_SAMPLES`; not recorded in the bag, so stated here too).
+pub const LOCKSTEP_TARE_SAMPLES: u32 = 10;
 
 /// The recording's `clock_mode` key in the bag's custom_data (written by the recorder).
 pub const CLOCK_MODE_KEY: &str = "clock_mode";
