@@ -1,7 +1,8 @@
 # The golden bags: which plan and parameter file record each one. The single source of truth
 # for `flystand bag bless` (re-records them), `flystand bag check` (replays them through the
 # pure cores) and tests/golden_replay.rs, tests/golden_bless.rs. Paths are relative to the
-# repository root. See bags/README.md.
+# repository root. See bags/README.md. PENDING RE-BLESS: yaw_step_closed_loop is still the old
+# real-time recording (bags/README.md says why); the other two are lockstep recordings.
 params_file: config/stand.yaml
 namespace: /fly
 bags:
