@@ -176,7 +176,15 @@ fn replay(stand: &mut Stand, golden: &Path) -> PathBuf {
         .collect();
 
     for n in ["fly_plant", "fly_torque_sensor", "fly_estimator"] {
-        let args = node_args(&params, &ns, &[]);
+        // As the experiment runner starts them in lockstep.
+        let extra = match n {
+            "fly_torque_sensor" => vec![
+                "-p".to_string(),
+                format!("tare_samples:={}", flystand::replay::LOCKSTEP_TARE_SAMPLES),
+            ],
+            _ => Vec::new(),
+        };
+        let args = node_args(&params, &ns, &extra);
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
         stand.spawn(n, bin_path(n), &refs);
     }
