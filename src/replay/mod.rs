@@ -774,13 +774,18 @@ mod tests {
             [(10, 1, 2), (20, 0, 0), (20, 1, 0), (20, 1, 1)]
         );
 
-        // Logged later than every stamped message: the receive time of a recorder that knew no
-        // stand time yet, so before the stand's first sample.
+        // Logged later than every stamped message: the receive time (wall clock) of a recorder
+        // that knew no stand time yet, so before the stand's first sample.
+        let e = fly_msgs::stand_time::EPOCH_NS;
         let rec = bag(
             &tmp.path().join("c"),
             &[
-                ("/fly/torque_setpoint", 20, setpoint(20, 1.0)),
-                ("/fly/torque_sensor/tare", 9_000, empty),
+                (
+                    "/fly/torque_setpoint",
+                    (e + 20) as u64,
+                    setpoint(e + 20, 1.0),
+                ),
+                ("/fly/torque_sensor/tare", 1_797_000_000_000_000_000, empty),
             ],
         );
         let t: Vec<String> = ["/fly/torque_setpoint", "/fly/torque_sensor/tare"]
@@ -792,7 +797,7 @@ mod tests {
             .iter()
             .map(|i| (i.stamp_ns, i.input))
             .collect();
-        assert_eq!(got, [(fly_msgs::stand_time::EPOCH_NS - 1, 1), (20, 0)]);
+        assert_eq!(got, [(e - 1, 1), (e + 20, 0)]);
     }
 
     #[test]
