@@ -1,15 +1,10 @@
-//! fly_drive: the recorded `drive/command` messages handed to the shell's pure [`Stage`] before
-//! the block whose `commands_received` and `last_command_stamp` first count them; its
-//! `drive/samples` and `drive/state` compared bit for bit.
-//!
-//! The drive and the recorder each join a new controller process's command stream when
-//! discovery matches them, so either may lack its first few commands. Between two blocks the
-//! drive handled `commands_received` more commands, the last stamped `last_command_stamp`; the
-//! bag's commands stamped up to that one are used, the earliest dropped if the bag has more
-//! (the drive joined later), or, if it has fewer (the recorder joined later), the missing ones
-//! taken as the controller replay's command before the next recorded one in the same process
-//! (a new process sends its first command until its first stroke changes it). The bit-for-bit
-//! comparison then checks the guess.
+//! fly_drive: its `drive/samples` and `drive/state` from the recorded `drive/command` messages,
+//! bit for bit. Each recorded block lists the commands the drive applied within it and the
+//! sample each took effect at (`applied_command_stamps`, `applied_at`): the replay applies the
+//! recorded command of that stamp there, and nothing else. A listed stamp the bag holds no
+//! command for fails the replay, naming the block.
+
+use std::collections::{HashMap, VecDeque};
 
 use fly_drive::node::{self, Settings, Stage};
 use fly_msgs::fly::{ActuatorSamples, DriveCommand, DriveState};
@@ -30,19 +25,17 @@ pub fn settings(setup: &Setup, overrides: &Overrides) -> Result<Settings, Replay
     Settings::from_params(&p).map_err(|e| params_error(node::NODE_NAME, e))
 }
 
-/// Replays the drive and adds its checks to `report`; returns the replayed blocks (from sample
-/// 0, so also those the bag lacks). `processes`: each controller process's distinct commands
-/// from its replay ([`super::controller::replay`]).
+/// Replays the drive and adds its checks to `report`.
 pub fn replay(
     rec: &Recording,
     setup: &Setup,
     overrides: &Overrides,
     report: &mut Report,
-    processes: &[Vec<DriveCommand>],
-) -> Result<Vec<ActuatorSamples>, ReplayError> {
+) -> Result<(), ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
     let mut stage = Stage::new(&s).map_err(|e| params_error(name, e))?;
+    // As the shell: the start-up power values are a first operator command at t = 0.
     if let Some(startup) = node::startup_command(&s) {
         stage
             .drive
@@ -51,119 +44,179 @@ pub fn replay(
     }
     let samples_topic = setup.topic(&topics::DRIVE_SAMPLES);
     let state_topic = setup.topic(&topics::DRIVE_STATE);
-    let commands: Vec<DriveCommand> = rec
-        .inputs_of::<DriveCommand>(&setup.topic(&topics::DRIVE_COMMAND))?
-        .into_iter()
-        .map(|(_, c)| c)
-        .collect();
+    // The recorded commands by stamp, each stamp's in the order the drive takes them.
+    let mut commands: HashMap<i64, VecDeque<DriveCommand>> = HashMap::new();
+    for (_, c) in rec.inputs_of::<DriveCommand>(&setup.topic(&topics::DRIVE_COMMAND))? {
+        commands
+            .entry(c.header.stamp.to_nanos())
+            .or_default()
+            .push_back(c);
+    }
     let blocks = rec.inputs_of::<ActuatorSamples>(&samples_topic)?;
-
     let (mut out_samples, mut out_states) = (Vec::new(), Vec::new());
-    let mut replayed = Vec::new();
-    let mut short_of_commands = None;
-    let mut pos = 0usize;
-    let (mut padded, mut dropped) = (0u64, 0usize);
+    let mut lacking = None;
     for (_, b) in &blocks {
-        // Blocks the bag lacks (none in a complete recording) are generated without commands.
-        while stage.drive.next_index() <= b.first_index {
-            let applied = stage.commands_received;
-            if stage.drive.next_index() == b.first_index && b.commands_received > applied {
-                let delta = (b.commands_received - applied) as usize;
-                let last_ns = b.last_command_stamp.to_nanos();
-                let chosen: Vec<&DriveCommand> = if last_ns == 0 {
-                    // No stamp: the next `delta` recorded commands.
-                    let end = (pos + delta).min(commands.len());
-                    let v = commands[pos..end].iter().collect();
-                    pos = end;
-                    v
-                } else {
-                    let end = pos
-                        + commands[pos..].partition_point(|c| c.header.stamp.to_nanos() <= last_ns);
-                    let interval = &commands[pos..end];
-                    let v: Vec<&DriveCommand> = if interval.len() >= delta {
-                        dropped += interval.len() - delta;
-                        interval[interval.len() - delta..].iter().collect()
-                    } else {
-                        let fill = interval
-                            .first()
-                            .or(commands.get(end))
-                            .map(|next| before_in_process(processes, next));
-                        padded += (delta - interval.len()) as u64;
-                        fill.into_iter()
-                            .cycle()
-                            .take(delta - interval.len())
-                            .chain(interval)
-                            .collect()
-                    };
-                    pos = end;
-                    v
-                };
-                if chosen.len() < delta {
-                    short_of_commands.get_or_insert((b.first_index, b.commands_received));
-                }
-                for c in chosen {
-                    // Rejected commands count too, as in the shell.
-                    let _ = stage.command(c);
-                }
-                // The two counters are the replay's inputs: carried over as recorded.
-                stage.commands_received = b.commands_received;
-                stage.last_command_stamp = b.last_command_stamp.clone();
-            }
-            let out = stage.block().map_err(|e| params_error(name, e))?;
-            out_samples.push(Replayed::of(&out.samples.header.stamp, &out.samples));
-            replayed.push(out.samples);
-            if let Some((m, _)) = out.state {
-                out_states.push(Replayed::of(&m.header.stamp, &m));
-            }
+        if stage.drive.next_index() != b.first_index {
+            // A gap in the recorded stream (the recorder lost blocks): its check says so.
+            break;
+        }
+        for (k, (stamp, at)) in b
+            .applied_command_stamps
+            .iter()
+            .zip(&b.applied_at)
+            .enumerate()
+        {
+            let Some(c) = commands
+                .get_mut(&stamp.to_nanos())
+                .and_then(VecDeque::pop_front)
+            else {
+                lacking.get_or_insert(format!(
+                    "{samples_topic}: the block at sample {} applied command #{k} stamped {:.9} s, which the bag's {} lacks",
+                    b.first_index,
+                    fly_msgs::stand_time::seconds(stamp),
+                    setup.topic(&topics::DRIVE_COMMAND)
+                ));
+                continue;
+            };
+            stage.schedule(&c, b.first_index + u64::from(*at));
+        }
+        let out = stage.block().map_err(|e| params_error(name, e))?;
+        out_samples.push(Replayed::of(&out.samples.header.stamp, &out.samples));
+        if let Some((m, _)) = out.state {
+            out_states.push(Replayed::of(&m.header.stamp, &m));
         }
     }
-    if padded > 0 || dropped > 0 {
-        report.notes.push(format!(
-            "{name}: {padded} command(s) the drive handled but the bag lacks taken from the controller replay; {dropped} recorded command(s) the drive never got left out"
-        ));
-    }
-    let mut c = compare_topic(
+    report.joined_apart.extend(lacking);
+    report.checks.push(compare_topic(
         rec,
         name,
         &samples_topic,
         ActuatorSamples::TYPE_NAME,
         &out_samples,
-        0.0,
-        &[],
-    );
-    if let Some((index, count)) = short_of_commands {
-        c.note = Some(format!(
-            "the block at sample {index} counts {count} commands handled, the bag holds {}",
-            commands.len()
-        ));
-        c.unmatched = c.unmatched.max(1);
-    }
-    report.checks.push(c);
+    ));
     report.checks.push(compare_topic(
         rec,
         name,
         &state_topic,
         DriveState::TYPE_NAME,
         &out_states,
-        0.0,
-        &[],
     ));
-    Ok(replayed)
+    Ok(())
 }
 
-/// The command a controller process sent before `next`: its first one if `next` is it (or not
-/// found), else the distinct value before `next`.
-fn before_in_process<'a>(
-    processes: &'a [Vec<DriveCommand>],
-    next: &'a DriveCommand,
-) -> &'a DriveCommand {
-    for p in processes {
-        if let Some(i) = p
-            .iter()
-            .position(|c| super::controller::same_command(c, next))
-        {
-            return if i == 0 { next } else { &p[i - 1] };
-        }
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fly_msgs::stand_time;
+    use std::path::Path;
+
+    fn command(stamp_s: f64, fields: u8, f: impl Fn(&mut DriveCommand)) -> DriveCommand {
+        let mut c = DriveCommand {
+            fields,
+            ..Default::default()
+        };
+        c.header.stamp = stand_time::stamp(stamp_s);
+        f(&mut c);
+        c
     }
-    next
+
+    /// A drive run with two commands scheduled at samples 150 and 420, written as a bag
+    /// (`drop_blocks`: the recorder missed the first blocks; `shift`: the block listing the second
+    /// command says it took effect one sample later than it did).
+    fn recording(dir: &Path, drop_blocks: usize, shift: u32) -> Recording {
+        let setup = crate::replay::test_setup();
+        let s = settings(&setup, &Overrides::default()).unwrap();
+        let mut stage = Stage::new(&s).unwrap();
+        if let Some(c) = node::startup_command(&s) {
+            stage.drive.apply_command(0.0, &c).unwrap();
+        }
+        let commands = [
+            (
+                150u64,
+                command(
+                    0.001,
+                    DriveCommand::SET_FREQUENCY | DriveCommand::SET_AMPLITUDE,
+                    |c| {
+                        c.power_frequency_hz = 80.0;
+                        c.power_amplitude_m = 300e-6;
+                    },
+                ),
+            ),
+            (
+                420,
+                command(0.03, DriveCommand::SET_DELTA2, |c| c.delta2_m = 50e-6),
+            ),
+        ];
+        let mut msgs = Vec::new();
+        for (at, c) in &commands {
+            stage.schedule(c, *at);
+            let t = c.header.stamp.to_nanos() as u64;
+            msgs.push(("/fly/drive/command", t, fly_msgs::cdr::encode(c).unwrap()));
+        }
+        for k in 0..8 {
+            let out = stage.block().unwrap();
+            let mut b = out.samples;
+            if !b.applied_at.is_empty() && b.first_index >= 400 {
+                b.applied_at[0] += shift;
+            }
+            let t = b.header.stamp.to_nanos() as u64;
+            if k >= drop_blocks {
+                msgs.push(("/fly/drive/samples", t, fly_msgs::cdr::encode(&b).unwrap()));
+                if let Some((m, _)) = out.state {
+                    let t = m.header.stamp.to_nanos() as u64;
+                    msgs.push(("/fly/drive/state", t, fly_msgs::cdr::encode(&m).unwrap()));
+                }
+            }
+        }
+        msgs.sort_by_key(|m| m.1);
+        crate::replay::write_bag(
+            dir,
+            &["drive/command", "drive/samples", "drive/state"],
+            &msgs,
+        )
+    }
+
+    fn replayed(rec: &Recording) -> Report {
+        let mut r = Report::new(&rec.dir);
+        crate::replay::lockstep_complete(rec, &crate::replay::test_setup(), &mut r).unwrap();
+        replay(
+            rec,
+            &crate::replay::test_setup(),
+            &Overrides::default(),
+            &mut r,
+        )
+        .unwrap();
+        r
+    }
+
+    #[test]
+    fn commands_are_applied_at_the_samples_the_blocks_list() {
+        let tmp = tempfile::tempdir().unwrap();
+        let r = replayed(&recording(&tmp.path().join("ok"), 0, 0));
+        assert!(r.passed(), "{r}");
+        let c = r.topic("/fly/drive/samples").unwrap();
+        assert_eq!((c.compared, c.identical), (8, 8), "{r}");
+
+        // A block that says the command took effect one sample later is not reproduced: the
+        // replay applies it where the block says, and that block's samples differ.
+        let r = replayed(&recording(&tmp.path().join("shifted"), 0, 1));
+        let c = r.topic("/fly/drive/samples").unwrap();
+        assert!(!c.passed(), "{r}");
+        let d = c.first.as_ref().unwrap();
+        assert_eq!(d.index, 4, "{d:?}");
+        assert!(d.field.starts_with("delta2_m["), "{d:?}");
+    }
+
+    #[test]
+    fn a_recording_that_misses_the_first_blocks_is_not_replayed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let r = replayed(&recording(&tmp.path().join("late"), 2, 0));
+        assert!(!r.passed(), "{r}");
+        assert!(
+            r.joined_apart
+                .iter()
+                .any(|n| n.contains("starts at sample 200")),
+            "{r}"
+        );
+    }
 }

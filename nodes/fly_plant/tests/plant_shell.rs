@@ -28,6 +28,9 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No drive in lockstep here: the test's blocks are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 
@@ -39,7 +42,7 @@ fn block(k: u64) -> ActuatorSamples {
         .collect();
     ActuatorSamples {
         header: fly_msgs::std_msgs::Header {
-            stamp: fly_msgs::builtin_interfaces::Time::from_nanos(first as i64 * 100_000),
+            stamp: fly_msgs::stand_time::of_sample(first, FS),
             frame_id: String::new(),
         },
         sample_rate_hz: FS,

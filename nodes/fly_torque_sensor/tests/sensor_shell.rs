@@ -8,7 +8,6 @@ mod support;
 use std::time::Duration;
 
 use fly_msgs::{
-    builtin_interfaces::Time,
     diagnostic_msgs::DiagnosticArray,
     fly::{TorqueSensorStatus, WingForces},
     geometry_msgs::{Vector3, Wrench, WrenchStamped},
@@ -29,6 +28,9 @@ fn stand_args() -> Vec<String> {
         "--ros-args".into(),
         "--params-file".into(),
         stand_yaml().display().to_string(),
+        // No plant in lockstep here: the test's samples are injected.
+        "-p".into(),
+        "lockstep_wait_for:=''".into(),
     ]
 }
 
@@ -36,7 +38,7 @@ fn stand_args() -> Vec<String> {
 fn forces(k: u64, yaw: f64, pitch: f64, lift: f64) -> WingForces {
     WingForces {
         header: Header {
-            stamp: Time::from_nanos(k as i64 * 500_000),
+            stamp: fly_msgs::stand_time::stamp(k as f64 * 5e-4),
             frame_id: "body".into(),
         },
         body_wrench: Wrench {
