@@ -646,11 +646,14 @@ pub struct KeepAlive {
 }
 
 impl KeepAlive {
-    /// Ticks from `start_ns + 1 / rate_hz` on.
+    /// Ticks on the stand-time grid `k / rate_hz` (k = 1, 2, ...), from the first one after
+    /// `start_ns` on: a restarted controller ticks on the same instants as its predecessor, so a
+    /// replay needs no start time to find them.
     pub fn new(start_ns: i64, rate_hz: f64) -> KeepAlive {
         let period_ns = ((1e9 / rate_hz).round() as i64).max(1);
+        let since = start_ns - stand_time::EPOCH_NS;
         KeepAlive {
-            next_ns: start_ns + period_ns,
+            next_ns: stand_time::EPOCH_NS + (since.div_euclid(period_ns) + 1) * period_ns,
             period_ns,
         }
     }
@@ -903,7 +906,12 @@ mod tests {
         )
         .unwrap();
         let stage = Stage::new(Controller::new(Config::default(), map).unwrap());
-        let start = 1_000_000_000;
+        let start = stand_time::EPOCH_NS + 1_000_000_000;
+        // Ticks lie on the stand's 10 ms grid, wherever the controller started.
+        assert_eq!(
+            KeepAlive::new(start - 3_000_000, 100.0).until(&stage, start, 0).len(),
+            1
+        );
         let mut k = KeepAlive::new(start, 100.0);
         // Nothing sent yet: one command per 10 ms tick, stamped at the tick.
         let out = k.until(&stage, start + 35_000_000, 0);
