@@ -471,6 +471,109 @@ impl<M> Intake<M> {
     }
 }
 
+/// `lockstep_wait_for`: the nodes whose progress a node waits for before it takes any input.
+pub const WAIT_FOR: &str = "lockstep_wait_for";
+
+/// The `lockstep_wait_for` declaration, with the node's own default (comma-separated names).
+pub fn wait_for_spec(default: &str) -> crate::ParamSpec {
+    crate::ParamSpec::string(WAIT_FOR, default).describe(
+        "comma-separated nodes (and `experiment`) whose stand/progress this node waits for \
+         before it takes any input; their inputs are then taken in stand-time order",
+    )
+}
+
+/// The names in a `lockstep_wait_for` value.
+pub fn parse_names(s: &str) -> Vec<String> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|n| !n.is_empty())
+        .map(str::to_string)
+        .collect()
+}
+
+/// A node's link to `stand/progress`: its [`Tracker`] and its own progress publisher.
+pub struct Link {
+    /// What is known of the other nodes.
+    pub tracker: Tracker,
+    name: String,
+    sub: crate::Sub<StandProgress>,
+    publisher: crate::Pub<StandProgress>,
+    last: Option<Progress>,
+}
+
+impl Link {
+    /// Subscribes to and publishes on `stand/progress` as the node.
+    pub fn new(node: &mut crate::FlyNode) -> Result<Link, crate::NodeError> {
+        let name = node.name().to_string();
+        Ok(Link {
+            tracker: Tracker::new(),
+            sub: node.subscription(&fly_msgs::topics::STAND_PROGRESS)?,
+            publisher: node.publisher(&fly_msgs::topics::STAND_PROGRESS)?,
+            name,
+            last: None,
+        })
+    }
+
+    /// The next progress received from another node, already given to the tracker; `Ok(None)`
+    /// for one that is malformed or the node's own.
+    pub async fn recv(&mut self) -> Result<Option<(Source, Progress)>, crate::topic::ReceiveError> {
+        let (m, info) = self.sub.recv().await?;
+        let Some(p) = from_msg(&m) else {
+            return Ok(None);
+        };
+        if p.node == self.name && self.publisher_source().as_ref() == Some(&source_of(&info)) {
+            return Ok(None);
+        }
+        let s = source_of(&info);
+        self.tracker.progress(s, p.clone());
+        Ok(Some((s, p)))
+    }
+
+    /// Takes every progress already received without waiting; how many.
+    pub fn drain(&mut self) -> usize {
+        let mut n = 0;
+        while let Ok(Some((m, info))) = self.sub.try_recv() {
+            if let Some(p) = from_msg(&m) {
+                if p.node != self.name
+                    || self.publisher_source().as_ref() != Some(&source_of(&info))
+                {
+                    self.tracker.progress(source_of(&info), p);
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
+    fn publisher_source(&self) -> Option<Source> {
+        let g = self.publisher.inner().gid();
+        let mut s = [0u8; 12];
+        s.copy_from_slice(&g.as_bytes()[..12]);
+        Some(s)
+    }
+
+    /// Publishes the node's progress (`node` is filled in) unless it equals the last one.
+    pub fn publish(&mut self, mut p: Progress) -> Result<bool, crate::topic::PublishError> {
+        p.node.clone_from(&self.name);
+        if self.last.as_ref() == Some(&p) {
+            return Ok(false);
+        }
+        self.publisher.publish(to_msg(&p))?;
+        self.last = Some(p);
+        Ok(true)
+    }
+
+    /// The last progress published.
+    pub fn last(&self) -> Option<&Progress> {
+        self.last.as_ref()
+    }
+
+    /// The node's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -581,108 +684,5 @@ mod tests {
         p.horizon_ns = 9;
         p.injected = 2;
         assert_eq!(from_msg(&to_msg(&p)), Some(p));
-    }
-}
-
-/// `lockstep_wait_for`: the nodes whose progress a node waits for before it takes any input.
-pub const WAIT_FOR: &str = "lockstep_wait_for";
-
-/// The `lockstep_wait_for` declaration, with the node's own default (comma-separated names).
-pub fn wait_for_spec(default: &str) -> crate::ParamSpec {
-    crate::ParamSpec::string(WAIT_FOR, default).describe(
-        "comma-separated nodes (and `experiment`) whose stand/progress this node waits for \
-         before it takes any input; their inputs are then taken in stand-time order",
-    )
-}
-
-/// The names in a `lockstep_wait_for` value.
-pub fn parse_names(s: &str) -> Vec<String> {
-    s.split(',')
-        .map(str::trim)
-        .filter(|n| !n.is_empty())
-        .map(str::to_string)
-        .collect()
-}
-
-/// A node's link to `stand/progress`: its [`Tracker`] and its own progress publisher.
-pub struct Link {
-    /// What is known of the other nodes.
-    pub tracker: Tracker,
-    name: String,
-    sub: crate::Sub<StandProgress>,
-    publisher: crate::Pub<StandProgress>,
-    last: Option<Progress>,
-}
-
-impl Link {
-    /// Subscribes to and publishes on `stand/progress` as the node.
-    pub fn new(node: &mut crate::FlyNode) -> Result<Link, crate::NodeError> {
-        let name = node.name().to_string();
-        Ok(Link {
-            tracker: Tracker::new(),
-            sub: node.subscription(&fly_msgs::topics::STAND_PROGRESS)?,
-            publisher: node.publisher(&fly_msgs::topics::STAND_PROGRESS)?,
-            name,
-            last: None,
-        })
-    }
-
-    /// The next progress received from another node, already given to the tracker; `Ok(None)`
-    /// for one that is malformed or the node's own.
-    pub async fn recv(&mut self) -> Result<Option<(Source, Progress)>, crate::topic::ReceiveError> {
-        let (m, info) = self.sub.recv().await?;
-        let Some(p) = from_msg(&m) else {
-            return Ok(None);
-        };
-        if p.node == self.name && self.publisher_source().as_ref() == Some(&source_of(&info)) {
-            return Ok(None);
-        }
-        let s = source_of(&info);
-        self.tracker.progress(s, p.clone());
-        Ok(Some((s, p)))
-    }
-
-    /// Takes every progress already received without waiting; how many.
-    pub fn drain(&mut self) -> usize {
-        let mut n = 0;
-        while let Ok(Some((m, info))) = self.sub.try_recv() {
-            if let Some(p) = from_msg(&m) {
-                if p.node != self.name
-                    || self.publisher_source().as_ref() != Some(&source_of(&info))
-                {
-                    self.tracker.progress(source_of(&info), p);
-                    n += 1;
-                }
-            }
-        }
-        n
-    }
-
-    fn publisher_source(&self) -> Option<Source> {
-        let g = self.publisher.inner().gid();
-        let mut s = [0u8; 12];
-        s.copy_from_slice(&g.as_bytes()[..12]);
-        Some(s)
-    }
-
-    /// Publishes the node's progress (`node` is filled in) unless it equals the last one.
-    pub fn publish(&mut self, mut p: Progress) -> Result<bool, crate::topic::PublishError> {
-        p.node.clone_from(&self.name);
-        if self.last.as_ref() == Some(&p) {
-            return Ok(false);
-        }
-        self.publisher.publish(to_msg(&p))?;
-        self.last = Some(p);
-        Ok(true)
-    }
-
-    /// The last progress published.
-    pub fn last(&self) -> Option<&Progress> {
-        self.last.as_ref()
-    }
-
-    /// The node's name.
-    pub fn name(&self) -> &str {
-        &self.name
     }
 }

@@ -909,7 +909,9 @@ mod tests {
         let start = stand_time::EPOCH_NS + 1_000_000_000;
         // Ticks lie on the stand's 10 ms grid, wherever the controller started.
         assert_eq!(
-            KeepAlive::new(start - 3_000_000, 100.0).until(&stage, start, 0).len(),
+            KeepAlive::new(start - 3_000_000, 100.0)
+                .until(&stage, start, 0)
+                .len(),
             1
         );
         let mut k = KeepAlive::new(start, 100.0);
