@@ -190,7 +190,13 @@ fn repeated_rejections_are_logged_at_most_once_per_second() {
     let mut stand = Stand::new("careless_reject_log");
     let states = stand_set::probe::<DriveState>(&stand, &topics::DRIVE_STATE);
     let cmd = TestPublisher::<DriveCommand>::on(&stand, &topics::DRIVE_COMMAND);
-    stand_set::spawn_node(&mut stand, "fly_drive", "fly_drive", &[]);
+    // The drive alone: it waits for no peer (a lockstep drive would wait for the stand).
+    stand_set::spawn_node(
+        &mut stand,
+        "fly_drive",
+        "fly_drive",
+        &["-p", "lockstep_wait_for:=''"],
+    );
     cmd.wait_matched(1, Duration::from_secs(20)).unwrap();
     let t0 = Instant::now();
     for i in 0..150u32 {
