@@ -57,7 +57,6 @@ fn delta2_sweep_is_reproduced_bit_for_bit() {
 }
 
 #[test]
-#[ignore = "bags/yaw_step_closed_loop is pending re-bless: the experiment runner does not record the restarted controller's lockstep_start_s, whose keep-alive ticks depend on it (bags/README.md)"]
 fn yaw_step_closed_loop_is_reproduced_bit_for_bit() {
     assert_reproduced("yaw_step_closed_loop");
 }
@@ -127,7 +126,6 @@ fn a_changed_plant_parameter_is_named_with_topic_index_stamp_field_and_values() 
 
 /// A changed controller gain changes the closed-loop status and commands.
 #[test]
-#[ignore = "bags/yaw_step_closed_loop is pending re-bless: the experiment runner does not record the restarted controller's lockstep_start_s, whose keep-alive ticks depend on it (bags/README.md)"]
 fn a_changed_controller_gain_is_named_with_topic_field_and_values() {
     let o = Overrides {
         params: vec![("fly_controller".into(), "kp_yaw:=0.35".into())],

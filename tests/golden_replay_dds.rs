@@ -376,7 +376,6 @@ fn delta2_sweep_replays_over_dds_exactly() {
 }
 
 #[test]
-#[ignore = "bags/yaw_step_closed_loop is pending re-bless: the experiment runner does not record the restarted controller's lockstep_start_s, whose keep-alive ticks depend on it (bags/README.md)"]
 fn yaw_step_closed_loop_replays_over_dds_exactly() {
     let _one = ONE_STAND.lock().unwrap_or_else(|e| e.into_inner());
     check("yaw_step_closed_loop");

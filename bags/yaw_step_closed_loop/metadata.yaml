@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2704015515
+    nanoseconds: 1910000001
   starting_time:
-    nanoseconds_since_epoch: 1797177687881883996
-  message_count: 14762
+    nanoseconds_since_epoch: 946684799999999999
+  message_count: 10509
   topics_with_message_count:
   - topic_metadata:
       name: /fly/drive/command
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0de7684101a0ddbb3819cd93aeac48d9fb2ae25a2c3a0f693e5203934ae646b7
-    message_count: 215
+    message_count: 186
   - topic_metadata:
       name: /fly/actuator_setpoint
       type: fly_msgs/msg/DriveCommand
@@ -71,8 +71,8 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_522ef23b134fa0958d3fed21c643c5ceb19c945b79af3e84b6085886473de226
-    message_count: 269
+      type_description_hash: RIHS01_ed7ec1dc04d41ed94aaf117f571f45d1b4eaf1a0d99707c3099b8f5348a8aa77
+    message_count: 191
   - topic_metadata:
       name: /fly/drive/state
       type: fly_msgs/msg/DriveState
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d23e8b89d7ba7346c32e59d99a8028ad04c1afe1264aca27e6a0af3d57ba0da9
-    message_count: 54
+    message_count: 39
   - topic_metadata:
       name: /fly/wing_angle
       type: sensor_msgs/msg/JointState
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 5420
+    message_count: 3820
   - topic_metadata:
       name: /fly/wing_forces
       type: fly_msgs/msg/WingForces
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6d942bfd32283bafa063d65bb56f7c6afd96af7f7477b265d9efff4871537c38
-    message_count: 5420
+    message_count: 3820
   - topic_metadata:
       name: /fly/body_torque
       type: geometry_msgs/msg/WrenchStamped
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 2709
+    message_count: 1910
   - topic_metadata:
       name: /fly/torque_sensor/status
       type: fly_msgs/msg/TorqueSensorStatus
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_2455162915b4e00de8c70b2e99e2e7520f21e705e39737af683f07fa4ce9041e
-    message_count: 28
+    message_count: 20
   - topic_metadata:
       name: /fly/torque_sensor/tare
       type: std_msgs/msg/Empty
@@ -213,7 +213,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 100
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_79f79862be0fcb4d3474ab8f118a59a231499955012fd84b4d4a4ac2dcd5e0ae
-    message_count: 184
+    message_count: 150
   - topic_metadata:
       name: /fly/torque_setpoint
       type: geometry_msgs/msg/Vector3Stamped
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_7deaa8c6b508467e81572edc3c5f6b9e373775c191fb9b2409d18bfc6b04a08b
-    message_count: 171
+    message_count: 149
   - topic_metadata:
       name: /fly/experiment/event
       type: fly_msgs/msg/ExperimentEvent
@@ -314,7 +314,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 269
+    message_count: 191
   - topic_metadata:
       name: /diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
@@ -336,7 +336,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 9
+    message_count: 19
   - topic_metadata:
       name: /rosout
       type: rcl_interfaces/msg/Log
@@ -366,28 +366,29 @@ rosbag2_bagfile_information:
   files:
   - path: yaw_step_closed_loop_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797177687881883996
+      nanoseconds_since_epoch: 946684799999999999
     duration:
-      nanoseconds: 2704015515
-    message_count: 14762
+      nanoseconds: 1910000001
+    message_count: 10509
   custom_data:
-    before_match /clock: '11'
+    before_match /clock: '0'
     before_match /diagnostics: '5'
     before_match /fly/actuator_setpoint: '0'
     before_match /fly/body_torque: '0'
     before_match /fly/controller/status: '0'
-    before_match /fly/drive/command: '11'
-    before_match /fly/drive/samples: '11'
-    before_match /fly/drive/state: '3'
+    before_match /fly/drive/command: '0'
+    before_match /fly/drive/samples: '0'
+    before_match /fly/drive/state: '0'
     before_match /fly/experiment/event: '0'
     before_match /fly/stroke: '0'
-    before_match /fly/torque_sensor/status: '1'
+    before_match /fly/torque_sensor/status: '0'
     before_match /fly/torque_sensor/tare: '0'
     before_match /fly/torque_setpoint: '0'
     before_match /fly/wing_angle: '0'
     before_match /fly/wing_forces: '0'
     before_match /rosout: '0'
-    command_line: /work/main/target/debug/fly_recorder -o /tmp/flystand-bless-9901/yaw_step_closed_loop-5/bag -a --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
+    clock_mode: lockstep
+    command_line: /work/wt-replay/target/debug/fly_recorder -o /tmp/flystand-bless-8148/yaw_step_closed_loop-1/bag -a --custom-data clock_mode=lockstep --custom-data loop_delay_s=0.02 --ros-args -r __ns:=/fly --params-file config/stand.yaml --log-level warn
     dropped /clock: '0'
     dropped /diagnostics: '0'
     dropped /fly/actuator_setpoint: '0'
@@ -405,21 +406,22 @@ rosbag2_bagfile_information:
     dropped /fly/wing_forces: '0'
     dropped /rosout: '0'
     flystand_version: flystand 0.1.0
-    received /clock: '269'
-    received /diagnostics: '9'
+    loop_delay_s: '0.02'
+    received /clock: '191'
+    received /diagnostics: '19'
     received /fly/actuator_setpoint: '1'
-    received /fly/body_torque: '2709'
-    received /fly/controller/status: '171'
-    received /fly/drive/command: '215'
-    received /fly/drive/samples: '269'
-    received /fly/drive/state: '54'
+    received /fly/body_torque: '1910'
+    received /fly/controller/status: '149'
+    received /fly/drive/command: '186'
+    received /fly/drive/samples: '191'
+    received /fly/drive/state: '39'
     received /fly/experiment/event: '8'
-    received /fly/stroke: '184'
-    received /fly/torque_sensor/status: '28'
+    received /fly/stroke: '150'
+    received /fly/torque_sensor/status: '20'
     received /fly/torque_sensor/tare: '1'
     received /fly/torque_setpoint: '3'
-    received /fly/wing_angle: '5420'
-    received /fly/wing_forces: '5420'
+    received /fly/wing_angle: '3820'
+    received /fly/wing_forces: '3820'
     received /rosout: '1'
     recorder_node: /fly/fly_recorder
   ros_distro: jazzy

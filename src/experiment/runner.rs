@@ -613,6 +613,10 @@ struct Runner<'a> {
     bar: ProgressBar,
     live: Vec<PointResult>,
     stroke_timeout: Duration,
+    /// Lockstep: `lockstep_start_s` of each controller restarted since the last point start,
+    /// written into the next point-start mark (`controller_start_s=`), so a replay knows where
+    /// each controller process began without inferring it.
+    restarts_s: Vec<f64>,
 }
 
 impl Runner<'_> {
@@ -937,10 +941,17 @@ impl Runner<'_> {
         };
         for (k, p) in points.iter().enumerate() {
             let idx = k as u32;
-            let start_detail = match closed {
+            let mut start_detail = match closed {
                 Some((ff, mode)) => format!("feedforward={} mode={}", ff.name(), mode.parameter()),
                 None => String::new(),
             };
+            if !self.restarts_s.is_empty() {
+                let starts: Vec<String> = self.restarts_s.drain(..).map(|h| format!("{h}")).collect();
+                if !start_detail.is_empty() {
+                    start_detail.push(' ');
+                }
+                start_detail.push_str(&format!("controller_start_s={}", starts.join(",")));
+            }
             self.io.event(
                 ExperimentEvent::KIND_POINT_START,
                 &s.name,
@@ -1087,9 +1098,11 @@ impl Runner<'_> {
                 )
                 .await?;
                 self.stand.stop_controller();
-                Some(fly_msgs::stand_time::seconds(
+                let h = fly_msgs::stand_time::seconds(
                     &fly_msgs::builtin_interfaces::Time::from_nanos(hold),
-                ))
+                );
+                self.restarts_s.push(h);
+                Some(h)
             }
         };
         let before = self
@@ -1356,6 +1369,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         bar,
         live: Vec::new(),
         stroke_timeout: Duration::from_secs_f64(opts.startup_timeout_s),
+        restarts_s: Vec::new(),
     };
     let result = body(&mut r, plan_text).await;
     let ending = match result {

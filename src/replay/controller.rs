@@ -119,6 +119,34 @@ pub fn replay(
         .map(|(_, s)| s)
         .collect();
     let procs = instances(&statuses)?;
+    // Where each restarted controller process began (`lockstep_start_s`), as the runner marks
+    // it in the next point start (`controller_start_s=`): stand ns on the wire.
+    let event_topic = setup.topic(&topics::EXPERIMENT_EVENT);
+    let starts: Vec<i64> = rec
+        .inputs_of::<fly_msgs::fly::ExperimentEvent>(&event_topic)?
+        .into_iter()
+        .filter(|(_, e)| e.kind == fly_msgs::fly::ExperimentEvent::KIND_POINT_START)
+        .flat_map(|(_, e)| {
+            e.detail
+                .split_whitespace()
+                .filter_map(|w| w.strip_prefix("controller_start_s="))
+                .flat_map(|v| v.split(',').map(str::to_string).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .filter_map(|v| v.parse::<f64>().ok())
+        .map(|s| fly_msgs::stand_time::stamp(s).to_nanos())
+        .collect();
+    if procs.len() > 1 && starts.len() != procs.len() - 1 {
+        return Err(ReplayError::Unsupported {
+            node: name.into(),
+            reason: format!(
+                "the statuses show {} controller processes but the experiment marks {} restarts \
+                 (controller_start_s in point starts)",
+                procs.len(),
+                starts.len()
+            ),
+        });
+    }
     let inputs: Vec<String> = INPUTS.iter().map(|t| setup.topic(t)).collect();
     let all = rec.inputs(&inputs);
     let mut model_map: Option<TorqueMap> = None;
@@ -147,22 +175,17 @@ pub fn replay(
         };
         let ctl = Controller::new(s.controller.clone(), map).map_err(|e| params_error(name, e))?;
         let mut stage = node::Stage::new(ctl);
-        // From just after the last stroke the previous process answered, up to the last one
-        // this process answered (the last process: to the end).
+        // Process k runs from its start (the first: its own `lockstep_start_s`; a restarted
+        // one: the hold the runner restarted it at) to the next one's start.
         let after_ns = match k {
             0 => i64::MIN,
-            _ => statuses[p.statuses.start - 1].header.stamp.to_nanos(),
+            _ => starts[k - 1],
         };
-        // The first process: its own `lockstep_start_s`; a later one answers no stroke its
-        // predecessor answered.
         let start_ns = match k {
             0 => fly_msgs::stand_time::stamp(s.start_s).to_nanos(),
             _ => after_ns,
         };
-        let until_ns = match procs.get(k + 1) {
-            Some(_) => statuses[p.statuses.end - 1].header.stamp.to_nanos(),
-            None => i64::MAX,
-        };
+        let until_ns = starts.get(k).copied().unwrap_or(i64::MAX);
         // The stand-time keep-alive: ticks while no stroke is answered, as the shell sends them
         // (before each input, the ticks stamped before it; at the end, those up to the present).
         let mut keep_alive = node::KeepAlive::new(start_ns, s.command_rate_hz);
@@ -194,7 +217,7 @@ pub fn replay(
             }
         }
         // The present the process reached: the last process, the recording's end; an earlier
-        // one, the last stroke it answered.
+        // one, the hold its successor started at.
         let present = match procs.get(k + 1) {
             Some(_) => until_ns,
             None => rec.stamped_end_ns as i64,
