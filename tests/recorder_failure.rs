@@ -17,6 +17,8 @@ use harness::stand_set::{self, NS};
 use harness::{bin_path, Stand};
 
 #[test]
+// In real-time mode (a stand with hardware): the drive keeps its pace whatever the recorder
+// does. (In lockstep the recorder is a lockstep node, so a dead one holds the stand.)
 fn a_recorder_killed_by_a_full_disk_leaves_the_stand_safe_and_running() {
     let mut stand = Stand::new("recorder_full_disk");
     let states = stand_set::probe::<DriveState>(&stand, &topics::DRIVE_STATE);
@@ -26,7 +28,8 @@ fn a_recorder_killed_by_a_full_disk_leaves_the_stand_safe_and_running() {
     let exe_dir = bin_path("fly_drive").parent().unwrap().to_path_buf();
     let script = format!(
         "mount -t tmpfs -o size=8m flystand-full-disk {disk} && exec {flystand} launch \
-         --exe-dir {exe} --params-file {params} --namespace {NS} --record {disk}/bag",
+         --exe-dir {exe} --params-file {params} --namespace {NS} --record {disk}/bag \
+         -- -p fly_drive:clock_mode:=real_time",
         disk = disk.display(),
         flystand = bin_path("flystand").display(),
         exe = exe_dir.display(),

@@ -117,7 +117,14 @@ fn drive_commands_across_table_i_are_clamped_to_the_reach_and_never_fail_the_pla
     let cmd = TestPublisher::<DriveCommand>::on(&stand, &topics::DRIVE_COMMAND);
     // The set without the controller: the commands here are the operator's.
     for n in stand_set::NODES.iter().filter(|n| **n != "fly_controller") {
-        stand_set::spawn_node(&mut stand, n, n, &[]);
+        let wait: &[&str] = match *n {
+            "fly_drive" => &[
+                "-p",
+                "lockstep_wait_for:=fly_plant,fly_torque_sensor,fly_estimator",
+            ],
+            _ => &[],
+        };
+        stand_set::spawn_node(&mut stand, n, n, wait);
     }
     cmd.wait_matched(1, Duration::from_secs(20)).unwrap();
     let power = file_param_f64("fly_drive", "power_limit_m", 415e-6);

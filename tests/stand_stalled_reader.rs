@@ -243,7 +243,15 @@ fn a_frozen_recorder_blocks_no_publisher_and_counts_what_it_lost() {
     let bag = stand.dir.path().join("bag");
     stand_set::spawn_recorder(&mut stand, &bag, &["wing_angle", "body_torque"]);
     let probes = StandProbes::new(&stand);
-    stand_set::spawn_set(&mut stand, &|_| Vec::new());
+    // Real-time mode: what a frozen reader does to DDS writers. (In lockstep the recorder is a
+    // lockstep node and a frozen one holds the stand by design: docs/stand-time.md.)
+    stand_set::spawn_set(&mut stand, &|n| {
+        if n == "fly_drive" {
+            vec!["-p".into(), "clock_mode:=real_time".into()]
+        } else {
+            Vec::new()
+        }
+    });
     probes.wait_flying();
     let (mut failures, _) = freeze(&mut stand, &probes, "fly_recorder");
     let mut published = BTreeMap::new();

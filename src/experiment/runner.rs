@@ -946,7 +946,8 @@ impl Runner<'_> {
                 None => String::new(),
             };
             if !self.restarts_s.is_empty() {
-                let starts: Vec<String> = self.restarts_s.drain(..).map(|h| format!("{h}")).collect();
+                let starts: Vec<String> =
+                    self.restarts_s.drain(..).map(|h| format!("{h}")).collect();
                 if !start_detail.is_empty() {
                     start_detail.push(' ');
                 }

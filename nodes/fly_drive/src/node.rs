@@ -40,6 +40,11 @@ use crate::core::{
     TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M,
 };
 
+/// How long a command from a sender with no announced progress waits for that announcement
+/// before the drive takes the sender for an operator (wall time; an operator's command is
+/// applied at the next block either way).
+const UNKNOWN_SENDER_GRACE: Duration = Duration::from_millis(500);
+
 /// The node's name (and executable).
 pub const NODE_NAME: &str = "fly_drive";
 
@@ -768,7 +773,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
 
     // Lockstep state: commands not placed yet (their sender is classified when the next block
     // is generated), each sender's last effect sample, inputs from outside the lockstep.
-    let mut unplaced: Vec<(Source, DriveCommandMsg)> = Vec::new();
+    let mut unplaced: Vec<(Source, DriveCommandMsg, Instant)> = Vec::new();
     let mut last_effect: HashMap<Source, u64> = HashMap::new();
     let mut injected: u64 = 0;
     let (mut samples_stamp, mut state_stamp) = (Time::default(), Time::default());
@@ -904,6 +909,13 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 stage.drive.hold_safe(HOLD_REASON);
                 log::warn!("SIGUSR1 received: the drive goes SAFE and takes no command until it is restarted");
                 publish_diag(&diagnostics, &stage.drive, &counts, &clock_diag);
+                // Say so at once, even while the lockstep holds the next block (its sender, a
+                // failed recorder, may be what holds it).
+                let t1 = stage.drive.next_index();
+                let snap = stage.drive.snapshot(t1 as f64 / fs);
+                if let Err(e) = state_pub.publish(state_msg(&snap, stand_time::of_sample(t1, fs))) {
+                    publish_log.log(log::Level::Warn, e);
+                }
             }
             r = link.recv() => {
                 r.context("stand/progress subscription closed")?;
@@ -913,7 +925,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 if in_lockstep {
                     let source = lockstep::source_of(&info);
                     link.tracker.data(source, &command_topic, msg.header.stamp.to_nanos());
-                    unplaced.push((source, msg));
+                    unplaced.push((source, msg, Instant::now()));
                 } else {
                     let outcome = stage.command(&msg);
                     log_outcome(&outcome, &stage.drive, &mut reach_log, &mut reject_log);
@@ -933,10 +945,20 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 if ready.is_none() {
                     continue;
                 }
+                // A command from a sender not announced yet may be a lockstep node's whose
+                // progress is still on its way (DDS orders per writer, not across topics: a
+                // restarted controller's first command can overtake its announcement): wait
+                // for it a moment before taking the sender for an operator.
+                if unplaced.iter().any(|(source, _, at)| {
+                    !link.tracker.is_lockstep(source) && at.elapsed() < UNKNOWN_SENDER_GRACE
+                }) {
+                    tokio::time::sleep(Duration::from_millis(1)).await;
+                    continue;
+                }
                 // Place the commands: a lockstep node's at its stamp plus the loop delay, an
                 // operator's at this block's first sample.
                 let next = stage.drive.next_index();
-                for (source, msg) in unplaced.drain(..) {
+                for (source, msg, _) in unplaced.drain(..) {
                     let at = if link.tracker.is_lockstep(&source) {
                         let before = last_effect.get(&source).copied().unwrap_or(0);
                         let at = effect_index(&msg.header.stamp, &settings.loop_delay, fs, before);
