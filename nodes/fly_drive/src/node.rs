@@ -774,6 +774,8 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     // Lockstep state: commands not placed yet (their sender is classified when the next block
     // is generated), each sender's last effect sample, inputs from outside the lockstep.
     let mut unplaced: Vec<(Source, DriveCommandMsg, Instant)> = Vec::new();
+    // Senders that never announced a progress within the grace: operators from then on.
+    let mut operators: std::collections::HashSet<Source> = std::collections::HashSet::new();
     let mut last_effect: HashMap<Source, u64> = HashMap::new();
     let mut injected: u64 = 0;
     let (mut samples_stamp, mut state_stamp) = (Time::default(), Time::default());
@@ -949,8 +951,13 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 // progress is still on its way (DDS orders per writer, not across topics: a
                 // restarted controller's first command can overtake its announcement): wait
                 // for it a moment before taking the sender for an operator.
-                if unplaced.iter().any(|(source, _, at)| {
-                    !link.tracker.is_lockstep(source) && at.elapsed() < UNKNOWN_SENDER_GRACE
+                for (source, _, at) in &unplaced {
+                    if !link.tracker.is_lockstep(source) && at.elapsed() >= UNKNOWN_SENDER_GRACE {
+                        operators.insert(*source);
+                    }
+                }
+                if unplaced.iter().any(|(source, _, _)| {
+                    !link.tracker.is_lockstep(source) && !operators.contains(source)
                 }) {
                     tokio::time::sleep(Duration::from_millis(1)).await;
                     continue;
