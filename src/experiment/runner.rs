@@ -61,12 +61,17 @@ pub enum ClockMode {
 }
 
 impl ClockMode {
-    /// The parameter value (and the name in the bag's metadata and the report).
-    pub fn name(self) -> &'static str {
+    /// fly_drive's mode (this enum only adds the command-line parsing).
+    pub fn drive(self) -> fly_drive::node::ClockMode {
         match self {
-            ClockMode::Lockstep => "lockstep",
-            ClockMode::RealTime => "real_time",
+            ClockMode::Lockstep => fly_drive::node::ClockMode::Lockstep,
+            ClockMode::RealTime => fly_drive::node::ClockMode::RealTime,
         }
+    }
+
+    /// The parameter value (and the name in the bag's metadata and the report): fly_drive's.
+    pub fn name(self) -> &'static str {
+        self.drive().name()
     }
 }
 
