@@ -352,14 +352,29 @@ struct Io {
     /// never received them; see [`Io::resend_setpoints`]).
     last_actuator: Option<DriveCommand>,
     last_torque: Option<Vector3Stamped>,
+    /// The plan's power drive frequency [Hz], at which the runner starts fly_drive: the lead's
+    /// frequency until the drive reports its own.
+    start_hz: f64,
 }
 
 impl Io {
     /// The header of a message on `topic` decided now: stamped `anchor + lead` in lockstep
     /// (noted as the topic's last stamp), the node's clock in real_time mode.
     fn header(&mut self, topic: &str) -> Header {
+        // The lead covers two strokes at the drive's present frequency (before the first
+        // drive state: the one the drive starts at). Every decision gets it: it was set only by actuator
+        // setpoints, from the lower of the present and the new frequency, so a closed-loop
+        // section after the 1 Hz quasi-static run kept a 2 s lead and its steps took effect
+        // 2 s after their marks (the default plan's model-feedforward steps "did not settle").
+        let f = self
+            .drive_log
+            .back()
+            .map_or(self.start_hz, |d| d.power_frequency_hz);
         let ns = match &mut self.lock {
-            Some(l) => l.stamp_output(topic),
+            Some(l) => {
+                l.set_frequency(f);
+                l.stamp_output(topic)
+            }
             None => self.node.clock().now_ns(),
         };
         Header {
@@ -449,15 +464,6 @@ impl Io {
         let topic = self.actuator.topic().to_string();
         let header = self.header(&topic);
         self.await_controller(&header);
-        if let Some(l) = &mut self.lock {
-            l.set_frequency(
-                p.frequency_hz.min(
-                    self.drive_log
-                        .back()
-                        .map_or(p.frequency_hz, |d| d.power_frequency_hz),
-                ),
-            );
-        }
         let c = DriveCommand {
             header,
             fields: DriveCommand::SET_ALL,
@@ -1360,6 +1366,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         lock,
         last_actuator: None,
         last_torque: None,
+        start_hz: plan.drive.frequency_hz.0,
     };
     let bar = ProgressBar::new(plan.point_count() as u64);
     bar.set_style(

@@ -278,6 +278,8 @@ pub async fn record(
     let participant = node.context().domain_participant();
     let clock_topic = table::CLOCK.resolve(&ns);
     let mut tasks = Vec::new();
+    // Tells the pumps to write what they hold and end.
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     for (spec, sink) in specs.iter().zip(sinks) {
         let q = policies(&reader_qos(&table_qos(spec)));
         let dds_type = fly_msgs::lookup(&spec.type_name)
@@ -297,7 +299,7 @@ pub async fn record(
             present: present.clone(),
             notes: notes_tx.clone(),
         };
-        tasks.push(tokio::spawn(pump(reader, sink, stamps)));
+        tasks.push(tokio::spawn(pump(reader, sink, stamps, stop_rx.clone())));
     }
     drop(notes_tx);
     let recorded: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
@@ -348,11 +350,15 @@ pub async fn record(
             );
         }
     }
-    for t in &tasks {
-        t.abort();
-    }
+    let _ = stop_tx.send(true);
     for t in tasks {
-        let _ = t.await;
+        let abort = t.abort_handle();
+        if tokio::time::timeout(Duration::from_secs(2), t)
+            .await
+            .is_err()
+        {
+            abort.abort();
+        }
     }
     let dropped: u64 = recorder.counts().iter().map(|c| c.dropped).sum();
     let (summary, topics) = recorder
@@ -381,6 +387,52 @@ pub async fn record(
     })
 }
 
+/// One topic's messages that share a log time, held until the log time moves on so that they
+/// are written in their writers' order (writer, then RTPS sequence number), not in arrival
+/// order: a writer's first samples repaired after a late join arrive after newer ones
+/// ([`GapCounter`]), and two with one stamp (the plan and first point marks of
+/// `experiment/event`) were recorded swapped, so two lockstep runs gave different bags.
+#[derive(Debug, Default)]
+pub struct Ties {
+    held: Vec<Held>,
+}
+
+/// A message waiting in [`Ties`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Held {
+    pub log_ns: u64,
+    pub publish_ns: u64,
+    pub writer: [u8; 16],
+    pub sequence: i64,
+    pub data: Vec<u8>,
+}
+
+impl Ties {
+    /// Takes `m`; returns the messages now ready to be written, in order.
+    pub fn push(&mut self, m: Held) -> Vec<Held> {
+        let out = match self.held.first() {
+            Some(h) if h.log_ns != m.log_ns => self.flush(),
+            _ => Vec::new(),
+        };
+        self.held.push(m);
+        out
+    }
+
+    /// Every message held, in writer and sequence order.
+    pub fn flush(&mut self) -> Vec<Held> {
+        let mut out = std::mem::take(&mut self.held);
+        out.sort_by_key(|h| (h.writer, h.sequence));
+        out
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.held.is_empty()
+    }
+}
+
+/// How long a pump holds a group of tied messages for a late one of the same log time [wall].
+const TIE_WAIT: Duration = Duration::from_millis(50);
+
 /// How a pump stamps its topic's messages.
 struct Stamps {
     field: StampField,
@@ -390,17 +442,47 @@ struct Stamps {
     notes: tokio::sync::mpsc::UnboundedSender<DataNote>,
 }
 
+fn write_all(sink: &TopicSink, ms: Vec<Held>) -> Result<(), crate::session::Stopped> {
+    for m in ms {
+        sink.record(m.log_ns, m.publish_ns, m.data)?;
+    }
+    Ok(())
+}
+
 async fn pump(
     reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
     sink: TopicSink,
     stamps: Stamps,
+    mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
     let mut gaps = GapCounter::default();
     let mut read_log = LogLimiter::new(Duration::from_secs(1));
     let mut stream = std::pin::pin!(reader.as_async_stream());
     let topic: Arc<str> = Arc::from(sink.name());
     let mut last_of: HashMap<rustdds::GUID, Vec<u8>> = HashMap::new();
-    while let Some(item) = stream.next().await {
+    let mut ties = Ties::default();
+    loop {
+        let item = if ties.is_empty() {
+            tokio::select! {
+                i = stream.next() => i,
+                _ = stop.changed() => None,
+            }
+        } else {
+            tokio::select! {
+                i = stream.next() => i,
+                _ = stop.changed() => None,
+                _ = tokio::time::sleep(TIE_WAIT) => {
+                    if write_all(&sink, ties.flush()).is_err() {
+                        return;
+                    }
+                    continue;
+                }
+            }
+        };
+        let Some(item) = item else {
+            let _ = write_all(&sink, ties.flush());
+            return;
+        };
         match item {
             Ok(dcc) => {
                 let receive_ns = rtps_ticks_to_ns(dcc.receive_instant.to_ticks());
@@ -433,7 +515,14 @@ async fn pump(
                     }
                     last_of.insert(dcc.writer_guid, dcc.sample.bytes.clone());
                 }
-                if sink.record(log_ns, publish_ns, dcc.sample.bytes).is_err() {
+                let held = Held {
+                    log_ns,
+                    publish_ns,
+                    writer: dcc.writer_guid.to_bytes(),
+                    sequence: i64::from(dcc.sequence_number),
+                    data: dcc.sample.bytes,
+                };
+                if write_all(&sink, ties.push(held)).is_err() {
                     return;
                 }
             }
@@ -953,6 +1042,30 @@ mod keyboard {
 
 #[cfg(test)]
 mod tests {
+    fn held(log_ns: u64, writer: u8, sequence: i64) -> super::Held {
+        super::Held {
+            log_ns,
+            publish_ns: 0,
+            writer: [writer; 16],
+            sequence,
+            data: vec![writer, sequence as u8],
+        }
+    }
+
+    #[test]
+    fn tied_messages_are_written_in_writer_order_once_the_log_time_moves_on() {
+        let mut t = super::Ties::default();
+        // Sample 2 of writer 1 arrives before sample 1 (repaired), both at 45 ms.
+        assert!(t.push(held(45, 1, 2)).is_empty());
+        assert!(t.push(held(45, 1, 1)).is_empty());
+        assert!(t.push(held(45, 0, 7)).is_empty());
+        let out = t.push(held(50, 1, 3));
+        let order: Vec<_> = out.iter().map(|h| (h.writer[0], h.sequence)).collect();
+        assert_eq!(order, [(0, 7), (1, 1), (1, 2)]);
+        assert_eq!(t.flush(), vec![held(50, 1, 3)]);
+        assert!(t.is_empty());
+    }
+
     use super::*;
 
     #[test]
