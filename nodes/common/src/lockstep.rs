@@ -491,6 +491,65 @@ pub fn parse_names(s: &str) -> Vec<String> {
         .collect()
 }
 
+/// Paces a progress that holds nobody on the loop's critical path (the recorder's, the
+/// experiment's promise): it goes out when it moved `step_ns` past the last one sent, else
+/// `trail` of wall time after it moved less. Only the stand's speed depends on it, never its
+/// record. The caller sleeps until [`Pace::deadline`] and then calls [`Pace::fire`].
+#[derive(Debug, Clone)]
+pub struct Pace {
+    step_ns: i64,
+    trail: std::time::Duration,
+    sent_ns: i64,
+    deadline: Option<std::time::Instant>,
+    fired: bool,
+}
+
+impl Pace {
+    pub fn new(step_ns: i64, trail: std::time::Duration) -> Pace {
+        Pace {
+            step_ns,
+            trail,
+            sent_ns: i64::MIN,
+            deadline: None,
+            fired: false,
+        }
+    }
+
+    /// Whether a progress stamped `stamp_ns` goes out now (`changed`: it differs from the last
+    /// one sent); if not and it changed, a trailing send is scheduled.
+    pub fn due(&mut self, stamp_ns: i64, changed: bool, now: std::time::Instant) -> bool {
+        let small = stamp_ns < self.sent_ns.saturating_add(self.step_ns);
+        if small && !std::mem::take(&mut self.fired) {
+            if changed && self.deadline.is_none() {
+                self.deadline = Some(now + self.trail);
+            }
+            return false;
+        }
+        self.deadline = None;
+        self.sent_ns = stamp_ns;
+        true
+    }
+
+    /// When the trailing send is due (None: nothing waits).
+    pub fn deadline(&self) -> Option<std::time::Instant> {
+        self.deadline
+    }
+
+    /// The trailing send's time has come: the next [`Pace::due`] says yes.
+    pub fn fire(&mut self) {
+        self.deadline = None;
+        self.fired = true;
+    }
+}
+
+/// Sleeps until `deadline`; never returns for None (a `select!` branch).
+pub async fn sleep_until(deadline: Option<std::time::Instant>) {
+    match deadline {
+        Some(t) => tokio::time::sleep_until(t.into()).await,
+        None => std::future::pending().await,
+    }
+}
+
 /// A node's link to `stand/progress`: its [`Tracker`] and its own progress publisher.
 pub struct Link {
     /// What is known of the other nodes.
@@ -676,6 +735,29 @@ mod tests {
             ]
         );
         assert_eq!((i.present_ns(), i.injected(), i.held()), (20, 1, 0));
+    }
+
+    #[test]
+    fn a_paced_progress_goes_out_per_step_or_after_its_trail() {
+        let t0 = std::time::Instant::now();
+        let trail = std::time::Duration::from_millis(2);
+        let mut p = Pace::new(10, trail);
+        assert!(p.due(100, true, t0), "the first goes out");
+        assert!(!p.due(105, true, t0), "less than a step: held");
+        assert_eq!(p.deadline(), Some(t0 + trail));
+        assert!(
+            !p.due(107, true, t0 + trail / 2),
+            "still held, same deadline"
+        );
+        assert_eq!(p.deadline(), Some(t0 + trail));
+        p.fire();
+        assert!(p.due(107, true, t0 + trail), "the trailing send");
+        assert_eq!(p.deadline(), None);
+        assert!(p.due(117, true, t0 + trail), "a whole step: at once");
+        assert!(
+            !p.due(117, false, t0 + trail) && p.deadline().is_none(),
+            "unchanged: nothing waits"
+        );
     }
 
     #[test]

@@ -310,9 +310,13 @@ pub async fn record(
     log::info!("recording {} topic(s) to {}", specs.len(), dir.display());
     let mut tick = tokio::time::interval(Duration::from_millis(100));
     let mut ticks = 0u64;
+    // The recorder's progress holds nobody's input, only the drive's window: paced (every
+    // other node's progress moves it, ~10 times a block, and each goes to every node).
+    let mut pace = lockstep::Pace::new(PROGRESS_STEP_NS, PROGRESS_TRAIL);
     loop {
         tokio::select! {
             _ = shutdown.wait() => break,
+            _ = lockstep::sleep_until(pace.deadline()) => pace.fire(),
             _ = tick.tick() => {
                 if recorder.has_failed() {
                     break;
@@ -343,6 +347,10 @@ pub async fn record(
         }
         let p = recorder_progress(&link.tracker, &recorded, last_progress);
         last_progress = p.stamp_ns;
+        let changed = link.last().is_none_or(|l| l.stamp_ns != p.stamp_ns);
+        if !pace.due(p.stamp_ns, changed, std::time::Instant::now()) {
+            continue;
+        }
         if let Err(e) = link.publish(p) {
             progress_log.log(
                 log::Level::Warn,
@@ -429,6 +437,13 @@ impl Ties {
         self.held.is_empty()
     }
 }
+
+/// The recorder's progress goes out when it moved this far (stand time, ns; a fifth of the
+/// drive's default 50 ms window)...
+const PROGRESS_STEP_NS: i64 = 10_000_000;
+/// ... or this long after it moved less (wall time): the drive waiting on the recorder waits no
+/// longer.
+const PROGRESS_TRAIL: Duration = Duration::from_millis(2);
 
 /// How long a pump holds a group of tied messages for a late one of the same log time [wall].
 const TIE_WAIT: Duration = Duration::from_millis(50);
