@@ -3,9 +3,6 @@
 //! `targets.json`, `targets.md`, one CSV per figure/table and PNG plots. The computation lives in
 //! `fly_model::reproduce`; this module writes files and shows progress.
 
-#[path = "plots.rs"]
-mod plots;
-
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -18,8 +15,8 @@ use fly_model::reproduce::{
     self as rep, linspace, Predictions, Target, CONTROL_EXTREME_M, DRIVE_AMPLITUDE_M,
 };
 use fly_model::{FlyParams, SteadyOptions};
+use flystand::plots::{self, Look, Series};
 use indicatif::{ProgressBar, ProgressStyle};
-use plots::Series;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -215,10 +212,10 @@ fn write_figures(
         for (x, y) in &pts {
             let _ = writeln!(csv, "{x},{},{}", d2 / UM, opt(*y));
         }
-        fig5a.push(Series {
-            label: format!("delta2 = {:.0} um", d2 / UM),
-            points: pts,
-        });
+        fig5a.push(Series::gapped_line(
+            format!("delta2 = {:.0} um", d2 / UM),
+            pts,
+        ));
     }
     write(&out.join("fig5a_stroke_vs_delta1.csv"), &csv)?;
     // Figs. 5b, 8, 10 from the control sweep.
@@ -309,6 +306,7 @@ fn write_figures(
     let pb = bar(7, "plots");
     plots::heat_map(
         &out.join("fig4_control_power.png"),
+        &Look::FIGURE,
         "Fig. 4: |control power C| (grey: singular)",
         "(L2 - L4) / L3",
         "L1 / L3",
@@ -317,8 +315,9 @@ fn write_figures(
         &map,
     )?;
     pb.inc(1);
-    plots::line_chart(
+    plots::chart(
         &out.join("fig5a_stroke_vs_delta1.png"),
+        &Look::FIGURE,
         "Fig. 5a: kinematic stroke angle",
         "delta1 [um]",
         "stroke angle [deg]",
@@ -329,25 +328,14 @@ fn write_figures(
         pred.control_80hz.iter().map(|c| (c.delta2_m / UM, f(c))).collect()
     };
     let kin_series = vec![
-        Series {
-            label: "max".into(),
-            points: sweep(&|c| c.kinematic.map(|s| deg(s.max_rad))),
-        },
-        Series {
-            label: "min".into(),
-            points: sweep(&|c| c.kinematic.map(|s| deg(s.min_rad))),
-        },
-        Series {
-            label: "mean".into(),
-            points: sweep(&|c| c.kinematic.map(|s| deg(s.mean_rad))),
-        },
-        Series {
-            label: "total".into(),
-            points: sweep(&|c| c.kinematic.map(|s| deg(s.total_rad))),
-        },
+        Series::gapped_line("max", sweep(&|c| c.kinematic.map(|s| deg(s.max_rad)))),
+        Series::gapped_line("min", sweep(&|c| c.kinematic.map(|s| deg(s.min_rad)))),
+        Series::gapped_line("mean", sweep(&|c| c.kinematic.map(|s| deg(s.mean_rad)))),
+        Series::gapped_line("total", sweep(&|c| c.kinematic.map(|s| deg(s.total_rad)))),
     ];
-    plots::line_chart(
+    plots::chart(
         &out.join("fig5b_kinematic_stats.png"),
+        &Look::FIGURE,
         "Fig. 5b: kinematic stroke, delta1 = +-300 um",
         "delta2 [um]",
         "[deg]",
@@ -355,51 +343,42 @@ fn write_figures(
     )?;
     pb.inc(1);
     let t_ms: Vec<f64> = th.time_s.iter().map(|t| t * 1e3).collect();
-    plots::line_chart(
+    plots::chart(
         &out.join("fig7_time_history_80hz.png"),
+        &Look::FIGURE,
         "Fig. 7: wing trajectory at 80 Hz, delta2 = 0",
         "time [ms]",
         "stroke angle [deg]",
         &[
-            Series {
-                label: "dynamics".into(),
-                points: t_ms
-                    .iter()
+            Series::gapped_line(
+                "dynamics",
+                t_ms.iter()
                     .zip(&th.theta_rad)
                     .map(|(t, a)| (*t, Some(deg(*a))))
                     .collect(),
-            },
-            Series {
-                label: "kinematics".into(),
-                points: t_ms
-                    .iter()
+            ),
+            Series::gapped_line(
+                "kinematics",
+                t_ms.iter()
                     .zip(&th.kinematic_rad)
                     .map(|(t, a)| (*t, Some(deg(*a))))
                     .collect(),
-            },
+            ),
         ],
     )?;
     pb.inc(1);
     let dyn_series = vec![
-        Series {
-            label: "max".into(),
-            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.max_rad))),
-        },
-        Series {
-            label: "min".into(),
-            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.min_rad))),
-        },
-        Series {
-            label: "mean".into(),
-            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.mean_rad))),
-        },
-        Series {
-            label: "total".into(),
-            points: sweep(&|c| c.dynamic.map(|s| deg(s.left.total_rad))),
-        },
+        Series::gapped_line("max", sweep(&|c| c.dynamic.map(|s| deg(s.left.max_rad)))),
+        Series::gapped_line("min", sweep(&|c| c.dynamic.map(|s| deg(s.left.min_rad)))),
+        Series::gapped_line("mean", sweep(&|c| c.dynamic.map(|s| deg(s.left.mean_rad)))),
+        Series::gapped_line(
+            "total",
+            sweep(&|c| c.dynamic.map(|s| deg(s.left.total_rad))),
+        ),
     ];
-    plots::line_chart(
+    plots::chart(
         &out.join("fig8_dynamic_stats_80hz.png"),
+        &Look::FIGURE,
         "Fig. 8: dynamic stroke at 80 Hz",
         "delta2 [um]",
         "[deg]",
@@ -409,38 +388,41 @@ fn write_figures(
     let fig9: Vec<Series> = pred
         .fig9
         .iter()
-        .map(|s| Series {
-            label: format!("delta2 = {:.0} um", s.delta2_m / UM),
-            points: s
-                .frequency_hz
-                .iter()
-                .zip(&s.total_rad)
-                .map(|(f, v)| (*f, v.map(deg)))
-                .collect(),
+        .map(|s| {
+            Series::gapped_line(
+                format!("delta2 = {:.0} um", s.delta2_m / UM),
+                s.frequency_hz
+                    .iter()
+                    .zip(&s.total_rad)
+                    .map(|(f, v)| (*f, v.map(deg)))
+                    .collect(),
+            )
         })
         .collect();
-    plots::line_chart(
+    plots::chart(
         &out.join("fig9_frequency_response.png"),
+        &Look::FIGURE,
         "Fig. 9: total stroke vs drive frequency",
         "frequency [Hz]",
         "total stroke [deg]",
         &fig9,
     )?;
     pb.inc(1);
-    plots::line_chart(
+    plots::chart(
         &out.join("fig10_lift_yaw_80hz.png"),
+        &Look::FIGURE,
         "Fig. 10: one wing's lift [mN] and yaw torque [mN mm], delta3 = 0",
         "delta2 [um]",
         "mN | mN mm",
         &[
-            Series {
-                label: "left lift [mN]".into(),
-                points: sweep(&|c| c.dynamic.map(|s| s.left_lift_n * 1e3)),
-            },
-            Series {
-                label: "yaw torque [mN mm]".into(),
-                points: sweep(&|c| c.dynamic.map(|s| s.torque_yaw_nm * 1e6)),
-            },
+            Series::gapped_line(
+                "left lift [mN]",
+                sweep(&|c| c.dynamic.map(|s| s.left_lift_n * 1e3)),
+            ),
+            Series::gapped_line(
+                "yaw torque [mN mm]",
+                sweep(&|c| c.dynamic.map(|s| s.torque_yaw_nm * 1e6)),
+            ),
         ],
     )?;
     pb.finish_and_clear();

@@ -4,6 +4,5 @@
 pub mod analysis;
 pub mod lockstep;
 pub mod plan;
-pub mod plots;
 pub mod report;
 pub mod runner;

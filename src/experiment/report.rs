@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 
 use super::analysis::{self, PointResult, Run, SectionRole};
-use super::plots::{chart, Series};
+use flystand::plots::{self, Look, Series};
 
 const DEG: f64 = 180.0 / std::f64::consts::PI;
 
@@ -226,8 +226,9 @@ fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
                 .collect()
         };
         let p = out.join("stroke_vs_delta2.png");
-        chart(
+        plots::chart(
             &p,
+            &Look::REPORT,
             &format!("Left wing stroke vs delta2 (Figs. 8/14), section {name}"),
             "delta2 [um]",
             "stroke angle [deg]",
@@ -258,8 +259,9 @@ fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
             .iter()
             .map(|p| (um(p), p.torque_yaw_nm.mean * 1e6, p.torque_yaw_nm.std * 1e6))
             .collect();
-        chart(
+        plots::chart(
             &p,
+            &Look::REPORT,
             &format!("Lift [mN] and yaw torque [mN mm] vs delta2 (Fig. 10), section {name}"),
             "delta2 [um]",
             "lift [mN] / yaw torque [mN mm]",
@@ -286,8 +288,9 @@ fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
         pts.sort_by(|a, b| a.inputs.offset_m.total_cmp(&b.inputs.offset_m));
         let x = |p: &PointResult| p.inputs.offset_m * 1e6;
         let p = out.join("pitch_vs_offset.png");
-        chart(
+        plots::chart(
             &p,
+            &Look::REPORT,
             &format!("Pitch torque vs power DC offset, section {name}"),
             "power offset [um]",
             "pitch torque [mN mm]",
@@ -349,8 +352,9 @@ fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
             ));
         }
         let p = out.join("frequency_response.png");
-        chart(
+        plots::chart(
             &p,
+            &Look::REPORT,
             &format!("Left total stroke vs drive frequency (Fig. 9), section {name}"),
             "frequency [Hz]",
             "total stroke [deg]",
@@ -366,8 +370,9 @@ fn plots(run: &Run, out: &Path) -> Result<Vec<PathBuf>> {
                 .map(|r| (r[0], r[k] * 1e6))
                 .collect::<Vec<_>>()
         };
-        chart(
+        plots::chart(
             &p,
+            &Look::REPORT,
             &format!(
                 "Torque steps, section {} (feedforward {}, {})",
                 l.section, l.feedforward, l.mode
