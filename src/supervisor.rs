@@ -2,15 +2,16 @@
 //! the node set as separate processes from one parameter file (like `ros2 launch`), prefixes
 //! their logs, restarts none, and stops all of them on request or as soon as one exits (saying
 //! which and why), except the recorder: when it fails, [`OnRecorderFailure`] says what happens.
+//! Each node is a [`fly_node::process::Process`], the child process the test kit starts too.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, ExitStatus};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+pub use fly_node::process::describe;
+use fly_node::process::{Output, Process};
 
 /// The stand's nodes, in start order (the drive last: it is the clock everything follows).
 pub const STAND_NODES: [&str; 5] = [
@@ -82,35 +83,10 @@ pub enum Outcome {
     Died { name: String, status: ExitStatus },
 }
 
-/// "exited with code 3" / "was killed by signal 9 (SIGKILL)".
-pub fn describe(status: ExitStatus) -> String {
-    match (status.code(), status.signal()) {
-        (Some(c), _) if c == fly_node::dds_health::EXIT_DDS_STOPPED => {
-            format!("exited with code {c}: its DDS stack stopped (the cause is in its log)")
-        }
-        (Some(c), _) => format!("exited with code {c}"),
-        (None, Some(s)) => format!("was killed by signal {s} ({})", signal_name(s)),
-        _ => format!("ended ({status})"),
-    }
-}
-
-fn signal_name(sig: i32) -> &'static str {
-    match sig {
-        libc::SIGINT => "SIGINT",
-        libc::SIGTERM => "SIGTERM",
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGABRT => "SIGABRT",
-        libc::SIGBUS => "SIGBUS",
-        libc::SIGHUP => "SIGHUP",
-        _ => "other",
-    }
-}
-
 /// One started node.
 struct Running {
     name: String,
-    child: Child,
+    process: Process,
     /// Exited and already handled (the recorder under a policy other than stop).
     ended: bool,
 }
@@ -118,7 +94,6 @@ struct Running {
 /// The started node processes.
 pub struct NodeSet {
     nodes: Vec<Running>,
-    log_threads: Vec<std::thread::JoinHandle<()>>,
     /// What launch did when the recorder failed, for the final report.
     recorder_failure: Option<String>,
 }
@@ -193,7 +168,6 @@ impl NodeSet {
         let width = names.iter().map(String::len).max().unwrap_or(0);
         let mut set = NodeSet {
             nodes: Vec::new(),
-            log_threads: Vec::new(),
             recorder_failure: None,
         };
         for name in &names {
@@ -220,46 +194,29 @@ impl NodeSet {
                 &args.ros_args,
             );
             let mut cmd = Command::new(&cl[0]);
-            cmd.args(&cl[1..])
-                .stdin(Stdio::null())
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped());
-            // SAFETY: prctl is async-signal-safe; runs in the child between fork and exec, so a
-            // launcher killed by SIGKILL takes its nodes with it.
-            unsafe {
-                cmd.pre_exec(|| {
-                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                    Ok(())
-                });
-            }
-            let mut child = match cmd.spawn() {
-                Ok(c) => c,
-                Err(e) => {
-                    set.stop_all();
-                    bail!("cannot start {name} ({}): {e}", exe.display());
-                }
-            };
-            let prefix = format!("[{name:<width$}] ");
-            let log_file = match &args.log_dir {
+            cmd.args(&cl[1..]);
+            let copy = match &args.log_dir {
                 Some(d) => Some(
                     std::fs::File::create(d.join(format!("{name}.log")))
                         .with_context(|| format!("create log for {name}"))?,
                 ),
                 None => None,
             };
-            let out = child.stdout.take().context("child stdout")?;
-            let err = child.stderr.take().context("child stderr")?;
-            set.log_threads.push(pipe_lines(
-                out,
-                prefix.clone(),
-                log_file.as_ref().and_then(|f| f.try_clone().ok()),
-                false,
-            ));
-            set.log_threads
-                .push(pipe_lines(err, prefix, log_file, true));
+            let output = Output::Prefixed {
+                prefix: format!("[{name:<width$}] "),
+                copy,
+            };
+            // SIGTERM when the launcher dies: a launcher killed by SIGKILL takes its nodes with it.
+            let process = match Process::spawn(name, cmd, output, libc::SIGTERM) {
+                Ok(p) => p,
+                Err(e) => {
+                    set.stop_all();
+                    bail!("{e}");
+                }
+            };
             set.nodes.push(Running {
                 name: name.clone(),
-                child,
+                process,
                 ended: false,
             });
         }
@@ -274,7 +231,7 @@ impl NodeSet {
     /// The first node found to have exited, if any (does not block); a handled one is skipped.
     pub fn poll(&mut self) -> Option<(String, ExitStatus)> {
         for n in self.nodes.iter_mut().filter(|n| !n.ended) {
-            if let Ok(Some(st)) = n.child.try_wait() {
+            if let Some(st) = n.process.try_status() {
                 return Some((n.name.clone(), st));
             }
         }
@@ -334,9 +291,9 @@ impl NodeSet {
         self.nodes
             .iter_mut()
             .filter(|n| n.name == name && !n.ended)
-            .find_map(|n| match n.child.try_wait() {
-                Ok(None) => Some(n.child.id() as i32),
-                _ => None,
+            .find_map(|n| match n.process.try_status() {
+                None => Some(n.process.pid() as i32),
+                Some(_) => None,
             })
     }
 
@@ -344,28 +301,18 @@ impl NodeSet {
     /// 5 s; waits for all and for their log pipes to drain.
     pub fn stop_all(&mut self) {
         for n in self.nodes.iter_mut().rev() {
-            if let Ok(None) = n.child.try_wait() {
-                // SAFETY: kill(2) on our own child's pid.
-                unsafe { libc::kill(n.child.id() as i32, libc::SIGINT) };
-            }
+            n.process.signal(libc::SIGINT);
         }
         let deadline = Instant::now() + Duration::from_secs(5);
         for n in self.nodes.iter_mut() {
-            loop {
-                match n.child.try_wait() {
-                    Ok(Some(_)) | Err(_) => break,
-                    Ok(None) if Instant::now() > deadline => {
-                        eprintln!("[launch] {} did not stop within 5 s; killing it", n.name);
-                        let _ = n.child.kill();
-                        let _ = n.child.wait();
-                        break;
-                    }
-                    Ok(None) => std::thread::sleep(Duration::from_millis(20)),
-                }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if n.process.wait_exit(left).is_err() {
+                eprintln!("[launch] {} did not stop within 5 s; killing it", n.name);
+                n.process.kill();
             }
         }
-        for t in self.log_threads.drain(..) {
-            let _ = t.join();
+        for n in self.nodes.iter_mut() {
+            n.process.drain_output();
         }
     }
 }
@@ -374,32 +321,6 @@ impl Drop for NodeSet {
     fn drop(&mut self) {
         self.stop_all();
     }
-}
-
-/// Copies a child's output line by line to our stdout or stderr with a prefix (and to a file).
-fn pipe_lines(
-    src: impl Read + Send + 'static,
-    prefix: String,
-    mut file: Option<std::fs::File>,
-    to_stderr: bool,
-) -> std::thread::JoinHandle<()> {
-    std::thread::spawn(move || {
-        let reader = BufReader::new(src);
-        for line in reader.split(b'\n') {
-            let Ok(line) = line else { break };
-            let text = String::from_utf8_lossy(&line);
-            let out = format!("{prefix}{text}\n");
-            if to_stderr {
-                let _ = std::io::stderr().write_all(out.as_bytes());
-            } else {
-                let _ = std::io::stdout().write_all(out.as_bytes());
-            }
-            if let Some(f) = file.as_mut() {
-                let _ = f.write_all(text.as_bytes());
-                let _ = f.write_all(b"\n");
-            }
-        }
-    })
 }
 
 #[cfg(test)]
@@ -462,20 +383,6 @@ mod tests {
         assert!(
             e.contains("fly_wing") && e.contains("fly_drive, fly_recorder"),
             "{e}"
-        );
-    }
-
-    #[test]
-    fn describes_signals_by_name() {
-        let st = ExitStatus::from_raw(libc::SIGKILL);
-        assert_eq!(describe(st), "was killed by signal 9 (SIGKILL)");
-        let st = ExitStatus::from_raw(3 << 8);
-        assert_eq!(describe(st), "exited with code 3");
-        let st = ExitStatus::from_raw(fly_node::dds_health::EXIT_DDS_STOPPED << 8);
-        assert!(
-            describe(st).contains("its DDS stack stopped"),
-            "{}",
-            describe(st)
         );
     }
 }

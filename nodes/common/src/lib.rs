@@ -10,6 +10,7 @@ pub mod logging;
 pub mod names;
 pub mod node;
 pub mod params;
+pub mod process;
 pub mod qos;
 pub mod raw;
 pub mod shutdown;

@@ -3,8 +3,7 @@
 //! with the torque setpoint, a status per stroke, NaN/inf and out-of-range setpoints rejected and counted, open-loop
 //! forwarding with clamping, and bad or unknown parameters stopping it at start-up.
 
-#[path = "../../fly_drive/tests/support/mod.rs"]
-mod support;
+use fly_testkit::shell as support;
 
 use std::time::Duration;
 

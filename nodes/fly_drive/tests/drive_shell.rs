@@ -4,7 +4,7 @@
 //! alone (`lockstep_wait_for` empty, no other lockstep node: nothing holds it), so the test's
 //! commands come from outside the lockstep and apply at the next block.
 
-mod support;
+use fly_testkit::shell as support;
 
 use std::time::Duration;
 

@@ -3,8 +3,7 @@
 //! cycle with the frequency, stroke amplitudes and cycle-averaged torques; NaN inputs are counted;
 //! bad and unknown parameters stop it at start-up.
 
-#[path = "../../fly_drive/tests/support/mod.rs"]
-mod support;
+use fly_testkit::shell as support;
 
 use std::time::Duration;
 

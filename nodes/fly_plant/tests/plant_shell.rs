@@ -2,8 +2,7 @@
 //! sample stream; the plant publishes wing_angle and wing_forces on stand time, counts a gap,
 //! rejects NaN blocks, resumes after a restart, and refuses bad or unknown parameters.
 
-#[path = "../../fly_drive/tests/support/mod.rs"]
-mod support;
+use fly_testkit::shell as support;
 
 use std::time::Duration;
 

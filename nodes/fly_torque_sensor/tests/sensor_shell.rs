@@ -2,8 +2,7 @@
 //! plant's wing_forces; the sensor publishes body_torque at 1 kHz of stand time in body axes and
 //! its status, tares on the topic and the parameter, counts NaN inputs, refuses bad parameters.
 
-#[path = "../../fly_drive/tests/support/mod.rs"]
-mod support;
+use fly_testkit::shell as support;
 
 use std::time::Duration;
 

@@ -1,66 +1,45 @@
-//! Shared support of the node shell tests (included by every node crate's tests with
-//! `#[path = "../../fly_drive/tests/support/mod.rs"] mod support;`): node processes with captured
-//! logs, an in-process fly_node peer that publishes and collects topics, and condition waits
-//! (never fixed sleeps). Every DDS test runs inside `unshare -n` (checked), each test in its own
-//! `ROS_DOMAIN_ID`.
-#![allow(dead_code)] // each test binary uses a different part
+//! The node shell tests' support (`use fly_testkit::shell as support;` in each node crate's
+//! tests): node processes with captured logs, an in-process fly_node peer that publishes and
+//! collects topics, and condition waits (never fixed sleeps). Every DDS test runs inside
+//! `unshare -n` (checked), each test in its own `ROS_DOMAIN_ID`.
 
 use std::{
-    fs::File,
     path::PathBuf,
-    process::{Child, Command, ExitStatus, Stdio},
+    process::{Command, ExitStatus},
     sync::{Arc, Mutex},
     time::{Duration, Instant},
 };
 
 use fly_msgs::{diagnostic_msgs::DiagnosticArray, topics::Topic, RosMessage, Validate};
+use fly_node::process::{Output, Process};
 use fly_node::{FlyNode, NodeBuilder, Pub};
+
+pub use crate::{assert_private_netns, wait_until};
 
 /// The stand's parameter file.
 pub fn stand_yaml() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/stand.yaml")
+    crate::repo_root().join("config/stand.yaml")
 }
 
 /// A fresh folder for one test's files (unique per call).
 pub fn test_dir(name: &str) -> PathBuf {
     static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let k = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("{name}-{}-{k}", std::process::id()));
+    // `target/tmp`, where cargo's CARGO_TARGET_TMPDIR points.
+    let tmp = crate::profile_dir()
+        .parent()
+        .map_or_else(std::env::temp_dir, |t| t.join("tmp"));
+    let d = tmp.join(format!("{name}-{}-{k}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("create test dir");
     d
 }
 
-/// Panics unless this process's network namespace has only `lo`.
-pub fn assert_private_netns() {
-    fly_node::testing::assert_private_netns();
-}
-
-/// Polls `cond` until it holds or `timeout` passes.
-pub fn wait_until(
-    timeout: Duration,
-    what: &str,
-    mut cond: impl FnMut() -> bool,
-) -> Result<Duration, String> {
-    let start = Instant::now();
-    loop {
-        if cond() {
-            return Ok(start.elapsed());
-        }
-        if start.elapsed() > timeout {
-            return Err(format!("timed out after {timeout:?} waiting for {what}"));
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 /// A node process with its stdout and stderr captured in a file; killed on drop.
 pub struct NodeProc {
     pub name: String,
-    child: Child,
+    process: Process,
     log_path: PathBuf,
-    exited: Option<ExitStatus>,
 }
 
 impl NodeProc {
@@ -70,26 +49,22 @@ impl NodeProc {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| exe.to_string());
-        let log_path = dir.join(format!(
-            "{name}-{}.log",
-            Instant::now().elapsed().as_nanos()
-        ));
-        let log = File::create(&log_path).expect("create log");
-        let err = log.try_clone().expect("clone log");
-        let child = Command::new(exe)
-            .args(args)
+        // One log per start (a restarted node does not overwrite its predecessor's).
+        static STARTS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let k = STARTS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let log_path = dir.join(format!("{name}-{k}.log"));
+        let mut cmd = Command::new(exe);
+        cmd.args(args)
             .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("RUST_BACKTRACE", "1")
-            .stdin(Stdio::null())
-            .stdout(log)
-            .stderr(err)
-            .spawn()
+            .env("RUST_BACKTRACE", "1");
+        // The parent-death signal is SIGKILL as for a stand's processes: a node is never left
+        // running by a test binary that died.
+        let process = Process::spawn(&name, cmd, Output::File(log_path.clone()), libc::SIGKILL)
             .unwrap_or_else(|e| panic!("spawn {exe}: {e}"));
         NodeProc {
             name,
-            child,
+            process,
             log_path,
-            exited: None,
         }
     }
 
@@ -100,21 +75,15 @@ impl NodeProc {
 
     /// Exit status, if it has exited.
     pub fn try_status(&mut self) -> Option<ExitStatus> {
-        if self.exited.is_none() {
-            self.exited = self.child.try_wait().ok().flatten();
-        }
-        self.exited
+        self.process.try_status()
     }
 
     /// Waits for the exit, up to `timeout`.
     pub fn wait_exit(&mut self, timeout: Duration) -> ExitStatus {
-        let name = self.name.clone();
-        if let Err(e) = wait_until(timeout, &format!("{name} to exit"), || {
-            self.try_status().is_some()
-        }) {
-            panic!("{e}\n--- log of {name} ---\n{}", self.log());
+        match self.process.wait_exit(timeout) {
+            Ok(st) => st,
+            Err(e) => panic!("{e}\n--- log of {} ---\n{}", self.name, self.log()),
         }
-        self.exited.expect("exited")
     }
 
     /// Waits until the log contains `needle`.
@@ -125,14 +94,19 @@ impl NodeProc {
         }
     }
 
-    /// Sends a signal by name (`INT`, `TERM`, `KILL`) with kill(1).
+    /// Sends a signal by name (`INT`, `TERM`, `KILL`, `USR1`, `STOP`, `CONT`, `HUP`).
     pub fn signal(&mut self, sig: &str) {
-        if self.try_status().is_none() {
-            let _ = Command::new("kill")
-                .arg(format!("-{sig}"))
-                .arg(self.child.id().to_string())
-                .status();
-        }
+        let sig = match sig {
+            "INT" => libc::SIGINT,
+            "TERM" => libc::SIGTERM,
+            "KILL" => libc::SIGKILL,
+            "USR1" => libc::SIGUSR1,
+            "STOP" => libc::SIGSTOP,
+            "CONT" => libc::SIGCONT,
+            "HUP" => libc::SIGHUP,
+            other => panic!("unknown signal name {other:?}"),
+        };
+        self.process.signal(sig);
     }
 
     /// Panics with the log if the process has exited.
@@ -145,10 +119,7 @@ impl NodeProc {
 
 impl Drop for NodeProc {
     fn drop(&mut self) {
-        if self.try_status().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+        self.process.kill();
         if std::thread::panicking() {
             eprintln!("----- log of {} -----\n{}", self.name, self.log());
         }

@@ -112,7 +112,7 @@ impl<T: serde::de::DeserializeOwned + Send + 'static> Probe<T> {
         mut pred: impl FnMut(&[(Instant, T)]) -> bool,
     ) -> Result<Duration, String> {
         let what = format!("{what} on {}", self.topic);
-        super::wait_until(timeout, &what, || self.with(&mut pred))
+        crate::wait_until(timeout, &what, || self.with(&mut pred))
     }
 
     /// Forgets the messages received so far.
