@@ -24,6 +24,7 @@
 //! Options (environment): `STAND_BENCH_WINDOW_S` (default 10), `STAND_BENCH_RTF` (factors to
 //! try, comma separated, default `1,2,3,4,6,8`), `STAND_BENCH_ONLY` (`cpu`, `latency`, `rtf`
 //! or `recorder`, comma separated: run only those parts).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 
 #[path = "../tests/harness/mod.rs"]
 mod harness;

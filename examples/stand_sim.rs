@@ -1,4 +1,5 @@
 //! Investigation runs of the pure stand chain (tests/stand_sim/mod.rs).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // example: not production code
 #[path = "../tests/stand_sim/mod.rs"]
 mod stand_sim;
 use stand_sim::*;

@@ -79,7 +79,9 @@ fn collect(dir: &Path, package: &str, out: &mut Vec<(String, String, PathBuf)>) 
 }
 
 fn main() {
-    let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("CARGO_MANIFEST_DIR"));
+    let root = PathBuf::from(
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|e| panic!("CARGO_MANIFEST_DIR: {e}")),
+    );
     println!("cargo:rerun-if-changed=msg");
     println!("cargo:rerun-if-changed=std");
     println!("cargo:rerun-if-changed=src/spec.rs");
@@ -190,7 +192,8 @@ fn main() {
     }
     out.push_str("    };\n}\n");
 
-    let dest = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR")).join("generated.rs");
+    let dest = PathBuf::from(std::env::var("OUT_DIR").unwrap_or_else(|e| panic!("OUT_DIR: {e}")))
+        .join("generated.rs");
     fs::write(&dest, out).unwrap_or_else(|e| panic!("{}: {e}", dest.display()));
 }
 

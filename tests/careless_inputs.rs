@@ -3,6 +3,7 @@
 //! opens (the node's "up (domain ..." line, logged once DDS is open, never appears); an even
 //! `map_control_points` is refused; `fly_recorder --force` replaces only a bag flystand wrote and
 //! deletes nothing otherwise. Runs in a private namespace like every test that could open DDS.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -3,6 +3,7 @@
 //! epoch, 2000-01-01), `/clock` of one type, and `clock_mode` and `loop_delay_s` in its
 //! metadata. Run inside a private network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test clock_time_base'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

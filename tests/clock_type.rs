@@ -4,6 +4,7 @@
 //! the nodes following `/clock`), and all carry `rosgraph_msgs::msg::dds_::Clock_`; no node logs
 //! rustdds's "Inconsistent topic update". Pins the ros2-client patch (patched/README.md):
 //! unpatched, every spinner reads `/clock` as `builtin_interfaces::msg::dds_::Time_`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

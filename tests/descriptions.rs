@@ -1,6 +1,7 @@
 //! The URDF in config/urdf shows the stand's joints: its joint names are exactly those the plant
 //! publishes on /fly/wing_angle, the tree is rooted at `body`, and the stroke axes follow
 //! docs/model.md (positive stroke moves either wing toward +z: left about +x, right about -x).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

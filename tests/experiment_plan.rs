@@ -1,5 +1,6 @@
 //! `flystand experiment PLAN --check`: every shipped plan validates; bad plans are rejected
 //! before anything moves, naming the line and the reason (no DDS: nothing is started).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

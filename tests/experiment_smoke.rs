@@ -2,6 +2,7 @@
 //! private network namespace: the run completes, its report's numbers agree with fly_model's
 //! direct computation within the sensor's noise, `flystand report BAG` rebuilds the same torque
 //! map, and an interrupted run or a node dying mid-run leaves a bag and a partial report.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

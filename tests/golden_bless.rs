@@ -5,6 +5,7 @@
 //! the golden is replaced by a bag that replays. The scratch golden is another bag (so the
 //! replacement shows); the lockstep recording that replaces it holds exactly the committed
 //! golden's messages on every topic the stand computes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -2,6 +2,7 @@
 //! cores reproduces its recorded outputs bit for bit, message by message; a changed parameter
 //! is caught and named (topic, message index, stamp, first differing field, both values). No
 //! DDS.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::path::Path;
 

@@ -1,5 +1,6 @@
 //! The harness itself: logs are captured, children die with the stand, waits time out with a
 //! message, and a probe in one process receives what another process publishes over DDS.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

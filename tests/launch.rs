@@ -2,6 +2,7 @@
 //! everything on SIGINT, and stops everything (naming the culprit) when one node dies.
 //! The node executables are small shell stand-ins in a temp folder (`--exe-dir`), so these tests
 //! exercise the launcher alone; the real node set is launched by the end-to-end stand tests.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

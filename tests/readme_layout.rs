@@ -1,5 +1,6 @@
 //! README's "Where things are" table is true to the folders: every path it names exists, and
 //! every top-level folder and every workspace crate is named in it.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::path::Path;
 

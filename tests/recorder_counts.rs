@@ -8,6 +8,7 @@
 //!
 //! Run inside a private network namespace (scripts/test does):
 //! `unshare -n sh -c 'ip link set lo up && cargo test --offline --test recorder_counts'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -5,6 +5,7 @@
 //! the drive goes SAFE and refuses the controller's commands, the plant, sensor, estimator and
 //! controller keep running, and launch keeps supervising; at Ctrl-C it exits non-zero naming the
 //! recorder's failure (before, it stopped the whole stand at once).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -3,6 +3,7 @@
 //! `bag reindex` with the topics, types and counts the independent readers (`rosbags`, `mcap`)
 //! report; so do their `.mcap` files without metadata.yaml, as a directory or a bare file.
 //! No DDS: nothing is started.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -1,5 +1,6 @@
 //! End to end over real DDS processes: the whole node set started by `flystand launch` tracks
 //! yaw and pitch torque setpoint steps, and the drive's outputs never leave their limits.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

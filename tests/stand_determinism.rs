@@ -3,6 +3,7 @@
 //! records the same messages on every stand topic, byte for byte and at the same log times, and
 //! writes the same report. Run inside a private network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test stand_determinism'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

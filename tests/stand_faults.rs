@@ -2,6 +2,7 @@
 //! takes it to its safe state), the plant dies and comes back (the others keep running and
 //! resume), and NaN, infinite and out-of-range torque setpoints arrive (rejected, counted, the
 //! stand stays within its limits).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -2,6 +2,7 @@
 //! ROS 2's DDS names, `tests/python/stand_cyclone_peer.py`) receives and decodes the running set's
 //! wing angles, body torques and stroke estimates, and publishes a torque setpoint that the
 //! controller acts on.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -4,6 +4,7 @@
 //! command, at two different delays. Read from the bag's drive/samples (`applied_command_stamps`,
 //! `applied_at`). Run inside a private network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test stand_loop_delay'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -2,6 +2,7 @@
 //! controller's whole accepted range, and drive commands across Table I, never take a wing past
 //! eq. (1)'s toggle point; fly_plant's `/diagnostics` `model_failures` stays 0, the controller
 //! reports saturation where the reach cannot give the torque, the drive flags its clamps.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -3,6 +3,7 @@
 //! stand (differential yaw sweep and offset pitch sweep, as `config/experiments/default.yaml`)
 //! tracks torque steps better than the prior: as a feedforward alone by a wide margin (all
 //! strokes and settled), in closed loop slightly over all strokes (the PI corrects the prior).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod stand_sim;
 

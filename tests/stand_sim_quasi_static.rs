@@ -3,6 +3,7 @@
 //! and their total stroke is fly_model's 1 Hz steady state (= the kinematics).
 //! Regression: with the estimator's former `frequency_min_hz` of 5 Hz no 1 Hz cycle was ever
 //! closed, and the experiment measured strokes of the 140 -> 1 Hz ramp instead (+7.4 deg).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod stand_sim;
 

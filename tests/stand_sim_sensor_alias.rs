@@ -4,6 +4,7 @@
 //! (`average_over_period`, the default) keeps most of it off. How much folds depends on where
 //! the sample grid falls on the strokes, so the grid is moved over one half sample period (the
 //! pattern's period). Figures quoted in docs/nodes.md.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod stand_sim;
 

@@ -2,6 +2,7 @@
 //! stand: the estimator or the link behind by a few strokes). Counting measurements, the
 //! feedback integrates strokes that ran before the step's command reached the drive and
 //! overshoots; waiting for a stroke that ran under a command sent after the step does not.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod stand_sim;
 

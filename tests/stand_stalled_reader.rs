@@ -2,6 +2,7 @@
 //! independent reliable reader of `wing_angle` and `body_torque` (Eclipse Cyclone DDS,
 //! `tests/python/stalled_reader.py`) is frozen with SIGSTOP for 6 s while the set runs, and so
 //! is the recorder.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

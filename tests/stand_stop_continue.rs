@@ -6,6 +6,7 @@
 //! Pins the rustdds patch that polls again on EINTR (patched/README.md): unpatched, the stopped
 //! process's event loop ends at its first poll after SIGCONT, its topics fall silent, and its
 //! DDS watch (`fly_node::dds_health`) makes it exit with status 70.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 

@@ -5,6 +5,7 @@
 //! model failed (the wing past the singularity).
 //!
 //! `cargo run --release -p fly_model --example reach_sweep`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // example: not production code
 use fly_model::{reach, step, ActuatorInput, FlyParams, FlyState};
 
 /// Runs delta1 = offset(t) + amplitude(t) sin(2 pi f t) from equilibrium at `from`, ramping

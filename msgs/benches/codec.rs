@@ -1,6 +1,7 @@
 //! CDR cost per message: generated types (what nodes use) and the dynamic codec (tools).
 //! A plain timing loop (no extra dependencies): `cargo bench -p fly_msgs --bench codec`.
 //! Prints the median over 15 batches of the time per call.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 
 use std::hint::black_box;
 use std::time::Instant;

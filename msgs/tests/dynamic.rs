@@ -1,5 +1,6 @@
 //! Dynamic codec against the generated static types: byte-identical round trips for every
 //! registered type, echo text, CSV, paths, `ros2 topic pub` YAML input.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::process::Command;
 

@@ -1,5 +1,6 @@
 //! `dynamic::echo_text` against PyYAML itself (system python3), fed the way
 //! rosidl_runtime_py's `message_to_yaml` feeds it: string quoting, floats, bytes, nesting.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::io::Write;
 use std::process::{Command, Stdio};

@@ -1,6 +1,7 @@
 //! RIHS01 hashes against the independent `rosbags` implementation (Python venv from
 //! scripts/python-env): our .msg texts hashed by rosbags, and for the standard types the hash
 //! of rosbags' shipped ROS 2 Jazzy type store.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::collections::BTreeMap;
 

@@ -1,5 +1,6 @@
 //! The ROS 2 interface package files agree with msg/: CMakeLists.txt lists every .msg, and
 //! CMakeLists.txt and package.xml declare every package the messages use.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::collections::BTreeSet;
 use std::path::Path;

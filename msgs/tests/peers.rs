@@ -1,5 +1,6 @@
 //! Independent decoders read our CDR given only our rosbag2 definition text: mcap-ros2-support's
 //! dynamic decoder and rosbags (what bag tools do with a flystand bag).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::collections::BTreeMap;
 

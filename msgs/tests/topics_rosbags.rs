@@ -1,5 +1,6 @@
 //! rosbags' rosbag2 metadata reader parses our offered_qos_profiles text to the same policies
 //! (its bag reader pairs metadata.yaml topics with MCAP channels by these values).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_msgs::topics::{self, Durability, History, Qos, Reliability};
 

@@ -11,6 +11,7 @@
 //!
 //! ddsperf reports half the round trip (`(tnow - tsent) / 2` in its source); its figures are
 //! doubled here so both columns are full round trips.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 
 use std::{
     io::{BufRead, BufReader},

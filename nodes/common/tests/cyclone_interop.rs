@@ -2,6 +2,7 @@
 //! (`tests/python/cyclone_peer.py`, venv from `scripts/python-env`, created on first use).
 //! Run inside a loopback-only namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --offline --test cyclone_interop'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::{
     process::{Child, Command, Stdio},

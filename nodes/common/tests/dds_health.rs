@@ -2,6 +2,7 @@
 //! exits with `dds_health::EXIT_DDS_STOPPED`. The fault is real: a child (this test binary run
 //! again) opens a participant the way every node does, then puts /dev/null in place of rustdds's
 //! epoll descriptors, so its event loop and discovery threads fail their next poll and end.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

@@ -4,6 +4,7 @@
 //! `tests/python/stalled_reader.py`) frozen with SIGSTOP.
 //! Run inside a loopback-only namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --test keep_last_writer'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::{
     process::{Child, Command, Stdio},

@@ -1,5 +1,6 @@
 //! fly_node over real DDS (run inside a loopback-only network namespace):
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --offline'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::{
     process::{Command, Stdio},

@@ -1,5 +1,6 @@
 //! `flystand topic` logic (fly_node::tool) against live DDS, inside a loopback-only namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --offline --test topic_tool'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::time::Duration;
 

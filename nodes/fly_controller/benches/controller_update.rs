@@ -1,4 +1,5 @@
 //! Cost per controller update (one measurement per stroke) on a model-built 21 x 21 map.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use fly_controller::core::{Config, Controller, Measurement, Setpoint};
 use fly_controller::torque_map::{ModelGrid, TorqueMap};

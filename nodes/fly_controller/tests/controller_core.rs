@@ -1,5 +1,6 @@
 //! Controller core: closed loop against a lagged static-map plant and against the model's steady
 //! state, settling as predicted by `LoopModel`, anti-windup, bad setpoints, open-loop forwarding.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_controller::core::{
     Command, Config, Controller, LoopModel, Measurement, Mode, Setpoint, SetpointError,

@@ -1,4 +1,5 @@
 //! Torque map: validation, inverse lookup with saturation, coupling, JSON file round trip and errors.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_controller::torque_map::{Curve, Differential, MapError, Saturation, TorqueMap};
 

@@ -1,4 +1,5 @@
 //! Cost of one drive block (100 samples at 10 kHz, all channels ramping).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use fly_drive::core::{Config, Drive, DriveCommand, SampleBlock};
 

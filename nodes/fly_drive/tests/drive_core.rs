@@ -1,5 +1,6 @@
 //! Drive core: limits under adversarial commands, ramps without steps, continuous phase,
 //! exact watchdog timing, gapless indices, rejection of bad commands.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_drive::core::{CommandError, Config, Drive, DriveCommand, RunState, SampleBlock};
 use fly_model::params::Linkage;

@@ -2,6 +2,7 @@
 //! first sample stamped at or after its stamp plus the loop delay, the jitter is seeded and in
 //! range, the horizon gates each block, the parameters are checked, the progress and the stall
 //! watch say what they should.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_drive::core::{first_sample_at_or_after, LoopDelay};
 use fly_drive::node::{

@@ -1,4 +1,5 @@
 //! Cost per wing-angle sample at 2 kHz with an 80 Hz stroke, a torque sample every second one.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use fly_estimator::core::{Config, Estimator, TorqueSample, WingSample};
 use std::f64::consts::TAU;

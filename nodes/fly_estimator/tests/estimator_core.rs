@@ -1,6 +1,7 @@
 //! Estimator core: synthetic sinusoids (clean, noisy, with drops, reordering and duplicates)
 //! recover amplitude, offset, frequency and phase within stated tolerances; torque averaging;
 //! a realistic trajectory from fly_model matches the model's own cycle statistics.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_estimator::core::{
     Config, DriveCommands, Estimator, InputError, StrokeEstimate, TorqueSample, WingSample,

@@ -4,6 +4,7 @@
 //! Prints msgs/s and MB/s (payload bytes) per variant, median of several runs.
 //!
 //! `cargo bench -p fly_recorder --bench recorder_throughput`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 
 use std::collections::BTreeMap;
 use std::time::Instant;

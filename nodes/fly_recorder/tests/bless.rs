@@ -1,5 +1,6 @@
 //! `bag bless` / regression comparison: a changed field is named with its topic, time and both
 //! values; tolerances; replacing the golden bag.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! Recorder node and player over real DDS. Run inside a loopback-only network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_recorder --offline --test dds'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! The recording session: many producers, nothing lost, and a write error surfaces.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod common;
 

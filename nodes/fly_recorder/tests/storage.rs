@@ -1,5 +1,6 @@
 //! The storage layer end to end: bags written here are read back by our reader and by the
 //! independent Python readers; splits, crashes, full disks and foreign files.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! Cost per input sample (plant at 2 kHz into the default 1 kHz sensor: one reading per 2 inputs).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench: not production code
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use fly_torque_sensor::core::{Config, Sensor, WrenchSample};
 

@@ -1,5 +1,6 @@
 //! Sensor core: step response against the second-order formulas, noise and drift statistics,
 //! quantization, saturation flags, tare, determinism and input rejection.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use fly_torque_sensor::core::{Config, InputError, Reading, Sensor, WrenchSample};
 use std::f64::consts::PI;
