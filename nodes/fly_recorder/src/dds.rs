@@ -7,14 +7,14 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use anyhow::{bail, Context as _};
 use fly_msgs::topics::{self as table, Durability, History, Qos, Reliability};
 use fly_node::raw::{RawAdapter, RawSample, RawWriter};
 use fly_node::{topic::LogLimiter, FlyNode, Shutdown};
 use futures::StreamExt;
 use rustdds::QosPolicies;
 
-use crate::pacing::{self, PlayerClock};
+use crate::error::BagError;
+use crate::pacing::{self, PacingError, PlayerClock};
 use crate::qos;
 use crate::reader::{BagReader, MessageFilter};
 use crate::session::{system_clock, Recorder, TopicReport, TopicSink};
@@ -23,6 +23,76 @@ use crate::writer::{TopicSpec, WriterOptions};
 use fly_node::lockstep::{self, Link, Progress, Source};
 use std::sync::atomic::AtomicI64;
 use std::sync::Arc;
+
+/// Why recording or playing could not start or stopped early; each names its topic or bag.
+#[derive(Debug, thiserror::Error)]
+pub enum DdsError {
+    /// The bag: opening, reading, writing, or a topic the table does not know.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// The player's rate, start offset or clock rate.
+    #[error(transparent)]
+    Pacing(#[from] PacingError),
+    /// A topic, the `stand/progress` link or a raw writer of the node.
+    #[error(transparent)]
+    Node(#[from] fly_node::NodeError),
+    /// A DDS entity (subscriber, reader, publisher, writer) rustdds did not create.
+    #[error("{what} for {topic}: {message}")]
+    Entity {
+        what: &'static str,
+        topic: String,
+        message: String,
+    },
+    /// A recorded message type with no DDS name.
+    #[error("type {0} has no DDS name")]
+    NoDdsName(String),
+    /// A bag topic whose type name is not `pkg/msg/Name`.
+    #[error("topic {topic}: bad type name {type_name:?}")]
+    BadTypeName { topic: String, type_name: String },
+    /// A bag topic's `offered_qos_profiles` that do not parse.
+    #[error("topic {topic}: offered_qos_profiles: {message}")]
+    RecordedQos { topic: String, message: String },
+    /// `--topics` names a topic the bag does not have.
+    #[error("topic {topic} is not in the bag; it has: {}", in_bag.join(", "))]
+    NotInBag { topic: String, in_bag: Vec<String> },
+    /// A `--wait-for-subscribers` spec that names no played topic.
+    #[error(
+        "--wait-for-subscribers {topic}={readers}: {topic} is not played; played: {}",
+        played.join(", ")
+    )]
+    NotPlayed {
+        topic: String,
+        readers: usize,
+        played: Vec<String>,
+    },
+    /// SIGINT or SIGTERM while waiting for subscribers (the topics still short).
+    #[error("stopped while waiting for subscribers: {}", short.join(", "))]
+    StoppedWaiting { short: Vec<String> },
+    /// `--wait-timeout` passed with topics still short of matched readers.
+    #[error(
+        "--wait-for-subscribers: after {:.1} s these topics still lack matched readers: {}",
+        timeout.as_secs_f64(),
+        short.join(", ")
+    )]
+    SubscribersMissing {
+        timeout: Duration,
+        short: Vec<String>,
+    },
+    /// The first sample of a waited-for topic was not acknowledged in time.
+    #[error(
+        "{topic}: the matched readers did not acknowledge the first sample within {:.1} s \
+         (--wait-timeout)",
+        wait.as_secs_f64()
+    )]
+    NotAcknowledged { topic: String, wait: Duration },
+    /// The recording's end (closing the bag) failed.
+    #[error("recording to {} stopped", dir.display())]
+    Stopped {
+        dir: PathBuf,
+        #[source]
+        source: BagError,
+    },
+}
 
 /// RTPS time (32.32 fixed point seconds, as `Timestamp::to_ticks`) to ns since the epoch.
 pub fn rtps_ticks_to_ns(ticks: u64) -> u64 {
@@ -255,7 +325,7 @@ pub async fn record(
     node: &mut FlyNode,
     cfg: RecordConfig,
     shutdown: Shutdown,
-) -> anyhow::Result<RecordOutcome> {
+) -> Result<RecordOutcome, DdsError> {
     let ns = node.namespace().to_string();
     let specs = crate::topics::select(&cfg.topics, &ns)?;
     let dir = cfg
@@ -283,14 +353,22 @@ pub async fn record(
         let dds_type = fly_msgs::lookup(&spec.type_name)
             .map(|t| t.dds_type_name.to_string())
             .or_else(|| dds_type_name(&spec.type_name))
-            .with_context(|| format!("type {} has no DDS name", spec.type_name))?;
+            .ok_or_else(|| DdsError::NoDdsName(spec.type_name.clone()))?;
         let topic = fly_node::raw::topic(&participant, &spec.name, &dds_type, &q)?;
         let subscriber = participant
             .create_subscriber(&q)
-            .map_err(|e| anyhow::anyhow!("subscriber for {}: {e}", spec.name))?;
+            .map_err(|e| DdsError::Entity {
+                what: "subscriber",
+                topic: spec.name.clone(),
+                message: e.to_string(),
+            })?;
         let reader = subscriber
             .create_simple_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(q.clone()))
-            .map_err(|e| anyhow::anyhow!("reader for {}: {e}", spec.name))?;
+            .map_err(|e| DdsError::Entity {
+                what: "reader",
+                topic: spec.name.clone(),
+                message: e.to_string(),
+            })?;
         let stamps = Stamps {
             field: StampField::of_definition(&spec.definition),
             is_clock: spec.name == clock_topic,
@@ -355,9 +433,10 @@ pub async fn record(
         let _ = t.await;
     }
     let dropped: u64 = recorder.counts().iter().map(|c| c.dropped).sum();
-    let (summary, topics) = recorder
-        .stop()
-        .with_context(|| format!("recording to {} stopped", dir.display()))?;
+    let (summary, topics) = recorder.stop().map_err(|source| DdsError::Stopped {
+        dir: dir.clone(),
+        source,
+    })?;
     for t in topics.iter().filter(|t| t.dropped > 0) {
         log::warn!(
             "{}: {} message(s) lost before the recorder",
@@ -529,7 +608,7 @@ impl std::str::FromStr for SubscriberWait {
 pub fn readers_needed(
     specs: &[SubscriberWait],
     played: &[String],
-) -> Result<BTreeMap<String, usize>, String> {
+) -> Result<BTreeMap<String, usize>, DdsError> {
     let mut out = BTreeMap::new();
     for s in specs.iter().filter(|s| s.topic.is_none()) {
         for t in played {
@@ -539,11 +618,11 @@ pub fn readers_needed(
     for s in specs {
         if let Some(t) = &s.topic {
             if !played.contains(t) {
-                return Err(format!(
-                    "--wait-for-subscribers {t}={}: {t} is not played; played: {}",
-                    s.readers,
-                    played.join(", ")
-                ));
+                return Err(DdsError::NotPlayed {
+                    topic: t.clone(),
+                    readers: s.readers,
+                    played: played.to_vec(),
+                });
             }
             out.insert(t.clone(), s.readers);
         }
@@ -562,14 +641,22 @@ impl PlayWriter {
         participant: &rustdds::DomainParticipant,
         topic: &rustdds::Topic,
         q: &QosPolicies,
-    ) -> anyhow::Result<PlayWriter> {
+    ) -> Result<PlayWriter, DdsError> {
         use rustdds::TopicDescription;
         let publisher = participant
             .create_publisher(q)
-            .map_err(|e| anyhow::anyhow!("publisher for {}: {e}", topic.name()))?;
+            .map_err(|e| DdsError::Entity {
+                what: "publisher",
+                topic: topic.name(),
+                message: e.to_string(),
+            })?;
         let inner = publisher
             .create_datawriter_no_key::<RawSample, RawAdapter>(topic, Some(q.clone()))
-            .map_err(|e| anyhow::anyhow!("writer for {}: {e}", topic.name()))?;
+            .map_err(|e| DdsError::Entity {
+                what: "writer",
+                topic: topic.name(),
+                message: e.to_string(),
+            })?;
         Ok(PlayWriter {
             inner,
             matched: std::sync::atomic::AtomicI32::new(0),
@@ -587,7 +674,8 @@ impl PlayWriter {
         self.matched.load(Ordering::Relaxed).max(0) as usize
     }
 
-    fn write(&self, bytes: Vec<u8>) -> anyhow::Result<()> {
+    /// Publishes one sample (the error: rustdds's, for the log).
+    fn write(&self, bytes: Vec<u8>) -> Result<(), String> {
         self.inner
             .write(
                 RawSample {
@@ -596,7 +684,7 @@ impl PlayWriter {
                 },
                 Some(rustdds::Timestamp::now()),
             )
-            .map_err(|e| anyhow::anyhow!("{e}"))
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -606,7 +694,7 @@ async fn wait_for_readers(
     needed: &BTreeMap<String, usize>,
     timeout: Duration,
     shutdown: &Shutdown,
-) -> anyhow::Result<()> {
+) -> Result<(), DdsError> {
     let start = std::time::Instant::now();
     loop {
         let short: Vec<String> = needed
@@ -626,17 +714,10 @@ async fn wait_for_readers(
             return Ok(());
         }
         if shutdown.is_triggered() {
-            bail!(
-                "stopped while waiting for subscribers: {}",
-                short.join(", ")
-            );
+            return Err(DdsError::StoppedWaiting { short });
         }
         if start.elapsed() > timeout {
-            bail!(
-                "--wait-for-subscribers: after {:.1} s these topics still lack matched readers: {}",
-                timeout.as_secs_f64(),
-                short.join(", ")
-            );
+            return Err(DdsError::SubscribersMissing { timeout, short });
         }
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
@@ -658,7 +739,7 @@ fn clock_cdr(ns: u64) -> Vec<u8> {
 /// Everything [`play`] checks that needs no DDS (so `bag play` checks it before the participant
 /// opens): the rate, the bag, the start offset, the clock rate, the topics asked for (each must
 /// be in the bag) and the subscriber waits (each must name a played topic).
-pub fn check_play(cfg: &PlayConfig) -> anyhow::Result<()> {
+pub fn check_play(cfg: &PlayConfig) -> Result<(), DdsError> {
     pacing::check_rate(cfg.rate)?;
     let reader = BagReader::open(&cfg.bag)?;
     let (start, end) = reader.time_range().unwrap_or((0, 0));
@@ -669,7 +750,10 @@ pub fn check_play(cfg: &PlayConfig) -> anyhow::Result<()> {
     let names: Vec<&str> = reader.topics().iter().map(|t| t.name.as_str()).collect();
     for n in &cfg.topics {
         if !names.contains(&n.as_str()) {
-            bail!("topic {n} is not in the bag; it has: {}", names.join(", "));
+            return Err(DdsError::NotInBag {
+                topic: n.clone(),
+                in_bag: names.iter().map(|n| n.to_string()).collect(),
+            });
         }
     }
     let mut played: Vec<String> = names
@@ -678,7 +762,7 @@ pub fn check_play(cfg: &PlayConfig) -> anyhow::Result<()> {
         .map(|n| n.to_string())
         .collect();
     played.sort();
-    readers_needed(&cfg.wait_for_subscribers, &played).map_err(anyhow::Error::msg)?;
+    readers_needed(&cfg.wait_for_subscribers, &played)?;
     Ok(())
 }
 
@@ -687,7 +771,7 @@ pub async fn play(
     node: &FlyNode,
     cfg: PlayConfig,
     shutdown: Shutdown,
-) -> anyhow::Result<PlayOutcome> {
+) -> Result<PlayOutcome, DdsError> {
     check_play(&cfg)?;
     let reader = BagReader::open(&cfg.bag)?;
     let (start, end) = reader.time_range().unwrap_or((0, 0));
@@ -702,15 +786,20 @@ pub async fn play(
         if !cfg.topics.is_empty() && !cfg.topics.iter().any(|n| n == &t.name) {
             continue;
         }
-        let recorded = qos::parse(&t.offered_qos_profiles)
-            .map_err(|e| anyhow::anyhow!("topic {}: offered_qos_profiles: {e}", t.name))?;
+        let recorded =
+            qos::parse(&t.offered_qos_profiles).map_err(|message| DdsError::RecordedQos {
+                topic: t.name.clone(),
+                message,
+            })?;
         let q = recorded
             .first()
             .map(from_recorded)
             .unwrap_or(Qos::reliable(10));
         let q = policies(&q);
-        let dds_type = dds_type_name(&t.type_name)
-            .with_context(|| format!("topic {}: bad type name {:?}", t.name, t.type_name))?;
+        let dds_type = dds_type_name(&t.type_name).ok_or_else(|| DdsError::BadTypeName {
+            topic: t.name.clone(),
+            type_name: t.type_name.clone(),
+        })?;
         let topic = fly_node::raw::topic(&participant, &t.name, &dds_type, &q)?;
         writers.insert(t.name.clone(), PlayWriter::new(&participant, &topic, &q)?);
     }
@@ -729,7 +818,7 @@ pub async fn play(
     };
     let mut played: Vec<String> = writers.keys().cloned().collect();
     played.sort();
-    let needed = readers_needed(&cfg.wait_for_subscribers, &played).map_err(anyhow::Error::msg)?;
+    let needed = readers_needed(&cfg.wait_for_subscribers, &played)?;
     wait_for_readers(
         &writers,
         &needed,
@@ -848,12 +937,10 @@ pub async fn play(
                     // the next is sent; the bag clock resumes from it.
                     let t0 = std::time::Instant::now();
                     if !w.inner.wait_for_acknowledgments(wait).unwrap_or(false) {
-                        bail!(
-                            "{}: the matched readers did not acknowledge the first sample within \
-                             {:.1} s (--wait-timeout)",
-                            m.topic,
-                            wait.as_secs_f64()
-                        );
+                        return Err(DdsError::NotAcknowledged {
+                            topic: m.topic.to_string(),
+                            wait,
+                        });
                     }
                     log::info!(
                         "{}: first sample acknowledged by its readers after {:.3} s",
@@ -1029,7 +1116,9 @@ mod tests {
         let n = readers_needed(&specs, &played).unwrap();
         assert_eq!(n["/fly/drive/samples"], 2, "the topic's own spec wins");
         assert_eq!(n["/fly/drive/state"], 1);
-        let e = readers_needed(&["/fly/x=1".parse().unwrap()], &played).unwrap_err();
+        let e = readers_needed(&["/fly/x=1".parse().unwrap()], &played)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("/fly/x") && e.contains("not played"), "{e}");
         for bad in ["", "x", "=3", "/fly/a=-1", "/fly/a="] {
             let e = bad.parse::<SubscriberWait>().unwrap_err();
