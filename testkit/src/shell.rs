@@ -43,8 +43,10 @@ pub struct NodeProc {
 }
 
 impl NodeProc {
-    /// Starts `exe` with `args` in DDS domain `domain`, logging into `dir`.
+    /// Starts `exe` with `args` in DDS domain `domain`, logging into `dir`. Panics outside a
+    /// private network namespace (a node opens DDS).
     pub fn spawn(exe: &str, args: &[&str], domain: u16, dir: &std::path::Path) -> NodeProc {
+        assert_private_netns();
         let name = std::path::Path::new(exe)
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
