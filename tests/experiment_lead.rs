@@ -4,6 +4,7 @@
 //! slow point (1 s, longer than a step's hold), every step took effect after its own window
 //! and the settled error was the whole step (the default plan's model-feedforward steps after
 //! its 1 Hz quasi-static run: 0.91 mN mm settled instead of 0.02).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 mod harness;
 
