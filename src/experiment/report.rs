@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use fly_controller::torque_map::MapFile as _;
 
 use super::analysis::{self, PointResult, Run, SectionRole};
 use super::plots::{chart, Series};

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use fly_controller::torque_map::MapFile as _;
 use fly_msgs::fly::{
     DriveCommand, DriveState, ExperimentEvent, StrokeEstimate, TorqueSensorStatus,
 };

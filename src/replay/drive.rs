@@ -34,7 +34,8 @@ pub fn replay(
 ) -> Result<(), ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
-    let mut stage = Stage::new(&s).map_err(|e| params_error(name, e))?;
+    let mut stage =
+        Stage::new(s.drive.clone(), s.state_rate_hz).map_err(|e| params_error(name, e))?;
     // As the shell: the start-up power values are a first operator command at t = 0.
     if let Some(startup) = node::startup_command(&s) {
         stage
@@ -126,7 +127,7 @@ mod tests {
     fn recording(dir: &Path, drop_blocks: usize, shift: u32) -> Recording {
         let setup = crate::replay::test_setup();
         let s = settings(&setup, &Overrides::default()).unwrap();
-        let mut stage = Stage::new(&s).unwrap();
+        let mut stage = Stage::new(s.drive.clone(), s.state_rate_hz).unwrap();
         if let Some(c) = node::startup_command(&s) {
             stage.drive.apply_command(0.0, &c).unwrap();
         }

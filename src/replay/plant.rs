@@ -38,7 +38,7 @@ pub fn replay(
 ) -> Result<(), ReplayError> {
     let name = node::NODE_NAME;
     let s = settings(setup, overrides)?;
-    let mut stepper = Stepper::new(s).map_err(|e| params_error(name, e))?;
+    let mut stepper = Stepper::new(s.model, s.plant).map_err(|e| params_error(name, e))?;
     let (mut angles, mut forces) = (Vec::new(), Vec::new());
     for i in rec.inputs(&[setup.topic(&topics::DRIVE_SAMPLES)]) {
         let (msgs, _) = stepper.push(&i.decode::<ActuatorSamples>()?);

@@ -5,6 +5,7 @@
 //! [`core`] is the pure, deterministic part (time is an input); [`torque_map`] the feedforward map
 //! and its file format. The DDS shell wraps them.
 
-pub mod core;
+/// The pure core, its configuration and stage, from `fly_cores` (`cores/`).
+pub use fly_cores::controller as core;
 pub mod node;
 pub mod torque_map;

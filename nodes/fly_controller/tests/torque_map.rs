@@ -1,6 +1,8 @@
 //! Torque map: validation, inverse lookup with saturation, coupling, JSON file round trip and errors.
 
-use fly_controller::torque_map::{Curve, Differential, MapError, Saturation, TorqueMap};
+use fly_controller::torque_map::{
+    Curve, Differential, MapError, MapFile as _, Saturation, TorqueMap,
+};
 
 fn map() -> TorqueMap {
     TorqueMap {

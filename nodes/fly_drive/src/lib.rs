@@ -4,5 +4,6 @@
 //! [`core`] is the pure, deterministic part (time is an input; commands at given samples); the
 //! DDS shell ([`node`]) wraps it and is the stand's lockstep clock (docs/stand-time.md).
 
-pub mod core;
+/// The pure core, its configuration and stage, from `fly_cores` (`cores/`).
+pub use fly_cores::drive as core;
 pub mod node;

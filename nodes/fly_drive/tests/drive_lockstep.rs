@@ -69,7 +69,7 @@ fn a_lockstep_command_takes_effect_at_the_first_sample_at_or_after_stamp_plus_de
         let at = effect_index(&stamp, &s.loop_delay, fs, 0);
         assert_eq!(at, want, "loop_delay_s {delay_s}");
 
-        let mut stage = Stage::new(&s).unwrap();
+        let mut stage = Stage::new(s.drive.clone(), s.state_rate_hz).unwrap();
         // Keep the watchdog out of the way: a command now (its stamp marks it apart).
         stage.schedule(&command(Time::from_nanos(7), 0.0), 0);
         let msg = command(stamp.clone(), 50e-6);
@@ -133,7 +133,7 @@ fn the_effect_sample_is_on_the_stamp_grid_at_any_rate() {
 #[test]
 fn late_and_operator_commands_apply_at_the_next_generated_sample() {
     let s = settings("").unwrap();
-    let mut stage = Stage::new(&s).unwrap();
+    let mut stage = Stage::new(s.drive.clone(), s.state_rate_hz).unwrap();
     for _ in 0..3 {
         stage.block().unwrap();
     }

@@ -4,5 +4,6 @@
 //! sample stream, the model parameters and the noise seed only. The DDS shell that subscribes
 //! to `drive/samples` and publishes `wing_angle` and `wing_forces` wraps it.
 
-pub mod core;
+/// The pure core, its configuration and stage, from `fly_cores` (`cores/`).
+pub use fly_cores::plant as core;
 pub mod node;

@@ -4,5 +4,6 @@
 //!
 //! [`core`] is the pure, deterministic part (seeded noise, time is an input); the DDS shell wraps it.
 
-pub mod core;
+/// The pure core, its configuration and stage, from `fly_cores` (`cores/`).
+pub use fly_cores::torque_sensor as core;
 pub mod node;

@@ -19,6 +19,8 @@
 //! passed the cycle's end, or `torque_wait_s` later (then NaN unless 90 % covered), or at once
 //! (with NaN torques) while no torque sample has ever arrived.
 
+pub mod stage;
+
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
 

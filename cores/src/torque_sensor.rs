@@ -15,6 +15,8 @@
 //! Lift range: the stand's total lift is about 1.2 mN (paper, Sec. III), so the lift channel
 //! defaults to +-5 mN with 0.1 uN resolution.
 
+pub mod stage;
+
 /// Sensor parameters. `Default`: range +-130 uN m, resolution 4.5 nN m, bandwidth 1 kHz, 1 kHz rate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {

@@ -40,7 +40,10 @@
 //! 20 mm/s is 5 ms) and the estimator's averaging; the e2e test takes `p` and the delay from the
 //! stand's parameters and asks `LoopModel` for its bound.
 
-use crate::torque_map::{Saturation, TorqueMap};
+pub mod stage;
+pub mod torque_map;
+
+use torque_map::{Saturation, TorqueMap};
 
 /// Controller mode (`fly_msgs/ControllerStatus` MODE_*).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

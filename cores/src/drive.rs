@@ -13,6 +13,8 @@
 //! block that contains that sample applies it exactly there.
 //! No clock, threads or I/O: the caller passes stand time in seconds.
 
+pub mod stage;
+
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 

@@ -7,6 +7,8 @@
 //! sample stream, the parameters and the seed: splitting the stream into other blocks gives the
 //! same samples bit for bit.
 
+pub mod stage;
+
 use fly_model::{
     output, step, ActuatorInput, FlyOutput, FlyParams, FlyState, ModelError, ParamError,
 };

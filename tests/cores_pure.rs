@@ -1,0 +1,106 @@
+//! The layering of issue 13: `fly_cores` (the node cores) links no tokio, DDS or node plumbing
+//! and does no file, network, thread or clock work; no node crate depends on another.
+
+use std::path::Path;
+use std::process::Command;
+
+const NODES: [&str; 6] = [
+    "fly_drive",
+    "fly_plant",
+    "fly_torque_sensor",
+    "fly_estimator",
+    "fly_controller",
+    "fly_recorder",
+];
+
+/// Every package in `cargo tree -p <package>` over the given edge kinds (one name a line).
+fn tree(package: &str, edges: &str) -> Vec<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "tree",
+            "--offline",
+            "--prefix",
+            "none",
+            "-e",
+            edges,
+            "-p",
+            package,
+        ])
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree -p {package}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn the_cores_link_no_tokio_dds_or_node_plumbing() {
+    let deps = tree("fly_cores", "normal,build");
+    assert!(deps.iter().any(|d| d == "fly_model"), "{deps:?}");
+    for bad in [
+        "tokio",
+        "rustdds",
+        "ros2-client",
+        "fly_node",
+        "mio",
+        "futures",
+    ]
+    .iter()
+    .chain(NODES.iter())
+    {
+        assert!(
+            !deps.iter().any(|d| d == bad),
+            "fly_cores depends on {bad}: {deps:?}"
+        );
+    }
+}
+
+#[test]
+fn the_cores_source_does_no_file_network_thread_or_clock_work() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("cores/src");
+    let mut files = vec![root.clone()];
+    let mut n = 0;
+    while let Some(p) = files.pop() {
+        if p.is_dir() {
+            files.extend(std::fs::read_dir(&p).unwrap().map(|e| e.unwrap().path()));
+            continue;
+        }
+        n += 1;
+        let text = std::fs::read_to_string(&p).unwrap();
+        for bad in [
+            "std::fs",
+            "std::net",
+            "std::thread",
+            "std::process",
+            "time::Instant",
+            "Instant::now",
+            "SystemTime",
+            "std::env",
+        ] {
+            assert!(!text.contains(bad), "{} uses {bad}", p.display());
+        }
+    }
+    assert!(n >= 10, "only {n} files under cores/src");
+}
+
+#[test]
+fn no_node_crate_depends_on_another() {
+    for node in NODES {
+        let deps = tree(node, "normal,build,dev");
+        for other in NODES.iter().filter(|o| **o != node) {
+            assert!(
+                !deps.iter().any(|d| d == other),
+                "{node} depends on {other}: {deps:?}"
+            );
+        }
+    }
+}
