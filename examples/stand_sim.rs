@@ -78,7 +78,7 @@ fn main() {
                 oy.push(y);
                 op.push(p);
             }
-            use fly_controller::torque_map::*;
+            use fly_cores::controller::torque_map::*;
             let measured = TorqueMap {
                 differential: Differential::Antisymmetric,
                 frequency_hz: 80.0,
@@ -119,11 +119,11 @@ fn main() {
             }
             let steps = STEPS;
             for (name, map) in [("model", model), ("measured", measured)] {
-                let cfg = fly_controller::core::Config {
+                let cfg = fly_cores::controller::Config {
                     mode: if mode == "ff" {
-                        fly_controller::core::Mode::FeedforwardOnly
+                        fly_cores::controller::Mode::FeedforwardOnly
                     } else {
-                        fly_controller::core::Mode::ClosedLoop
+                        fly_cores::controller::Mode::ClosedLoop
                     },
                     kp_yaw: kp,
                     kp_pitch: kp,
@@ -131,13 +131,13 @@ fn main() {
                     ki_pitch_per_s: ki,
                     ..Default::default()
                 };
-                let mut ctl = fly_controller::core::Controller::new(cfg, map).unwrap();
+                let mut ctl = fly_cores::controller::Controller::new(cfg, map).unwrap();
                 let (mut all, mut set) = (vec![], vec![]);
                 let mut trace = String::new();
                 for (k, &(y, p)) in steps.iter().enumerate() {
                     let got = sim.closed_loop(
                         &mut ctl,
-                        fly_controller::core::Setpoint {
+                        fly_cores::controller::Setpoint {
                             yaw_nm: y,
                             pitch_nm: p,
                         },

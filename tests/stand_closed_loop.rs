@@ -65,7 +65,7 @@ fn assert_gapless(samples: &Probe<ActuatorSamples>) {
 /// within +-5% of the setpoint within
 /// `expect::settling(0.05).strokes` strokes of the first stroke that ends after the step,
 /// judged over that bound plus 20 more strokes. The bound is derived in [`expect::settling`]:
-/// the worst case of the controller's own loop model (`fly_controller::core::LoopModel`, PI
+/// the worst case of the controller's own loop model (`fly_cores::controller::LoopModel`, PI
 /// in torque space on a plant that is the map's gain `g` times a first-order wing lag per
 /// stroke) over map gain `g` in [0.8, 1.25] and a delay of 0 or 1 strokes, with the wing's time
 /// constant taken from fly_model's transient at the stand's drive, plus the partial first stroke,
@@ -81,7 +81,7 @@ fn torque_steps_settle_within_the_derived_number_of_strokes() {
     let hold = stand_set::file_param_f64(
         "fly_controller",
         "step_hold_strokes",
-        fly_controller::core::Config::default().step_hold_strokes as f64,
+        fly_cores::controller::Config::default().step_hold_strokes as f64,
     ) as usize;
     settle.strokes += hold;
     let extra = 20;

@@ -6,8 +6,8 @@
 
 mod stand_sim;
 
-use fly_controller::core::{Config, Controller, Mode, Setpoint};
-use fly_controller::torque_map::{Curve, Differential, ModelGrid, TorqueMap};
+use fly_cores::controller::torque_map::{Curve, Differential, ModelGrid, TorqueMap};
+use fly_cores::controller::{Config, Controller, Mode, Setpoint};
 use stand_sim::{point, StandSim, STEPS};
 
 const HOLD: usize = 60;

@@ -20,7 +20,7 @@ fn estimator_param(name: &str) -> f64 {
 
 #[test]
 fn one_hertz_cycles_are_closed_and_match_the_quasi_static_model() {
-    let estimator = fly_estimator::core::Config {
+    let estimator = fly_cores::estimator::Config {
         frequency_min_hz: estimator_param("frequency_min_hz"),
         frequency_max_hz: estimator_param("frequency_max_hz"),
         ..Default::default()

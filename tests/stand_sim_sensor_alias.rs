@@ -7,7 +7,7 @@
 
 mod stand_sim;
 
-use fly_torque_sensor::core::{Config, Sensor};
+use fly_cores::torque_sensor::{Config, Sensor};
 use stand_sim::{point, StandSim};
 
 /// Mean and standard deviation over 60 settled strokes of the pitch torque [N m], noise off,

@@ -5,8 +5,8 @@
 
 mod stand_sim;
 
-use fly_controller::core::{Config, Controller, Setpoint};
-use fly_controller::torque_map::{ModelGrid, TorqueMap};
+use fly_cores::controller::torque_map::{ModelGrid, TorqueMap};
+use fly_cores::controller::{Config, Controller, Setpoint};
 use stand_sim::{Backlog, StandSim, STEPS};
 
 const HOLD: usize = 60;

@@ -1,7 +1,7 @@
 //! What the stand should do, derived from the physics (fly_model) and the controller's design
 //! (fly_controller's `LoopModel`) for the drive and gains of `config/stand.yaml`.
 
-use fly_controller::core::LoopModel;
+use fly_cores::controller::LoopModel;
 use fly_model::{steady_state, CycleAverage, DriveSetpoint, FlyParams, SteadyOptions};
 
 use super::stand_set::file_param_f64;
@@ -67,7 +67,7 @@ pub fn settling(tolerance: f64) -> Settling {
     let n_w = cycle.cycles_to_settle.max(1) as f64;
     let wing_tau_strokes = n_w / (half / tol).ln().max(1.0);
     let pole = (-1.0 / wing_tau_strokes).exp();
-    let d = fly_controller::core::Config::default();
+    let d = fly_cores::controller::Config::default();
     let mut worst: Option<(usize, LoopModel)> = None;
     for (kp, ki) in [
         (

@@ -187,12 +187,12 @@ impl Limits {
     /// The limits of `config/stand.yaml`'s drive (core defaults where the file sets none), never
     /// wider than Table I.
     pub fn of_drive() -> Limits {
-        let d = fly_drive::core::Config::default();
+        let d = fly_cores::drive::Config::default();
         Limits {
             power_m: file_param_f64("fly_drive", "power_limit_m", d.power_limit_m)
-                .min(fly_drive::core::TABLE_I_POWER_LIMIT_M),
+                .min(fly_cores::drive::TABLE_I_POWER_LIMIT_M),
             control_m: file_param_f64("fly_drive", "control_limit_m", d.control_limit_m)
-                .min(fly_drive::core::TABLE_I_CONTROL_LIMIT_M),
+                .min(fly_cores::drive::TABLE_I_CONTROL_LIMIT_M),
             frequency_min_hz: file_param_f64("fly_drive", "frequency_min_hz", d.frequency_min_hz),
             frequency_max_hz: file_param_f64("fly_drive", "frequency_max_hz", d.frequency_max_hz),
         }

@@ -5,12 +5,12 @@
 
 #![allow(dead_code)]
 
-use fly_controller::core::{Command, Controller, Measurement, Setpoint};
-use fly_drive::core::{Drive, DriveCommand, SampleBlock};
-use fly_estimator::core::{DriveCommands, Estimator, StrokeEstimate, TorqueSample, WingSample};
+use fly_cores::controller::{Command, Controller, Measurement, Setpoint};
+use fly_cores::drive::{Drive, DriveCommand, SampleBlock};
+use fly_cores::estimator::{DriveCommands, Estimator, StrokeEstimate, TorqueSample, WingSample};
+use fly_cores::plant::{Plant, PlantConfig, PlantSample};
+use fly_cores::torque_sensor::{Reading, Sensor, WrenchSample};
 use fly_model::FlyParams;
-use fly_plant::core::{Plant, PlantConfig, PlantSample};
-use fly_torque_sensor::core::{Reading, Sensor, WrenchSample};
 
 /// The cores at the stand's defaults (`config/stand.yaml`).
 pub struct StandSim {
@@ -39,15 +39,15 @@ impl StandSim {
     pub fn with_estimator(
         params: FlyParams,
         seed: u64,
-        estimator: fly_estimator::core::Config,
+        estimator: fly_cores::estimator::Config,
     ) -> Self {
-        let drive = Drive::new(fly_drive::core::Config {
+        let drive = Drive::new(fly_cores::drive::Config {
             watchdog_timeout_s: 0.25,
             ..Default::default()
         })
         .expect("drive config");
         let plant = Plant::new(params, PlantConfig::default()).expect("plant");
-        let sensor = Sensor::new(fly_torque_sensor::core::Config {
+        let sensor = Sensor::new(fly_cores::torque_sensor::Config {
             seed,
             ..Default::default()
         })

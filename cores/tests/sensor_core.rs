@@ -1,7 +1,7 @@
 //! Sensor core: step response against the second-order formulas, noise and drift statistics,
 //! quantization, saturation flags, tare, determinism and input rejection.
 
-use fly_torque_sensor::core::{Config, InputError, Reading, Sensor, WrenchSample};
+use fly_cores::torque_sensor::{Config, InputError, Reading, Sensor, WrenchSample};
 use std::f64::consts::PI;
 
 /// An ideal sensor (no noise, drift or visible quantization) at `rate_hz`, read at the instant.

@@ -1,7 +1,7 @@
 //! Drive core: limits under adversarial commands, ramps without steps, continuous phase,
 //! exact watchdog timing, gapless indices, rejection of bad commands.
 
-use fly_drive::core::{CommandError, Config, Drive, DriveCommand, RunState, SampleBlock};
+use fly_cores::drive::{CommandError, Config, Drive, DriveCommand, RunState, SampleBlock};
 use fly_model::params::Linkage;
 use fly_model::reach::stand_reach;
 use std::f64::consts::TAU;

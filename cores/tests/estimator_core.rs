@@ -2,7 +2,7 @@
 //! recover amplitude, offset, frequency and phase within stated tolerances; torque averaging;
 //! a realistic trajectory from fly_model matches the model's own cycle statistics.
 
-use fly_estimator::core::{
+use fly_cores::estimator::{
     Config, DriveCommands, Estimator, InputError, StrokeEstimate, TorqueSample, WingSample,
 };
 use fly_model::rng::NormalRng;

@@ -1,10 +1,10 @@
 //! Controller core: closed loop against a lagged static-map plant and against the model's steady
 //! state, settling as predicted by `LoopModel`, anti-windup, bad setpoints, open-loop forwarding.
 
-use fly_controller::core::{
+use fly_cores::controller::torque_map::{Curve, Differential, ModelGrid, TorqueMap};
+use fly_cores::controller::{
     Command, Config, Controller, LoopModel, Measurement, Mode, Setpoint, SetpointError,
 };
-use fly_controller::torque_map::{Curve, Differential, ModelGrid, TorqueMap};
 
 const T: f64 = 1.0 / 80.0;
 
@@ -518,7 +518,7 @@ fn loop_model_poles_match_its_simulated_decay() {
     // |e_k| <~ C r^k: the 5 % time is near ln(0.05) / ln(r) = 6.5 strokes.
     assert!((5..=9).contains(&n), "{n}");
     // The table in the core's module docs (the default gains).
-    let d = fly_controller::core::Config::default();
+    let d = fly_cores::controller::Config::default();
     let m = LoopModel {
         kp: d.kp_yaw,
         ki_per_s: d.ki_yaw_per_s,
@@ -579,7 +579,7 @@ fn config_errors_name_the_parameter() {
 #[test]
 fn default_gains_keep_margin_at_the_stands_two_stroke_delay() {
     // The gain margins the core's docs and config/stand.yaml state (p = 0.2 per stroke).
-    let d = fly_controller::core::Config::default();
+    let d = fly_cores::controller::Config::default();
     let model = |kp: f64, ki_per_s: f64, delay_strokes: usize| LoopModel {
         pole_per_stroke: 0.2,
         gain: 1.0,
