@@ -322,3 +322,96 @@ impl KeepAlive {
         out
     }
 }
+
+/// The controller's whole stage: the core and open-loop setpoint, where the process started
+/// (strokes at or before it are ignored) and the keep-alive's ticks.
+#[derive(Debug, Clone)]
+pub struct ControllerStage {
+    pub stage: Stage,
+    /// `lockstep_start_s` on the wire [ns].
+    pub start_ns: i64,
+    pub keep_alive: KeepAlive,
+    /// Stamp of the last `drive/command` sent [wire ns] (0: none).
+    pub last_command_ns: i64,
+}
+
+impl ControllerStage {
+    /// A controller started at `start_ns` with the keep-alive at `command_rate_hz`.
+    pub fn new(ctl: Controller, start_ns: i64, command_rate_hz: f64) -> ControllerStage {
+        ControllerStage {
+            stage: Stage::new(ctl),
+            start_ns,
+            keep_alive: KeepAlive::new(start_ns, command_rate_hz),
+            last_command_ns: 0,
+        }
+    }
+}
+
+/// What the controller sends for one input: the keep-alive commands due before it, then what
+/// [`take`] gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerOutputs {
+    pub keep_alive: Vec<DriveCommand>,
+    pub outputs: Outputs,
+}
+
+/// `stamp_ns`: the input's stamp (an injected one: the present stand time); the keep-alive
+/// sends the ticks stamped before it first, as the shell and the replay do.
+impl crate::NodeStage for ControllerStage {
+    type Input = Input;
+    type Output = ControllerOutputs;
+
+    fn take(&mut self, stamp_ns: i64, input: &Input) -> ControllerOutputs {
+        let keep_alive = self
+            .keep_alive
+            .until(&self.stage, stamp_ns - 1, self.last_command_ns);
+        if let Some(c) = keep_alive.last() {
+            self.last_command_ns = c.header.stamp.to_nanos();
+        }
+        let outputs = take(&mut self.stage, stamp_ns, input, self.start_ns, 0);
+        if let Some(c) = &outputs.command {
+            self.last_command_ns = c.header.stamp.to_nanos();
+        }
+        ControllerOutputs {
+            keep_alive,
+            outputs,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use crate::controller::torque_map::ModelGrid;
+    use fly_model::{FlyParams, SteadyOptions};
+
+    #[test]
+    fn a_snapshot_restored_mid_run_continues_bit_identically() {
+        let run = crate::stand_run::run();
+        let map = TorqueMap::from_model(
+            &FlyParams::paper(),
+            &ModelGrid::default(),
+            &SteadyOptions::default(),
+        )
+        .expect("map");
+        let mut inputs: Vec<(i64, Input)> = run
+            .strokes
+            .iter()
+            .map(|m| (m.header.stamp.to_nanos(), Input::Stroke(m.clone())))
+            .collect();
+        // A yaw step a third of the way in, taken before the stroke of its stamp.
+        let k = inputs.len() / 3;
+        let mut sp = Vector3Stamped::default();
+        sp.header.stamp = Time::from_nanos(inputs[k].0);
+        sp.vector.z = 1e-6;
+        inputs.insert(k, (inputs[k].0, Input::Setpoint(sp)));
+        let fresh = || {
+            let ctl = Controller::new(Config::default(), map.clone()).expect("controller");
+            ControllerStage::new(ctl, crate::stand_run::ns(0.0), 100.0)
+        };
+        for cut in [1, k, k + 1, inputs.len() - 2] {
+            crate::assert_snapshot_resumes(fresh, &inputs, cut);
+        }
+    }
+}

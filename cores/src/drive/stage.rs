@@ -8,7 +8,10 @@ use fly_msgs::{
     std_msgs::Header,
 };
 
-use super::{Config, ConfigError, Drive, DriveCommand, DriveState, RunState, SampleBlock};
+use super::{
+    Applied, CommandError, CommandOutcome, Config, ConfigError, Drive, DriveCommand, DriveState,
+    RunState, SampleBlock, StepError,
+};
 
 /// The core command of a received message.
 pub fn command_from_msg(m: &DriveCommandMsg) -> DriveCommand {
@@ -137,10 +140,7 @@ impl Stage {
     }
 
     /// A `drive/command`, applied at the present stand time (a rejected one counts too).
-    pub fn command(
-        &mut self,
-        m: &DriveCommandMsg,
-    ) -> Result<super::CommandOutcome, super::CommandError> {
+    pub fn command(&mut self, m: &DriveCommandMsg) -> Result<CommandOutcome, CommandError> {
         self.commands_received += 1;
         self.last_command_stamp = m.header.stamp.clone();
         let now_s = self.drive.next_index() as f64 / self.rate_hz();
@@ -155,12 +155,12 @@ impl Stage {
     }
 
     /// The scheduled commands the last block handled.
-    pub fn applied(&self) -> &[super::Applied] {
+    pub fn applied(&self) -> &[Applied] {
         &self.block.applied
     }
 
     /// The next block, and `drive/state` if it is due after it.
-    pub fn block(&mut self) -> Result<BlockOut, super::StepError> {
+    pub fn block(&mut self) -> Result<BlockOut, StepError> {
         let (fs, n) = (self.rate_hz(), self.drive.config().block_size);
         let t0 = self.drive.next_index();
         self.drive
@@ -189,9 +189,64 @@ impl Stage {
     }
 }
 
+/// One input of the drive's stage.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Input {
+    /// A `drive/command` applied at the present stand time (the next sample).
+    Command(DriveCommandMsg),
+    /// A `drive/command` to take effect at this drive sample (lockstep).
+    Schedule(DriveCommandMsg, u64),
+    /// Generate the next block.
+    Block,
+}
+
+/// What the drive's stage gives for one input.
+#[derive(Debug, Clone)]
+pub enum Output {
+    /// A command applied now, or why not.
+    Command(Result<CommandOutcome, CommandError>),
+    /// A command scheduled (it is applied, and counted, by the block holding its sample).
+    Scheduled,
+    /// The block (and `drive/state` when due), or why it failed.
+    Block(Box<Result<BlockOut, StepError>>),
+}
+
+/// The drive is the stand clock: its stand time is its next sample, so `stamp_ns` is not read
+/// (a scheduled command names its sample).
+impl crate::NodeStage for Stage {
+    type Input = Input;
+    type Output = Output;
+
+    fn take(&mut self, _stamp_ns: i64, input: &Input) -> Output {
+        match input {
+            Input::Command(m) => Output::Command(self.command(m)),
+            Input::Schedule(m, index) => {
+                self.schedule(m, *index);
+                Output::Scheduled
+            }
+            Input::Block => Output::Block(Box::new(self.block())),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_snapshot_restored_mid_run_continues_bit_identically() {
+        let run = crate::stand_run::start_command();
+        let mut later = run.clone();
+        later.delta3_m = -40e-6;
+        later.header.stamp = Time::from_nanos(crate::stand_run::ns(0.05));
+        let mut inputs = vec![(0, Input::Command(run))];
+        inputs.extend((0..8).map(|_| (0, Input::Block)));
+        inputs.push((0, Input::Schedule(later, 1234)));
+        inputs.extend((0..12).map(|_| (0, Input::Block)));
+        for cut in [1, 5, 9, 10, 15] {
+            crate::assert_snapshot_resumes(crate::stand_run::drive_stage, &inputs, cut);
+        }
+    }
 
     #[test]
     fn the_stage_counts_commands_and_sends_state_on_schedule_and_on_a_change() {

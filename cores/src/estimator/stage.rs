@@ -113,6 +113,7 @@ pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
 }
 
 /// The estimator with the shell's restart rule: what the node does with its inputs, without DDS.
+#[derive(Debug, Clone)]
 pub struct Stage {
     cfg: Config,
     est: Estimator,
@@ -233,5 +234,49 @@ pub fn take(stage: &mut Stage, input: &Input) -> (Option<String>, bool) {
             Ok(s) => (stage.wing(s).err(), false),
             Err(e) => (Some(e.to_string()), true),
         },
+    }
+}
+
+/// What the estimator's stage gives for one input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    /// Why the input was not used.
+    pub note: Option<String>,
+    /// The message itself was unusable (e.g. a stroke joint missing).
+    pub unusable: bool,
+    /// The `stroke` messages the input completed.
+    pub strokes: Vec<StrokeMsg>,
+}
+
+/// Every input carries its stand time (its header stamp), so `stamp_ns` is not read.
+impl crate::NodeStage for Stage {
+    type Input = Input;
+    type Output = Outputs;
+
+    fn take(&mut self, _stamp_ns: i64, input: &Input) -> Outputs {
+        let (note, unusable) = take(self, input);
+        Outputs {
+            note,
+            unusable,
+            strokes: self.out.drain(..).map(|e| stroke_msg(&e)).collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_snapshot_restored_mid_run_continues_bit_identically() {
+        let run = crate::stand_run::run();
+        let inputs = crate::stand_run::estimator_inputs(&run);
+        // Cuts inside strokes, and one where the reorder buffer and the torque wait hold data.
+        for cut in [
+            100,
+            inputs.len() / 3,
+            inputs.len() / 2 + 7,
+            inputs.len() - 20,
+        ] {
+            crate::assert_snapshot_resumes(crate::stand_run::estimator_stage, &inputs, cut);
+        }
     }
 }

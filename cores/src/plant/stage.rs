@@ -130,6 +130,7 @@ pub struct Counts {
 }
 
 /// The plant with its counters: what the shell does with one block, without DDS.
+#[derive(Debug, Clone)]
 pub struct Stepper {
     model: FlyParams,
     config: PlantConfig,
@@ -228,4 +229,32 @@ pub fn block_end_ns(b: &ActuatorSamples) -> Option<i64> {
     let n = b.delta1_m.len() as u64;
     (n > 0 && b.sample_rate_hz > 0.0)
         .then(|| stand_time::of_sample(b.first_index + n - 1, b.sample_rate_hz).to_nanos())
+}
+
+/// The plant's stand time is the block's own sample index, so `stamp_ns` is not read.
+impl crate::NodeStage for Stepper {
+    type Input = ActuatorSamples;
+    type Output = (Vec<(JointState, WingForces)>, Option<String>);
+
+    fn take(&mut self, _stamp_ns: i64, input: &ActuatorSamples) -> Self::Output {
+        self.push(input)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_snapshot_restored_mid_run_continues_bit_identically() {
+        let run = crate::stand_run::run();
+        let inputs: Vec<(i64, ActuatorSamples)> = run
+            .blocks
+            .iter()
+            .map(|b| (b.header.stamp.to_nanos(), b.clone()))
+            .collect();
+        for cut in [1, 17, inputs.len() - 3] {
+            crate::assert_snapshot_resumes(crate::stand_run::plant_stage, &inputs, cut);
+        }
+    }
 }

@@ -69,6 +69,7 @@ pub fn status_msg(s: &SensorStatus, stamp: Time) -> TorqueSensorStatus {
 }
 
 /// The sensor with the shell's restart rule: what the node does with one input, without DDS.
+#[derive(Debug, Clone)]
 pub struct Stage {
     cfg: Config,
     sensor: Sensor,
@@ -191,4 +192,59 @@ pub fn take(stage: &mut Stage, schedule: &mut StatusSchedule, input: &Input) -> 
         }
     }
     o
+}
+
+/// The sensor's whole stage: the sensor with its restart rule and the status schedule, as
+/// [`take`] uses them.
+#[derive(Debug, Clone)]
+pub struct SensorStage {
+    pub stage: Stage,
+    pub schedule: StatusSchedule,
+}
+
+impl SensorStage {
+    /// A sensor that starts on its first input, with `torque_sensor/status` at `status_rate_hz`.
+    pub fn new(cfg: Config, status_rate_hz: f64) -> Result<SensorStage, ConfigError> {
+        Ok(SensorStage {
+            stage: Stage::new(cfg)?,
+            schedule: StatusSchedule::new(status_rate_hz),
+        })
+    }
+}
+
+/// A `wing_forces` message carries its stand time; a tare applies from the next sample on,
+/// so `stamp_ns` is not read.
+impl crate::NodeStage for SensorStage {
+    type Input = Input;
+    type Output = Outputs;
+
+    fn take(&mut self, _stamp_ns: i64, input: &Input) -> Outputs {
+        take(&mut self.stage, &mut self.schedule, input)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_snapshot_restored_mid_run_continues_bit_identically() {
+        let run = crate::stand_run::run();
+        let mut inputs: Vec<(i64, Input)> = run
+            .forces
+            .iter()
+            .map(|f| {
+                (
+                    f.header.stamp.to_nanos(),
+                    Input::Forces(Box::new(f.clone())),
+                )
+            })
+            .collect();
+        // A tare half-way, taken before the forces stamped after it.
+        let half = inputs.len() / 2;
+        inputs.insert(half, (inputs[half].0, Input::Tare));
+        for cut in [3, half - 1, half + 1, inputs.len() - 5] {
+            crate::assert_snapshot_resumes(crate::stand_run::sensor_stage, &inputs, cut);
+        }
+    }
 }
