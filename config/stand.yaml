@@ -131,9 +131,10 @@ fly_estimator:
     extremum_window_fraction: 0.1
     # samples, [1, 10]: samples each side of a crossing in its line fit.
     crossing_fit_samples: 3
-    # Hz, [0.01, frequency_max_hz]: slower cycles are flagged invalid. Below the drive's 1 Hz
-    # (Table IV's quasi-static runs): with 5 Hz no 1 Hz cycle was ever closed (the estimator
-    # starts over after 1/frequency_min_hz without a crossing).
+    # Hz, [0.01, frequency_max_hz]: slower cycles are flagged invalid. A stand override of the
+    # node's 5 Hz (which suits a flapping fly alone): below the drive's 1 Hz for Table IV's
+    # quasi-static runs, where with 5 Hz no 1 Hz cycle was ever closed (the estimator starts
+    # over after 1/frequency_min_hz without a crossing).
     frequency_min_hz: 0.5
     # Hz, [0.1, wing_sample_rate_hz / 4]: faster cycles are flagged invalid.
     frequency_max_hz: 500.0

@@ -23,6 +23,8 @@ fn one_hertz_cycles_are_closed_and_match_the_quasi_static_model() {
     let estimator = fly_cores::estimator::Config {
         frequency_min_hz: estimator_param("frequency_min_hz"),
         frequency_max_hz: estimator_param("frequency_max_hz"),
+        // The chain feeds no drive stream.
+        wait_for_drive: false,
         ..Default::default()
     };
     let params = fly_model::FlyParams::paper();

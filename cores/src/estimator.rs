@@ -59,12 +59,17 @@ pub struct Config {
     pub torque_wait_s: f64,
     /// Drive samples will be fed ([`Estimator::push_drive`]): a cycle then also waits (up to
     /// `torque_wait_s`) for the drive stream to pass its end, so its phase is relative to the
-    /// drive however late the drive's messages arrive. Default false: a core is fed no drive
-    /// stream unless its user says so (waiting for one never fed delays every cycle by
-    /// `torque_wait_s`); the node sets it from `phase_from_drive`, whose default (true) is the
-    /// stand's.
+    /// drive however late the drive's messages arrive. Default [`WAIT_FOR_DRIVE`] (true); a user
+    /// that feeds no drive stream sets it false (waiting for one never fed delays every cycle by
+    /// `torque_wait_s`).
     pub wait_for_drive: bool,
 }
+
+/// Default of [`Config::wait_for_drive`] and of the node's `phase_from_drive`: true. The two
+/// used to disagree (core false, node true); the node's value is right because it is what runs:
+/// the stand feeds `drive/samples`, so the phase is relative to the power drive and each cycle
+/// waits for the drive stream to pass its end (a function of the streams, not of arrival order).
+pub const WAIT_FOR_DRIVE: bool = true;
 
 impl Default for Config {
     fn default() -> Self {
@@ -80,7 +85,7 @@ impl Default for Config {
             max_missing_fraction: 0.2,
             reorder_depth: 4,
             torque_wait_s: 0.1,
-            wait_for_drive: false,
+            wait_for_drive: WAIT_FOR_DRIVE,
         }
     }
 }

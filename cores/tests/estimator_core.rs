@@ -8,6 +8,14 @@ use fly_cores::estimator::{
 use fly_model::rng::NormalRng;
 use std::f64::consts::TAU;
 
+/// The core fed no drive stream (these tests push wing and torque samples only).
+fn free_running() -> Config {
+    Config {
+        wait_for_drive: false,
+        ..Config::default()
+    }
+}
+
 const FS: f64 = 2000.0;
 
 /// Left: mean 0.1 + 1.0 sin(w t); right: mean -0.05 + 0.9 sin(w t - 0.3) [rad].
@@ -114,7 +122,7 @@ fn check_cycles(
 #[test]
 fn clean_sinusoid_is_recovered_tightly() {
     for f in [80.0, 110.0, 37.0] {
-        let mut est = Estimator::new(Config::default()).unwrap();
+        let mut est = Estimator::new(free_running()).unwrap();
         let out = feed(&mut est, &sinusoid(f, 1.0));
         let cycles = (f * 1.0) as usize;
         assert!(
@@ -173,7 +181,7 @@ fn noise_drops_reordering_and_duplicates_stay_within_tolerance() {
         let s = samples[d + k];
         samples.insert(d + k + 1, s);
     }
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let out = feed(&mut est, &samples);
     // Per-cycle tolerances: frequency 1.5 % (one period's crossing jitter), extremes 0.06 rad (a 5-sample parabola fit leaves about
     // 0.7 sigma = 0.014 rad of noise), means 0.015 rad (sigma / sqrt(24) = 0.004 rad), phases 0.05 rad.
@@ -204,7 +212,7 @@ fn a_long_dropout_flags_its_cycle_and_later_cycles_recover() {
         .into_iter()
         .filter(|s| !(0.5..0.51).contains(&s.stamp_s))
         .collect();
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let out = feed(&mut est, &samples);
     let hit: Vec<&StrokeEstimate> = out
         .iter()
@@ -230,7 +238,7 @@ fn a_long_dropout_flags_its_cycle_and_later_cycles_recover() {
 fn late_samples_beyond_the_reorder_depth_are_counted() {
     let mut est = Estimator::new(Config {
         reorder_depth: 2,
-        ..Config::default()
+        ..free_running()
     })
     .unwrap();
     let mut out = Vec::new();
@@ -269,7 +277,7 @@ fn late_samples_beyond_the_reorder_depth_are_counted() {
 #[test]
 fn torques_are_cycle_averaged_and_wait_for_the_torque_stream() {
     let f = 80.0;
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     // Torque at 1 kHz with a strong ripple at twice the flapping frequency around known means.
     let torque = |t: f64| TorqueSample {
@@ -337,7 +345,7 @@ fn torques_are_cycle_averaged_and_wait_for_the_torque_stream() {
 #[test]
 fn phase_is_relative_to_the_drive_when_drive_samples_are_fed() {
     let f = 80.0;
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     // The drive leads the left wing by 0.5 rad.
     for i in 0..10_000 {
@@ -378,7 +386,7 @@ fn run_streams(drive_lag_blocks: usize) -> Vec<StrokeEstimate> {
     let f = 80.0;
     let cfg = Config {
         wait_for_drive: true,
-        ..Config::default()
+        ..free_running()
     };
     let mut est = Estimator::new(cfg).unwrap();
     let mut out = Vec::new();
@@ -452,7 +460,7 @@ fn a_cycle_carries_the_commands_the_drive_had_handled_when_it_started() {
     }
     assert!(counts.len() > 10, "commands seen: {counts:?}");
     // Without drive blocks nothing is claimed.
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut bare = Vec::new();
     for i in 0..4000 {
         let t = i as f64 / FS;
@@ -489,7 +497,7 @@ fn model_trajectory_matches_the_model_cycle_statistics() {
     let sp = fly_model::DriveSetpoint::paper(f, d2, d3);
     let truth = fly_model::steady_state(&p, &sp, &fly_model::SteadyOptions::default()).unwrap();
     let mut state = fly_model::FlyState::rest(&p);
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     let dt = 1e-4;
     for i in 0..10_000 {
@@ -570,7 +578,7 @@ fn model_trajectory_matches_the_model_cycle_statistics() {
 #[test]
 fn stopped_wings_keep_buffers_bounded_and_flapping_resumes() {
     let f = 80.0;
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     let mut t = 0.0003;
     let push = |est: &mut Estimator, out: &mut Vec<StrokeEstimate>, t: f64, flap: bool| {
@@ -626,7 +634,7 @@ fn stopped_wings_keep_buffers_bounded_and_flapping_resumes() {
 fn config_errors_name_the_parameter() {
     let err = Config {
         hysteresis_fraction: 2.0,
-        ..Config::default()
+        ..free_running()
     }
     .validate()
     .unwrap_err()
@@ -637,7 +645,7 @@ fn config_errors_name_the_parameter() {
     );
     assert!(Estimator::new(Config {
         frequency_max_hz: 900.0,
-        ..Config::default()
+        ..free_running()
     })
     .is_err());
 }

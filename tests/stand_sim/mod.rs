@@ -32,7 +32,15 @@ pub struct StandSim {
 impl StandSim {
     /// A stand whose fly is `params`, sensor seed `seed`; the sensor is tared at rest.
     pub fn new(params: FlyParams, seed: u64) -> Self {
-        Self::with_estimator(params, seed, Default::default())
+        // The chain feeds the estimator no drive stream (no phase), so its cycles do not wait.
+        Self::with_estimator(
+            params,
+            seed,
+            fly_cores::estimator::Config {
+                wait_for_drive: false,
+                ..Default::default()
+            },
+        )
     }
 
     /// Like [`StandSim::new`] with the estimator's configuration given.

@@ -422,6 +422,51 @@ impl ParamFile {
     }
 }
 
+/// A node's parameter table in Markdown, one row per parameter as declared (docs/nodes.md holds
+/// each node's between `<!-- params:<node>:begin -->` and `<!-- params:<node>:end -->`; a test
+/// fails until it is pasted there).
+pub fn markdown_table(specs: &[ParamSpec]) -> String {
+    let mut t = String::from(
+        "| parameter | type | default | unit | range | live | description |\n|---|---|---|---|---|---|---|\n",
+    );
+    for s in specs {
+        let range = match s.range {
+            Some((lo, hi)) => format!(
+                "[{}, {}]{}",
+                number(lo),
+                number(hi),
+                if s.odd { ", odd" } else { "" }
+            ),
+            None => "-".into(),
+        };
+        let default = match &s.default {
+            ParamValue::Str(v) if v.is_empty() => "\"\"".to_string(),
+            ParamValue::F64(v) => number(*v),
+            v => v.to_string(),
+        };
+        t.push_str(&format!(
+            "| `{}` | {} | `{}` | {} | {} | {} | {} |\n",
+            s.name,
+            s.default.kind(),
+            default,
+            s.unit,
+            range,
+            if s.live { "live" } else { "" },
+            s.description.replace('|', "\\|"),
+        ));
+    }
+    t
+}
+
+/// A number as the tables write it: `415e-6` style below 1e-3 and from 1e6 on.
+fn number(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Does the section key `pattern` select the node `fqn` (`/ns/node`) with base name `node`?
 pub fn section_matches(pattern: &str, fqn: &str, node: &str) -> bool {
     let pattern = pattern.trim_end_matches('/');

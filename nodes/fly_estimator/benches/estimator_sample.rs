@@ -4,7 +4,11 @@ use fly_estimator::core::{Config, Estimator, TorqueSample, WingSample};
 use std::f64::consts::TAU;
 
 fn bench(c: &mut Criterion) {
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(Config {
+        wait_for_drive: false,
+        ..Config::default()
+    })
+    .unwrap();
     let mut out = Vec::with_capacity(4);
     let mut i = 0u64;
     c.bench_function("estimator push 1 wing sample (+ 0.5 torque sample)", |b| {

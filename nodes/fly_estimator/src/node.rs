@@ -38,11 +38,8 @@ pub use crate::core::stage::{
 
 /// The node's name (and executable).
 pub const NODE_NAME: &str = "fly_estimator";
-/// `phase_from_drive` default: the stand feeds drive/samples, so the phase is relative to the
-/// power drive and each cycle waits for the drive stream to pass its end (a function of the
-/// streams, not of arrival order). The one home of the stand's choice; the core's
-/// `wait_for_drive` follows it.
-pub const PHASE_FROM_DRIVE: bool = true;
+/// `phase_from_drive` default: the core's [`crate::core::WAIT_FOR_DRIVE`] (true; why there).
+pub const PHASE_FROM_DRIVE: bool = crate::core::WAIT_FOR_DRIVE;
 /// Every parameter: the core's [`Config`] plus the joint names and the drive-phase switch.
 pub fn param_specs() -> Vec<ParamSpec> {
     let d = Config::default();
@@ -516,7 +513,12 @@ mod tests {
 
     #[test]
     fn a_sine_pair_gives_one_estimate_per_cycle_and_a_jump_back_restarts() {
-        let mut st = Stage::new(Config::default()).expect("stage");
+        // Wing samples only: no drive stream to wait for.
+        let mut st = Stage::new(Config {
+            wait_for_drive: false,
+            ..Config::default()
+        })
+        .expect("stage");
         let w = std::f64::consts::TAU * 80.0;
         for k in 0..3000 {
             let t = k as f64 / 2000.0;
