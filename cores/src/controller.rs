@@ -43,6 +43,7 @@
 pub mod stage;
 pub mod torque_map;
 
+use fly_model::params::{TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M};
 use torque_map::{Saturation, TorqueMap};
 
 /// Controller mode (`fly_msgs/ControllerStatus` MODE_*).
@@ -137,8 +138,20 @@ impl Config {
                 1e-3,
                 "N m",
             ),
-            ("control_limit_m", self.control_limit_m, 0.0, 110e-6, "m"),
-            ("offset_limit_m", self.offset_limit_m, 0.0, 415e-6, "m"),
+            (
+                "control_limit_m",
+                self.control_limit_m,
+                0.0,
+                TABLE_I_CONTROL_LIMIT_M,
+                "m",
+            ),
+            (
+                "offset_limit_m",
+                self.offset_limit_m,
+                0.0,
+                TABLE_I_POWER_LIMIT_M,
+                "m",
+            ),
             (
                 "integral_limit_nm",
                 self.integral_limit_nm,

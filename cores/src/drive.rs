@@ -21,10 +21,8 @@ use std::f64::consts::TAU;
 use fly_model::params::Linkage;
 use fly_model::reach::{stand_reach, Reach};
 
-/// Table I: power actuator displacement range, +-415 um.
-pub const TABLE_I_POWER_LIMIT_M: f64 = 415e-6;
-/// Table I: control actuator displacement range, +-110 um.
-pub const TABLE_I_CONTROL_LIMIT_M: f64 = 110e-6;
+/// Table I's actuator ranges (`fly_model::params`, their one home).
+pub use fly_model::params::{TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M};
 
 /// Drive parameters. `Default` is the paper's stand: 80 Hz, control range +-100 um.
 #[derive(Debug, Clone, PartialEq)]

@@ -243,6 +243,12 @@ flat_params! {
 /// Names of the presets `FlyParams::preset` knows.
 pub const PRESETS: &[&str] = &["paper", "fig9"];
 
+/// Table I: power actuator free displacement, +-415 um (the drive's and the plans' largest
+/// |delta1| = amplitude + |offset|).
+pub const TABLE_I_POWER_LIMIT_M: f64 = 415e-6;
+/// Table I: control actuator free displacement, +-110 um (largest |delta2|, |delta3|).
+pub const TABLE_I_CONTROL_LIMIT_M: f64 = 110e-6;
+
 impl FlyParams {
     /// The defended parameter set: Table I, the paper's linkage and r_cp, and the calibrated
     /// J_yy, J_zz, b_act, c (re-run with `flystand reproduce --calibrate`).
@@ -256,14 +262,14 @@ impl FlyParams {
             },
             power: Actuator {
                 mass_kg: 143e-6,
-                range_m: 415e-6,
+                range_m: TABLE_I_POWER_LIMIT_M,
                 stiffness_n_per_m: 514.0,
                 blocked_force_n: 0.430,
             },
             power_damping_n_s_per_m: CALIBRATED_PAPER.b_act,
             control: Actuator {
                 mass_kg: 41e-6,
-                range_m: 110e-6,
+                range_m: TABLE_I_CONTROL_LIMIT_M,
                 stiffness_n_per_m: 2094.0,
                 blocked_force_n: 0.473,
             },

@@ -219,6 +219,22 @@ pub mod fixed_array {
     }
 }
 
+/// The stand's frame and joint names on the wire (REP-103 body axes: x head, y left, z dorsal).
+pub mod frames {
+    /// Frame of every body wrench, torque setpoint, wing output and stroke estimate.
+    pub const BODY: &str = "body";
+    /// `wing_angle` joints, in the order fly_plant publishes them (the URDF's names).
+    pub const JOINT_NAMES: [&str; 4] = [LEFT_STROKE, RIGHT_STROKE, LEFT_ROTATION, RIGHT_ROTATION];
+    /// Left wing stroke angle joint.
+    pub const LEFT_STROKE: &str = "left_stroke";
+    /// Right wing stroke angle joint.
+    pub const RIGHT_STROKE: &str = "right_stroke";
+    /// Left wing rotation angle joint.
+    pub const LEFT_ROTATION: &str = "left_rotation";
+    /// Right wing rotation angle joint.
+    pub const RIGHT_ROTATION: &str = "right_rotation";
+}
+
 /// Stand time on the wire (docs/stand-time.md). Inside the cores stand time is seconds since the
 /// drive's first sample; every stamp on the wire is that plus [`stand_time::EPOCH_NS`], so tools
 /// show ordinary dates and every run of a plan carries the same stamps.

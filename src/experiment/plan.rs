@@ -12,10 +12,10 @@ use std::path::Path;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-/// Table I: power actuator range, +-415 um.
-pub const TABLE_I_POWER_M: f64 = 415e-6;
-/// Table I: control actuator range, +-110 um.
-pub const TABLE_I_CONTROL_M: f64 = 110e-6;
+/// Table I's actuator ranges (`fly_model::params`, their one home).
+pub use fly_model::params::{
+    TABLE_I_CONTROL_LIMIT_M as TABLE_I_CONTROL_M, TABLE_I_POWER_LIMIT_M as TABLE_I_POWER_M,
+};
 /// Largest torque setpoint a plan may ask for [N m] (the controller's default acceptance range).
 pub const SETPOINT_MAX_NM: f64 = 5e-6;
 /// Largest number of strokes in any one hold (keeps a typo from running for hours).

@@ -497,7 +497,7 @@ impl Io {
         let topic = self.torque.topic().to_string();
         let mut h = self.header(&topic);
         self.await_controller(&h);
-        h.frame_id = "body".into();
+        h.frame_id = fly_msgs::frames::BODY.into();
         let v = Vector3Stamped {
             header: h,
             vector: Vector3 {

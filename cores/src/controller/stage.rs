@@ -100,7 +100,7 @@ pub fn status_msg(c: &Controller, stamp: Time, rejected_on_wire: u64) -> Control
     ControllerStatus {
         header: Header {
             stamp,
-            frame_id: "body".into(),
+            frame_id: fly_msgs::frames::BODY.into(),
         },
         mode: s.mode as u8,
         setpoint_yaw_nm: s.setpoint_yaw_nm,

@@ -27,6 +27,7 @@
 //! power drive the map was measured at. Each curve: at least 2 points, inputs strictly increasing,
 //! torques strictly monotone (increasing or decreasing), all finite, SI units. Unknown keys are errors.
 
+use fly_model::params::{TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M};
 use serde::{Deserialize, Serialize};
 
 /// How the yaw control coordinate drives the two control actuators.
@@ -463,14 +464,19 @@ impl TorqueMap {
         // The grid spans the stand's actuator range (Table I: power 415 um, control 110 um); the
         // model's own operating range (the paper's +-300 um) is widened to it for the map.
         let checks = [
-            ("amplitude_m", grid.amplitude_m, 0.0, 415e-6),
+            ("amplitude_m", grid.amplitude_m, 0.0, TABLE_I_POWER_LIMIT_M),
             (
                 "offset_max_m",
                 grid.offset_max_m,
                 0.0,
-                415e-6 - grid.amplitude_m,
+                TABLE_I_POWER_LIMIT_M - grid.amplitude_m,
             ),
-            ("control_max_m", grid.control_max_m, 0.0, 110e-6),
+            (
+                "control_max_m",
+                grid.control_max_m,
+                0.0,
+                TABLE_I_CONTROL_LIMIT_M,
+            ),
         ];
         for (parameter, value, lo, hi) in checks {
             if !(value.is_finite() && value >= lo && value <= hi * (1.0 + 1e-12)) {
@@ -644,11 +650,13 @@ impl TorqueMap {
                 range: "(0, 1000] Hz".into(),
             });
         }
-        if !(self.amplitude_m.is_finite() && (0.0..=415e-6).contains(&self.amplitude_m)) {
+        if !(self.amplitude_m.is_finite()
+            && (0.0..=TABLE_I_POWER_LIMIT_M).contains(&self.amplitude_m))
+        {
             return Err(MapError::OutOfRange {
                 parameter: "amplitude_m",
                 value: self.amplitude_m,
-                range: "[0, 415e-6] m".into(),
+                range: format!("[0, {TABLE_I_POWER_LIMIT_M}] m"),
             });
         }
         Ok(())

@@ -43,8 +43,8 @@ pub fn wing_sample(m: &JointState) -> Result<WingSample, JointError> {
     };
     Ok(WingSample {
         stamp_s: stand_time::seconds(&m.header.stamp),
-        left_rad: get("left_stroke")?,
-        right_rad: get("right_stroke")?,
+        left_rad: get(fly_msgs::frames::LEFT_STROKE)?,
+        right_rad: get(fly_msgs::frames::RIGHT_STROKE)?,
     })
 }
 
@@ -92,7 +92,7 @@ pub fn stroke_msg(e: &StrokeEstimate) -> StrokeMsg {
     StrokeMsg {
         header: Header {
             stamp: stand_time::stamp(e.stamp_s),
-            frame_id: "body".into(),
+            frame_id: fly_msgs::frames::BODY.into(),
         },
         cycle: e.cycle,
         cycle_start: stand_time::stamp(e.cycle_start_s),

@@ -13,15 +13,10 @@ use fly_msgs::{
 use super::{Plant, PlantConfig, PlantError, PlantSample};
 
 /// Joint names on `wing_angle`, in order.
-pub const JOINT_NAMES: [&str; 4] = [
-    "left_stroke",
-    "right_stroke",
-    "left_rotation",
-    "right_rotation",
-];
+pub use fly_msgs::frames::JOINT_NAMES;
 
 /// Frame of every output.
-pub const FRAME_ID: &str = "body";
+pub const FRAME_ID: &str = fly_msgs::frames::BODY;
 
 /// Backward-difference rates of the rotation angles (the model reports no rotation rate).
 #[derive(Debug, Default, Clone)]

@@ -12,7 +12,7 @@ use fly_msgs::{
 use super::{Config, ConfigError, Reading, Sensor, SensorStatus, WrenchSample};
 
 /// Frame of `body_torque`.
-pub const FRAME_ID: &str = "body";
+pub const FRAME_ID: &str = fly_msgs::frames::BODY;
 
 /// An input stamped this much before the previous one means the stand restarted.
 pub const RESTART_JUMP_S: f64 = 1.0;

@@ -24,6 +24,7 @@ use fly_msgs::stand_time;
 use fly_node::lockstep::{self, Intake, Link, Progress};
 
 use anyhow::Context as _;
+use fly_model::params::{TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M};
 use fly_model::{FlyParams, SteadyOptions};
 use fly_msgs::{
     builtin_interfaces::Time,
@@ -127,7 +128,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             d.control_limit_m,
             "m",
             0.0,
-            110e-6,
+            TABLE_I_CONTROL_LIMIT_M,
             "largest |delta2|, |delta3| commanded",
         ),
         f(
@@ -135,7 +136,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             d.offset_limit_m,
             "m",
             0.0,
-            415e-6,
+            TABLE_I_POWER_LIMIT_M,
             "largest |power offset| commanded",
         ),
         f(
@@ -202,7 +203,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             g.amplitude_m,
             "m",
             1e-6,
-            415e-6,
+            TABLE_I_POWER_LIMIT_M,
             "power amplitude of the computed map",
         ),
         f(
@@ -210,7 +211,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             g.control_max_m,
             "m",
             0.0,
-            110e-6,
+            TABLE_I_CONTROL_LIMIT_M,
             "control span of the computed map",
         ),
         ParamSpec::i64("map_control_points", g.control_points as i64)
@@ -222,7 +223,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
             g.offset_max_m,
             "m",
             0.0,
-            415e-6,
+            TABLE_I_POWER_LIMIT_M,
             "offset span of the computed map",
         ),
         ParamSpec::i64("map_offset_points", g.offset_points as i64)
