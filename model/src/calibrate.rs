@@ -10,17 +10,64 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::params::{CalibratedSet, FlyParams};
+use crate::params::{CalibratedSet, FlyParams, ParamError};
 use crate::reproduce::{one_wing, resonance_hz, CONTROL_EXTREME_M};
 use crate::steady::SteadyOptions;
 
-/// Which parameter set to calibrate.
+/// The model's parameter presets (which set to calibrate, which fly a node or plan runs).
+/// Parameters and plans name them `paper` and `fig9` ([`Preset::name`]); any other name is an
+/// error naming it and the allowed ones, never a silent fallback.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Preset {
     /// The defended set (`FlyParams::paper()`).
     Paper,
     /// The alternative `fig9` preset.
     Fig9,
+}
+
+impl Preset {
+    /// Every preset, in the order the names are listed.
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Fig9];
+
+    /// Its name in parameters and plans.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Fig9 => "fig9",
+        }
+    }
+
+    /// The preset of a name; an unknown one names itself and the allowed names.
+    pub fn from_name(name: &str) -> Result<Preset, ParamError> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| ParamError::UnknownPreset {
+                name: name.to_string(),
+                available: crate::params::PRESETS.join(", "),
+            })
+    }
+
+    /// Its parameter set.
+    pub fn params(self) -> FlyParams {
+        match self {
+            Preset::Paper => FlyParams::paper(),
+            Preset::Fig9 => crate::params::CALIBRATED_FIG9.apply(FlyParams::paper()),
+        }
+    }
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = ParamError;
+    fn from_str(s: &str) -> Result<Preset, ParamError> {
+        Preset::from_name(s)
+    }
 }
 
 /// One residual of the calibration objective.
@@ -251,5 +298,21 @@ pub fn calibrate(
         objective: simplex[0].1,
         evaluations: evals,
         residuals,
+    }
+}
+
+#[cfg(test)]
+mod preset_names {
+    use super::*;
+
+    #[test]
+    fn preset_names_round_trip_and_an_unknown_one_names_itself_and_the_allowed() {
+        for p in Preset::ALL {
+            assert_eq!(Preset::from_name(p.name()).unwrap(), p);
+            assert_eq!(p.to_string(), p.name());
+        }
+        assert_eq!(Preset::Fig9.params(), FlyParams::preset("fig9").unwrap());
+        let e = Preset::from_name("Paper").unwrap_err().to_string();
+        assert!(e.contains("`Paper`") && e.contains("paper, fig9"), "{e}");
     }
 }

@@ -17,6 +17,7 @@ pub mod reproduce;
 pub mod rng;
 pub mod steady;
 
+pub use calibrate::Preset;
 pub use dynamics::{
     output, step, ActuatorInput, FlyOutput, FlyState, ModelError, Side, WingOutput, WingState,
     Wrench,

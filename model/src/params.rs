@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::calibrate::Preset;
 use crate::kinematics;
 
 /// Transmission link lengths of eq. (1) (Fig. 2).
@@ -241,7 +242,7 @@ flat_params! {
 }
 
 /// Names of the presets `FlyParams::preset` knows.
-pub const PRESETS: &[&str] = &["paper", "fig9"];
+pub const PRESETS: &[&str] = &[Preset::Paper.name(), Preset::Fig9.name()];
 
 /// Table I: power actuator free displacement, +-415 um (the drive's and the plans' largest
 /// |delta1| = amplitude + |offset|).
@@ -299,14 +300,7 @@ impl FlyParams {
     /// A named preset: `paper` (defended) or `fig9` (fits the resonance shift of Fig. 9 and
     /// Table III better at the cost of physical plausibility; see `docs/model.md`).
     pub fn preset(name: &str) -> Result<Self, ParamError> {
-        match name {
-            "paper" => Ok(Self::paper()),
-            "fig9" => Ok(CALIBRATED_FIG9.apply(Self::paper())),
-            _ => Err(ParamError::UnknownPreset {
-                name: name.to_string(),
-                available: PRESETS.join(", "),
-            }),
-        }
+        Preset::from_name(name).map(Preset::params)
     }
 
     /// Checks every value against its range, the operating range against Table I, the wing

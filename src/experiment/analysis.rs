@@ -425,7 +425,7 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
     let mut run = Run {
         plan: String::new(),
         plan_yaml: String::new(),
-        plant_preset: "paper".into(),
+        plant_preset: fly_model::Preset::Paper.name().into(),
         namespace,
         clock_mode: bag
             .run_parameters()
@@ -452,10 +452,12 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
             ExperimentEvent::KIND_PLAN_START => {
                 run.plan = e.plan.clone();
                 run.plan_yaml = e.detail.clone();
-                // An unreadable plan text leaves the default fly.
-                run.plant_preset =
-                    flystand::replay::plant_preset_of(&e.detail).unwrap_or_else(|_| "paper".into());
-                fly = fly_model::FlyParams::preset(&run.plant_preset).ok();
+                // A plan text that names no preset runs the default fly; an unreadable one or
+                // an unknown preset is an error, never a silent fallback.
+                let preset = flystand::replay::plant_preset_of(&e.detail)
+                    .map_err(|err| anyhow::anyhow!("the bag's plan (PLAN_START mark): {err}"))?;
+                run.plant_preset = preset.name().to_string();
+                fly = Some(preset.params());
             }
             ExperimentEvent::KIND_POINT_START => {
                 if open.is_some() {

@@ -737,7 +737,7 @@ pub struct PlantModel {
 
 impl PlantModel {
     fn default_preset() -> String {
-        "paper".into()
+        fly_model::Preset::Paper.name().into()
     }
 }
 

@@ -1209,7 +1209,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         "-p".into(),
         format!("fly_plant:model_preset:={}", plan.plant.model_preset),
     ]);
-    if opts.use_running && plan.plant.model_preset != "paper" {
+    if opts.use_running && plan.plant.model_preset != fly_model::Preset::Paper.name() {
         eprintln!(
             "warning: --use-running: the running fly_plant is taken to run model_preset `{}` (the plan's plant); the report's model column assumes it",
             plan.plant.model_preset

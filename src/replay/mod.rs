@@ -26,6 +26,7 @@ pub mod sensor;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use fly_model::Preset;
 use fly_msgs::RosMessage;
 use fly_node::params::{ParamFile, ParamSpec, ParamValues};
 use fly_recorder::bless::compare_fields;
@@ -548,13 +549,13 @@ pub fn plan_text(rec: &Recording, setup: &Setup) -> Result<Option<String>, Repla
 
 /// The fly the experiment put on the stand: the runner starts fly_plant with
 /// `model_preset:=` the plan's `plant.model_preset` (default `paper`), over the parameter file.
-pub fn plan_plant_preset(rec: &Recording, setup: &Setup) -> Result<Option<String>, ReplayError> {
+pub fn plan_plant_preset(rec: &Recording, setup: &Setup) -> Result<Option<Preset>, ReplayError> {
     plan_text(rec, setup)?
         .map(|t| plant_preset_of(&t))
         .transpose()
-        .map_err(|err| ReplayError::Config {
+        .map_err(|message| ReplayError::Config {
             path: format!("{} (PLAN_START mark)", rec.dir.display()),
-            message: err.to_string(),
+            message,
         })
 }
 
@@ -578,15 +579,19 @@ pub fn drive_params_of(plan_yaml: &str) -> Result<Vec<String>, serde_yaml::Error
     .collect())
 }
 
-/// `plant.model_preset` of a plan's YAML text (`paper` when the plan does not set it).
-pub fn plant_preset_of(plan_yaml: &str) -> Result<String, serde_yaml::Error> {
-    let plan: serde_yaml::Value = serde_yaml::from_str(plan_yaml)?;
-    Ok(plan
-        .get("plant")
-        .and_then(|p| p.get("model_preset"))
-        .and_then(serde_yaml::Value::as_str)
-        .unwrap_or("paper")
-        .to_string())
+/// `plant.model_preset` of a plan's YAML text (`paper` when the plan does not set it); a text
+/// that is not YAML, or a preset fly_model does not know, is an error naming it.
+pub fn plant_preset_of(plan_yaml: &str) -> Result<Preset, String> {
+    let plan: serde_yaml::Value = serde_yaml::from_str(plan_yaml).map_err(|e| e.to_string())?;
+    match plan.get("plant").and_then(|p| p.get("model_preset")) {
+        None => Ok(Preset::Paper),
+        Some(v) => {
+            let name = v
+                .as_str()
+                .ok_or_else(|| format!("plant.model_preset: {v:?} is not a preset name"))?;
+            Preset::from_name(name).map_err(|e| format!("plant.model_preset: {e}"))
+        }
+    }
 }
 
 /// Replays every node of the recording in `dir` and compares its outputs.
@@ -595,15 +600,15 @@ pub fn check(dir: &Path, setup: &Setup, overrides: &Overrides) -> Result<Report,
     // The plan's plant first, so that an explicit override still wins.
     let mut with_plan = Overrides::default();
     if let Some(plan) = plan_text(&rec, setup)? {
-        let bad = |err: serde_yaml::Error| ReplayError::Config {
+        let bad = |message: String| ReplayError::Config {
             path: format!("{} (PLAN_START mark)", rec.dir.display()),
-            message: err.to_string(),
+            message,
         };
         let p = plant_preset_of(&plan).map_err(bad)?;
         with_plan
             .params
             .push(("fly_plant".into(), format!("model_preset:={p}")));
-        for d in drive_params_of(&plan).map_err(bad)? {
+        for d in drive_params_of(&plan).map_err(|e| bad(e.to_string()))? {
             with_plan.params.push(("fly_drive".into(), d));
         }
     }
@@ -851,9 +856,12 @@ mod tests {
     fn the_plans_plant_preset_defaults_to_paper() {
         assert_eq!(
             plant_preset_of("name: a\nplant: {model_preset: fig9}\n").unwrap(),
-            "fig9"
+            Preset::Fig9
         );
-        assert_eq!(plant_preset_of("name: a\n").unwrap(), "paper");
+        assert_eq!(plant_preset_of("name: a\n").unwrap(), Preset::Paper);
         assert!(plant_preset_of("name: [").is_err());
+        // A bad name is an error naming it and the allowed ones, never the default.
+        let e = plant_preset_of("name: a\nplant: {model_preset: fig8}\n").unwrap_err();
+        assert!(e.contains("fig8") && e.contains("paper, fig9"), "{e}");
     }
 }

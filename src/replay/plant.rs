@@ -2,7 +2,7 @@
 //! [`Stepper`] (gap, stale and restart rules included); `wing_angle` and `wing_forces` bit for
 //! bit.
 
-use fly_model::FlyParams;
+use fly_model::Preset;
 use fly_msgs::fly::{ActuatorSamples, WingForces};
 use fly_msgs::sensor_msgs::JointState;
 use fly_msgs::topics;
@@ -18,13 +18,13 @@ use super::{
 pub fn settings(setup: &Setup, overrides: &Overrides) -> Result<Settings, ReplayError> {
     let name = node::NODE_NAME;
     let extra = overrides.of(name);
-    let mut p = setup.resolve(name, &node::param_specs(&FlyParams::paper()), &extra)?;
+    let mut p = setup.resolve(name, &node::param_specs(&Preset::Paper.params()), &extra)?;
     let preset = p
         .string("model_preset")
         .map_err(|e| params_error(name, e))?;
-    if preset != "paper" {
-        let params = FlyParams::preset(&preset).map_err(|e| params_error(name, e))?;
-        p = setup.resolve(name, &node::param_specs(&params), &extra)?;
+    let preset = Preset::from_name(&preset).map_err(|e| params_error(name, e))?;
+    if preset != Preset::Paper {
+        p = setup.resolve(name, &node::param_specs(&preset.params()), &extra)?;
     }
     Settings::from_params(&p).map_err(|e| params_error(name, e))
 }

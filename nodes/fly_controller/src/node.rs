@@ -25,7 +25,7 @@ use fly_node::lockstep::{self, Intake, Link, Progress};
 
 use anyhow::Context as _;
 use fly_model::params::{TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M};
-use fly_model::{FlyParams, SteadyOptions};
+use fly_model::{Preset, SteadyOptions};
 use fly_msgs::{
     builtin_interfaces::Time,
     fly::{ControllerStatus, DriveCommand, DriveState, StrokeEstimate},
@@ -186,7 +186,7 @@ pub fn param_specs() -> Vec<ParamSpec> {
         ParamSpec::string("torque_map_file", "").describe(
             "JSON torque map (torque_map.rs format); empty: computed from fly_model at start-up",
         ),
-        ParamSpec::string("map_model_preset", "paper")
+        ParamSpec::string("map_model_preset", Preset::Paper.name())
             .describe("fly_model preset the computed map uses"),
         ParamSpec::string("map_differential", "antisymmetric")
             .describe("yaw control: antisymmetric (delta3 = -delta2) | one_sided (delta3 = 0)"),
@@ -247,7 +247,7 @@ pub struct Settings {
     /// Map file, if any.
     pub torque_map_file: Option<String>,
     /// Preset of the computed map.
-    pub map_preset: String,
+    pub map_preset: Preset,
     /// Grid of the computed map.
     pub grid: ModelGrid,
 }
@@ -292,8 +292,7 @@ impl Settings {
             ),
         };
         let file = p.string("torque_map_file")?;
-        let map_preset = p.string("map_model_preset")?;
-        FlyParams::preset(&map_preset)
+        let map_preset = Preset::from_name(&p.string("map_model_preset")?)
             .map_err(|e| anyhow::anyhow!("parameter `map_model_preset`: {e}"))?;
         Ok(Settings {
             controller: core_config(p)?,
@@ -328,7 +327,7 @@ pub fn load_map(s: &Settings) -> anyhow::Result<TorqueMap> {
         Some(f) => TorqueMap::load(Path::new(f))
             .with_context(|| format!("parameter `torque_map_file` = {f:?}")),
         None => {
-            let params = FlyParams::preset(&s.map_preset)?;
+            let params = s.map_preset.params();
             TorqueMap::from_model(&params, &s.grid, &SteadyOptions::default())
                 .context("computing the torque map from fly_model (map_* parameters)")
         }
@@ -560,6 +559,7 @@ fn update_diag(
 mod tests {
     use super::*;
     use crate::core::{Command, Mode};
+    use fly_model::FlyParams;
 
     fn params(cmd: &str) -> ParamValues {
         let a = fly_node::args::RosArgs::parse(cmd.split_whitespace()).expect("args");

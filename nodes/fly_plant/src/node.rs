@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use anyhow::Context as _;
-use fly_model::{params::PARAMETERS, FlyParams};
+use fly_model::{params::PARAMETERS, FlyParams, Preset};
 use fly_msgs::{
     fly::{ActuatorSamples, WingForces},
     sensor_msgs::JointState,
@@ -57,7 +57,7 @@ pub fn param_specs(preset: &FlyParams) -> Vec<ParamSpec> {
         ParamSpec::i64("noise_seed", d.seed as i64)
             .range(0.0, i64::MAX as f64)
             .describe("seed of the tracking noise"),
-        ParamSpec::string("model_preset", "paper")
+        ParamSpec::string("model_preset", Preset::Paper.name())
             .describe("fly_model preset the model.* defaults come from (paper | fig9)"),
         lockstep::wait_for_spec(WAIT_FOR_DEFAULT),
     ];
@@ -93,7 +93,7 @@ pub struct Settings {
     /// Rates and noise.
     pub plant: PlantConfig,
     /// The preset named.
-    pub preset: String,
+    pub preset: Preset,
     /// Nodes waited for before any input is taken (`lockstep_wait_for`).
     pub wait_for: Vec<String>,
 }
@@ -102,7 +102,8 @@ impl Settings {
     /// From resolved parameters; the model's own checks (exclusive bounds, linkage over the
     /// operating range, Table I) name the parameter.
     pub fn from_params(p: &ParamValues) -> anyhow::Result<Settings> {
-        let preset = p.string("model_preset")?;
+        let preset = Preset::from_name(&p.string("model_preset")?)
+            .map_err(|e| anyhow::anyhow!("parameter `model_preset`: {e}"))?;
         let mut flat = BTreeMap::new();
         for s in PARAMETERS {
             flat.insert(
@@ -137,12 +138,11 @@ pub fn configure(args: Option<Vec<String>>) -> anyhow::Result<(NodeConfig, Setti
         }
         b.configure()
     };
-    let mut config = build(&FlyParams::paper())?;
-    let name = config.params.string("model_preset")?;
-    if name != "paper" {
-        let preset = FlyParams::preset(&name)
-            .map_err(|e| anyhow::anyhow!("parameter `model_preset`: {e}"))?;
-        config = build(&preset)?;
+    let mut config = build(&Preset::Paper.params())?;
+    let preset = Preset::from_name(&config.params.string("model_preset")?)
+        .map_err(|e| anyhow::anyhow!("parameter `model_preset`: {e}"))?;
+    if preset != Preset::Paper {
+        config = build(&preset.params())?;
     }
     let settings = Settings::from_params(&config.params)?;
     Ok((config, settings))
