@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::calibrate::Preset;
 use crate::kinematics;
 
 /// Transmission link lengths of eq. (1) (Fig. 2).
@@ -241,7 +242,13 @@ flat_params! {
 }
 
 /// Names of the presets `FlyParams::preset` knows.
-pub const PRESETS: &[&str] = &["paper", "fig9"];
+pub const PRESETS: &[&str] = &[Preset::Paper.name(), Preset::Fig9.name()];
+
+/// Table I: power actuator free displacement, +-415 um (the drive's and the plans' largest
+/// |delta1| = amplitude + |offset|).
+pub const TABLE_I_POWER_LIMIT_M: f64 = 415e-6;
+/// Table I: control actuator free displacement, +-110 um (largest |delta2|, |delta3|).
+pub const TABLE_I_CONTROL_LIMIT_M: f64 = 110e-6;
 
 impl FlyParams {
     /// The defended parameter set: Table I, the paper's linkage and r_cp, and the calibrated
@@ -256,14 +263,14 @@ impl FlyParams {
             },
             power: Actuator {
                 mass_kg: 143e-6,
-                range_m: 415e-6,
+                range_m: TABLE_I_POWER_LIMIT_M,
                 stiffness_n_per_m: 514.0,
                 blocked_force_n: 0.430,
             },
             power_damping_n_s_per_m: CALIBRATED_PAPER.b_act,
             control: Actuator {
                 mass_kg: 41e-6,
-                range_m: 110e-6,
+                range_m: TABLE_I_CONTROL_LIMIT_M,
                 stiffness_n_per_m: 2094.0,
                 blocked_force_n: 0.473,
             },
@@ -293,14 +300,7 @@ impl FlyParams {
     /// A named preset: `paper` (defended) or `fig9` (fits the resonance shift of Fig. 9 and
     /// Table III better at the cost of physical plausibility; see `docs/model.md`).
     pub fn preset(name: &str) -> Result<Self, ParamError> {
-        match name {
-            "paper" => Ok(Self::paper()),
-            "fig9" => Ok(CALIBRATED_FIG9.apply(Self::paper())),
-            _ => Err(ParamError::UnknownPreset {
-                name: name.to_string(),
-                available: PRESETS.join(", "),
-            }),
-        }
+        Preset::from_name(name).map(Preset::params)
     }
 
     /// Checks every value against its range, the operating range against Table I, the wing

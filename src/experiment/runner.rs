@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
+use fly_controller::torque_map::MapFile as _;
 use fly_msgs::fly::{
     DriveCommand, DriveState, ExperimentEvent, StrokeEstimate, TorqueSensorStatus,
 };
@@ -502,7 +503,7 @@ impl Io {
         let topic = self.torque.topic().to_string();
         let mut h = self.header(&topic);
         self.await_controller(&h);
-        h.frame_id = "body".into();
+        h.frame_id = fly_msgs::frames::BODY.into();
         let v = Vector3Stamped {
             header: h,
             vector: Vector3 {
@@ -1214,7 +1215,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         "-p".into(),
         format!("fly_plant:model_preset:={}", plan.plant.model_preset),
     ]);
-    if opts.use_running && plan.plant.model_preset != "paper" {
+    if opts.use_running && plan.plant.model_preset != fly_model::Preset::Paper.name() {
         eprintln!(
             "warning: --use-running: the running fly_plant is taken to run model_preset `{}` (the plan's plant); the report's model column assumes it",
             plan.plant.model_preset

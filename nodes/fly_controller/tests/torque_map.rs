@@ -1,7 +1,9 @@
 //! Torque map: validation, inverse lookup with saturation, coupling, JSON file round trip and errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
-use fly_controller::torque_map::{Curve, Differential, MapError, Saturation, TorqueMap};
+use fly_controller::torque_map::{
+    Curve, Differential, MapError, MapFile as _, Saturation, TorqueMap,
+};
 
 fn map() -> TorqueMap {
     TorqueMap {

@@ -2,7 +2,7 @@
 //! quantization, saturation flags, tare, determinism and input rejection.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
-use fly_torque_sensor::core::{Config, InputError, Reading, Sensor, WrenchSample};
+use fly_cores::torque_sensor::{Config, InputError, Reading, Sensor, WrenchSample};
 use std::f64::consts::PI;
 
 /// An ideal sensor (no noise, drift or visible quantization) at `rate_hz`, read at the instant.

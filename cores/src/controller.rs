@@ -40,7 +40,11 @@
 //! 20 mm/s is 5 ms) and the estimator's averaging; the e2e test takes `p` and the delay from the
 //! stand's parameters and asks `LoopModel` for its bound.
 
-use crate::torque_map::{Saturation, TorqueMap};
+pub mod stage;
+pub mod torque_map;
+
+use fly_model::params::{TABLE_I_CONTROL_LIMIT_M, TABLE_I_POWER_LIMIT_M};
+use torque_map::{Saturation, TorqueMap};
 
 /// Controller mode (`fly_msgs/ControllerStatus` MODE_*).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -134,8 +138,20 @@ impl Config {
                 1e-3,
                 "N m",
             ),
-            ("control_limit_m", self.control_limit_m, 0.0, 110e-6, "m"),
-            ("offset_limit_m", self.offset_limit_m, 0.0, 415e-6, "m"),
+            (
+                "control_limit_m",
+                self.control_limit_m,
+                0.0,
+                TABLE_I_CONTROL_LIMIT_M,
+                "m",
+            ),
+            (
+                "offset_limit_m",
+                self.offset_limit_m,
+                0.0,
+                TABLE_I_POWER_LIMIT_M,
+                "m",
+            ),
             (
                 "integral_limit_nm",
                 self.integral_limit_nm,

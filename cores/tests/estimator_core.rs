@@ -3,11 +3,19 @@
 //! a realistic trajectory from fly_model matches the model's own cycle statistics.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
-use fly_estimator::core::{
+use fly_cores::estimator::{
     Config, DriveCommands, Estimator, InputError, StrokeEstimate, TorqueSample, WingSample,
 };
 use fly_model::rng::NormalRng;
 use std::f64::consts::TAU;
+
+/// The core fed no drive stream (these tests push wing and torque samples only).
+fn free_running() -> Config {
+    Config {
+        wait_for_drive: false,
+        ..Config::default()
+    }
+}
 
 const FS: f64 = 2000.0;
 
@@ -115,7 +123,7 @@ fn check_cycles(
 #[test]
 fn clean_sinusoid_is_recovered_tightly() {
     for f in [80.0, 110.0, 37.0] {
-        let mut est = Estimator::new(Config::default()).unwrap();
+        let mut est = Estimator::new(free_running()).unwrap();
         let out = feed(&mut est, &sinusoid(f, 1.0));
         let cycles = (f * 1.0) as usize;
         assert!(
@@ -174,7 +182,7 @@ fn noise_drops_reordering_and_duplicates_stay_within_tolerance() {
         let s = samples[d + k];
         samples.insert(d + k + 1, s);
     }
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let out = feed(&mut est, &samples);
     // Per-cycle tolerances: frequency 1.5 % (one period's crossing jitter), extremes 0.06 rad (a 5-sample parabola fit leaves about
     // 0.7 sigma = 0.014 rad of noise), means 0.015 rad (sigma / sqrt(24) = 0.004 rad), phases 0.05 rad.
@@ -205,7 +213,7 @@ fn a_long_dropout_flags_its_cycle_and_later_cycles_recover() {
         .into_iter()
         .filter(|s| !(0.5..0.51).contains(&s.stamp_s))
         .collect();
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let out = feed(&mut est, &samples);
     let hit: Vec<&StrokeEstimate> = out
         .iter()
@@ -231,7 +239,7 @@ fn a_long_dropout_flags_its_cycle_and_later_cycles_recover() {
 fn late_samples_beyond_the_reorder_depth_are_counted() {
     let mut est = Estimator::new(Config {
         reorder_depth: 2,
-        ..Config::default()
+        ..free_running()
     })
     .unwrap();
     let mut out = Vec::new();
@@ -270,7 +278,7 @@ fn late_samples_beyond_the_reorder_depth_are_counted() {
 #[test]
 fn torques_are_cycle_averaged_and_wait_for_the_torque_stream() {
     let f = 80.0;
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     // Torque at 1 kHz with a strong ripple at twice the flapping frequency around known means.
     let torque = |t: f64| TorqueSample {
@@ -338,7 +346,7 @@ fn torques_are_cycle_averaged_and_wait_for_the_torque_stream() {
 #[test]
 fn phase_is_relative_to_the_drive_when_drive_samples_are_fed() {
     let f = 80.0;
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     // The drive leads the left wing by 0.5 rad.
     for i in 0..10_000 {
@@ -379,7 +387,7 @@ fn run_streams(drive_lag_blocks: usize) -> Vec<StrokeEstimate> {
     let f = 80.0;
     let cfg = Config {
         wait_for_drive: true,
-        ..Config::default()
+        ..free_running()
     };
     let mut est = Estimator::new(cfg).unwrap();
     let mut out = Vec::new();
@@ -453,7 +461,7 @@ fn a_cycle_carries_the_commands_the_drive_had_handled_when_it_started() {
     }
     assert!(counts.len() > 10, "commands seen: {counts:?}");
     // Without drive blocks nothing is claimed.
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut bare = Vec::new();
     for i in 0..4000 {
         let t = i as f64 / FS;
@@ -490,7 +498,7 @@ fn model_trajectory_matches_the_model_cycle_statistics() {
     let sp = fly_model::DriveSetpoint::paper(f, d2, d3);
     let truth = fly_model::steady_state(&p, &sp, &fly_model::SteadyOptions::default()).unwrap();
     let mut state = fly_model::FlyState::rest(&p);
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     let dt = 1e-4;
     for i in 0..10_000 {
@@ -571,7 +579,7 @@ fn model_trajectory_matches_the_model_cycle_statistics() {
 #[test]
 fn stopped_wings_keep_buffers_bounded_and_flapping_resumes() {
     let f = 80.0;
-    let mut est = Estimator::new(Config::default()).unwrap();
+    let mut est = Estimator::new(free_running()).unwrap();
     let mut out = Vec::new();
     let mut t = 0.0003;
     let push = |est: &mut Estimator, out: &mut Vec<StrokeEstimate>, t: f64, flap: bool| {
@@ -627,7 +635,7 @@ fn stopped_wings_keep_buffers_bounded_and_flapping_resumes() {
 fn config_errors_name_the_parameter() {
     let err = Config {
         hysteresis_fraction: 2.0,
-        ..Config::default()
+        ..free_running()
     }
     .validate()
     .unwrap_err()
@@ -638,7 +646,7 @@ fn config_errors_name_the_parameter() {
     );
     assert!(Estimator::new(Config {
         frequency_max_hz: 900.0,
-        ..Config::default()
+        ..free_running()
     })
     .is_err());
 }

@@ -2,7 +2,7 @@
 //! exact watchdog timing, gapless indices, rejection of bad commands.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
-use fly_drive::core::{CommandError, Config, Drive, DriveCommand, RunState, SampleBlock};
+use fly_cores::drive::{CommandError, Config, Drive, DriveCommand, RunState, SampleBlock};
 use fly_model::params::Linkage;
 use fly_model::reach::stand_reach;
 use std::f64::consts::TAU;
