@@ -1,5 +1,6 @@
 //! The layering of issue 13: `fly_cores` (the node cores) links no tokio, DDS or node plumbing
 //! and does no file, network, thread or clock work; no node crate depends on another.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::path::Path;
 use std::process::Command;

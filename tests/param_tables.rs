@@ -2,6 +2,7 @@
 //! unit, range and description) against the two other places that state defaults:
 //! `config/stand.yaml` (every value it sets is the declared default, or is marked as a stand
 //! override in its comment) and `docs/nodes.md` (a generated table per node between markers).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::path::Path;
 
