@@ -256,8 +256,9 @@ fn pipe_lines(
                 let _ = std::io::stdout().write_all(out.as_bytes());
             }
             if let Some(f) = file.as_mut() {
-                let _ = f.write_all(text.as_bytes());
-                let _ = f.write_all(b"\n");
+                // One write per line: stdout's and stderr's threads share the file, and two
+                // writes (text, then newline) interleaved their lines ("twoone").
+                let _ = f.write_all(&out.as_bytes()[prefix.len()..]);
             }
         }
     })
