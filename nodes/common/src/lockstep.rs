@@ -622,6 +622,17 @@ impl Link {
         Ok(true)
     }
 
+    /// Publishes the last progress again: a liveness keep-alive, once a second of wall time.
+    /// A node publishes only when its progress changes, so one transient-local sample lost and
+    /// never repaired (seen on a machine at load average 30: the drive waited for good for
+    /// fly_plant's first progress) would hold its readers for good. Changes no record.
+    pub fn republish(&mut self) -> Result<(), crate::topic::PublishError> {
+        if let Some(p) = &self.last {
+            self.publisher.publish(to_msg(p))?;
+        }
+        Ok(())
+    }
+
     /// The last progress published.
     pub fn last(&self) -> Option<&Progress> {
         self.last.as_ref()

@@ -461,6 +461,7 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
             }
             _ = diag_tick.tick() => {
                 update_diag(&diagnostics, &stage.ctl, wire_rejected(), commands_sent, last_drive.as_ref());
+                let _ = link.republish();
                 continue;
             }
             _ = rt_tick.tick(), if link.tracker.stand_clock_mode() == Some("real_time") => {

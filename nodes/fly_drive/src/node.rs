@@ -644,6 +644,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             clock_diag.real_time_factor_achieved = clock_diag.sample_rate_wall_hz / fs;
             publish_diag(&diagnostics, &stage.drive, &counts, &clock_diag);
             wall_rate_mark = (Instant::now(), counts.blocks);
+            let _ = link.republish();
         }
         // When the next block may go: None while the lockstep holds it.
         let ready: Option<Duration> = if !in_lockstep {

@@ -274,6 +274,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             _ = diag_tick.tick() => {
                 update_diag(&diagnostics, &stage.counters(), stage.restarts, unusable, last_valid);
+                let _ = link.republish();
                 continue;
             }
         }

@@ -202,6 +202,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             }
             _ = diag_tick.tick() => {
                 publish_diag(&diagnostics, &stepper.counts, publish_errors, &intake.missing(&link.tracker));
+                let _ = link.republish();
                 continue;
             }
         }

@@ -403,6 +403,7 @@ pub async fn record(
                 // Live counts in metadata.yaml's custom_data, once a second.
                 if ticks.is_multiple_of(10) {
                     recorder.update_counts();
+                    let _ = link.republish();
                 }
             }
             r = link.recv() => {

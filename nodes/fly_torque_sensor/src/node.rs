@@ -314,6 +314,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 let s = stage.sensor().status();
                 update_diag(&diagnostics, &s, saturated_since_diag, stage.restarts, publish_errors);
                 saturated_since_diag = false;
+                let _ = link.republish();
                 continue;
             }
         }
