@@ -481,13 +481,13 @@ pub async fn record(
 /// ([`GapCounter`]), and two with one stamp (the plan and first point marks of
 /// `experiment/event`) were recorded swapped, so two lockstep runs gave different bags.
 #[derive(Debug, Default)]
-pub struct Ties {
+pub(crate) struct Ties {
     held: Vec<Held>,
 }
 
 /// A message waiting in [`Ties`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct Held {
+pub(crate) struct Held {
     pub log_ns: u64,
     pub publish_ns: u64,
     pub writer: [u8; 16],
