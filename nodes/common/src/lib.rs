@@ -16,6 +16,7 @@ pub mod params;
 pub mod process;
 pub mod qos;
 pub mod raw;
+pub mod security;
 pub mod shutdown;
 pub mod testing;
 pub mod tool;
