@@ -40,6 +40,8 @@ enum Command {
     Report(cli::report::Args),
     /// Watch the stand live: a Foxglove WebSocket bridge and a live page for a browser.
     View(cli::view::Args),
+    /// SROS2 keystores, enclaves and permissions, as `ros2 security` makes them.
+    Security(cli::security::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -55,6 +57,7 @@ fn main() -> std::process::ExitCode {
         Command::Experiment(a) => cli::experiment::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::View(a) => cli::view::run(a),
+        Command::Security(a) => cli::security::run(a),
     };
     // A DDS stack that stopped under a tool is an error even if the tool itself finished.
     let result = result.and_then(|()| Ok(fly_node::dds_health::check()?));

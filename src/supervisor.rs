@@ -82,6 +82,12 @@ pub struct Args {
     /// With `--view`: clients may publish on the operator's topics (setpoints, tare).
     #[arg(long, requires = "view")]
     pub view_allow_publish: bool,
+    /// Run every node secured (SROS2, docs/security.md) with the enclaves of this keystore
+    /// (`flystand security generate-artifacts DIR` makes one): sets ROS_SECURITY_KEYSTORE,
+    /// ROS_SECURITY_ENABLE=true and ROS_SECURITY_STRATEGY=Enforce for every node. Each node
+    /// always gets `--enclave NAMESPACE/NODE`.
+    #[arg(long, value_name = "DIR")]
+    pub keystore: Option<PathBuf>,
     /// Extra ROS arguments for every node, after `--`. A parameter for one node takes its name,
     /// as in ROS 2: `-- -p fly_drive:real_time_factor:=2.0` (a bare `-p` must be declared by all).
     #[arg(last = true)]
@@ -134,7 +140,7 @@ pub struct NodeSet {
 }
 
 /// The command line of one node:
-/// `<exe> [own...] --ros-args -r __ns:=NS --params-file FILE [extra...]`.
+/// `<exe> [own...] --ros-args -r __ns:=NS --params-file FILE -e NS/NODE [extra...]`.
 pub fn node_command_line(
     exe: &Path,
     own: &[String],
@@ -144,15 +150,45 @@ pub fn node_command_line(
 ) -> Vec<String> {
     let mut v = vec![exe.display().to_string()];
     v.extend(own.iter().cloned());
+    let node = exe
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     v.extend([
         "--ros-args".into(),
         "-r".into(),
         format!("__ns:={namespace}"),
         "--params-file".into(),
         params_file.display().to_string(),
+        "--enclave".into(),
+        enclave_of(namespace, &node),
     ]);
     v.extend(extra.iter().cloned());
     v
+}
+
+/// A node's enclave: its fully qualified name (`/fly/fly_drive`).
+pub fn enclave_of(namespace: &str, node: &str) -> String {
+    format!("{}/{node}", namespace.trim_end_matches('/'))
+}
+
+/// The environment that secures a child with `keystore` (rcl's variables; Enforce).
+pub fn security_env(keystore: &Path) -> anyhow::Result<Vec<(&'static str, String)>> {
+    use fly_node::security::{keystore::Keystore, ENV_ENABLE, ENV_KEYSTORE, ENV_STRATEGY};
+    let abs = std::fs::canonicalize(keystore)
+        .with_context(|| format!("keystore {}", keystore.display()))?;
+    if !Keystore::at(&abs).is_valid() {
+        bail!(
+            "{} is not a keystore (make one with `flystand security generate-artifacts {}`)",
+            keystore.display(),
+            keystore.display()
+        );
+    }
+    Ok(vec![
+        (ENV_KEYSTORE, abs.display().to_string()),
+        (ENV_ENABLE, "true".into()),
+        (ENV_STRATEGY, "Enforce".into()),
+    ])
 }
 
 /// Checks the requested node names, returning an error that lists the valid ones.
@@ -201,6 +237,10 @@ impl NodeSet {
         }
         names.extend(args.nodes.iter().cloned());
         let width = names.iter().map(String::len).max().unwrap_or(0);
+        let secure = match &args.keystore {
+            Some(k) => security_env(k)?,
+            None => Vec::new(),
+        };
         let mut set = NodeSet {
             nodes: Vec::new(),
             log_dir: args.log_dir.clone(),
@@ -231,6 +271,7 @@ impl NodeSet {
             );
             let mut cmd = Command::new(&cl[0]);
             cmd.args(&cl[1..]);
+            cmd.envs(secure.iter().map(|(k, v)| (*k, v)));
             let output = match (&args.log_dir, args.quiet) {
                 (Some(d), true) => Output::Append(d.join(format!("{name}.log"))),
                 (log_dir, _) => Output::Prefixed {
@@ -265,6 +306,7 @@ impl NodeSet {
             let view = view_args(address, &args.namespace, args.view_allow_publish)?;
             let mut cmd = Command::new(std::env::current_exe()?);
             cmd.args(view.command_line());
+            cmd.envs(secure.iter().map(|(k, v)| (*k, v)));
             let output = match (&args.log_dir, args.quiet) {
                 (Some(d), true) => Output::Append(d.join("view.log")),
                 _ => Output::Prefixed {
@@ -420,6 +462,8 @@ mod tests {
                 "__ns:=/fly2",
                 "--params-file",
                 "config/stand.yaml",
+                "--enclave",
+                "/fly2/fly_drive",
                 "-p",
                 "drive_rate_hz:=5000.0"
             ]
@@ -447,7 +491,9 @@ mod tests {
                 "-r",
                 "__ns:=/fly",
                 "--params-file",
-                "s.yaml"
+                "s.yaml",
+                "--enclave",
+                "/fly/fly_recorder"
             ]
         );
     }

@@ -53,6 +53,13 @@ pub struct Args {
     /// `<out>/logs/<node>.log`).
     #[arg(short, long)]
     pub verbose: bool,
+    /// Run secured (SROS2, docs/security.md) with this keystore's enclaves.
+    #[arg(long, value_name = "DIR", conflicts_with = "secure")]
+    pub keystore: Option<PathBuf>,
+    /// Run secured with a keystore made for this run (`<out>/keystore`, the stand's policy):
+    /// every node authenticated, only the permitted enclaves may command the actuators.
+    #[arg(long)]
+    pub secure: bool,
 }
 
 /// fly_drive's loop delay when the parameter file sets none (its default).
@@ -121,6 +128,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_or(0, |d| d.as_secs());
         PathBuf::from(format!("results/run-{t}"))
     });
+    let keystore = match (args.keystore, args.secure) {
+        (Some(k), _) => Some(k),
+        (None, true) => {
+            let k = out.join("keystore");
+            let domain = fly_node::Discovery::from_env(|k| std::env::var(k).ok())?.domain_id;
+            let enclaves = crate::cli::security::generate_artifacts(&k, None, domain)
+                .context("making the run's keystore")?;
+            eprintln!(
+                "secured: keystore {} ({} enclaves, the stand's policy)",
+                k.display(),
+                enclaves.len()
+            );
+            Some(k)
+        }
+        (None, false) => None,
+    };
     let opts = Options {
         out: out.clone(),
         params_file: args.params_file,
@@ -134,6 +157,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         startup_timeout_s: args.startup_timeout_s,
         verbose: args.verbose,
         view: args.view.clone(),
+        keystore,
     };
     let outcome = runner::run(&plan, &text, &opts)?;
     // Wall time and the achieved factor vary from run to run: timing.json, not the report.

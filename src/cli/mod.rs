@@ -7,6 +7,7 @@ pub mod node;
 pub mod param;
 pub mod report;
 pub mod reproduce;
+pub mod security;
 pub mod topic;
 pub mod view;
 

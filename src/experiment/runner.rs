@@ -52,6 +52,8 @@ pub struct Options {
     pub verbose: bool,
     /// Also start `flystand view` on this HOST:PORT (read-only: the plan commands the stand).
     pub view: Option<String>,
+    /// Run secured (SROS2) with this keystore's enclaves (docs/security.md).
+    pub keystore: Option<PathBuf>,
 }
 
 /// fly_drive's `clock_mode` (docs/stand-time.md).
@@ -201,6 +203,9 @@ impl Recorder {
         for (k, v) in custom {
             cmd.arg("--custom-data").arg(format!("{k}={v}"));
         }
+        if let Some(k) = &a.keystore {
+            cmd.envs(crate::supervisor::security_env(k)?);
+        }
         cmd.args([
             "--ros-args",
             "-r",
@@ -208,6 +213,10 @@ impl Recorder {
             "--params-file",
         ])
         .arg(&a.params_file)
+        .args([
+            "--enclave",
+            &crate::supervisor::enclave_of(&a.namespace, "fly_recorder"),
+        ])
         .args(["--log-level", "warn"])
         .stdin(std::process::Stdio::null())
         .stdout(log.try_clone()?)
@@ -1311,6 +1320,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         quiet: !opts.verbose,
         view: opts.view.clone(),
         view_allow_publish: false,
+        keystore: opts.keystore.clone(),
         ros_args,
     };
     let exe_dir = match &opts.exe_dir {
@@ -1348,8 +1358,19 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
     } else {
         "flystand_experiment"
     };
-    let mut node = NodeBuilder::new(name)
+    let mut builder = NodeBuilder::new(name)
         .namespace(&opts.namespace)
+        .default_enclave(fly_node::security::EXPERIMENT_ENCLAVE);
+    if let Some(k) = &opts.keystore {
+        // The process's environment, secured as launch secures the nodes.
+        let secure = crate::supervisor::security_env(k)?;
+        let mut env: Vec<(String, String)> = std::env::vars()
+            .filter(|(k, _)| !secure.iter().any(|(s, _)| s == k))
+            .collect();
+        env.extend(secure.into_iter().map(|(k, v)| (k.to_string(), v)));
+        builder = builder.env(env);
+    }
+    let mut node = builder
         .args(["--ros-args", "--log-level", "warn"])
         .build()
         .context("starting the experiment's ROS 2 node")?;

@@ -2,7 +2,8 @@
 //!
 //! Supported inside `--ros-args`: `-r`/`--remap [node:]from:=to` (including `__ns` and `__node`),
 //! `-p`/`--param [node:]name:=value` (value parsed as a YAML scalar, as rcl does),
-//! `--params-file FILE`, `--log-level [name:=]LEVEL`. Everything outside `--ros-args` sections is
+//! `--params-file FILE`, `--log-level [name:=]LEVEL`, `-e`/`--enclave NAME` (the SROS2 enclave,
+//! [`crate::security`]). Everything outside `--ros-args` sections is
 //! handed back as user arguments; a node takes none ([`RosArgs::no_user_args`]: a `-p x:=y` or
 //! `--params-file F` before `--ros-args` is an error, not ignored). Any other ROS flag is an
 //! error (never silently ignored).
@@ -51,6 +52,8 @@ pub struct RosArgs {
     /// `--log-level NAME:=LEVEL`, in command-line order: one logger's level (the node's own
     /// name, `rustdds`, `ros2_client`).
     pub logger_levels: Vec<(String, log::LevelFilter)>,
+    /// `-e`/`--enclave NAME`: the security enclave (the last one given wins, as in rcl).
+    pub enclave: Option<String>,
 }
 
 /// A malformed ROS 2 command line.
@@ -73,7 +76,7 @@ pub enum ArgsError {
     BadLogLevel { text: String },
     /// A ROS flag this implementation does not support.
     #[error(
-        "unsupported ROS argument `{flag}` (supported: -r/--remap, -p/--param, --params-file, --log-level)"
+        "unsupported ROS argument `{flag}` (supported: -r/--remap, -p/--param, --params-file, --log-level, -e/--enclave)"
     )]
     Unsupported { flag: String },
     /// An argument outside `--ros-args` given to a node, which takes none.
@@ -142,6 +145,7 @@ impl RosArgs {
                         None => out.log_level = Some(parse_level(&text).ok_or_else(bad)?),
                     }
                 }
+                "-e" | "--enclave" => out.enclave = Some(value_of(&arg)?),
                 _ => return Err(ArgsError::Unsupported { flag: arg }),
             }
         }
@@ -286,8 +290,23 @@ mod tests {
             parse("--ros-args --log-level loud").unwrap_err(),
             ArgsError::BadLogLevel { .. }
         ));
-        let e = parse("--ros-args --enclave /x").unwrap_err();
-        assert!(e.to_string().contains("--enclave"), "{e}");
+        let e = parse("--ros-args --enable-rosout-logs").unwrap_err();
+        assert!(e.to_string().contains("--enable-rosout-logs"), "{e}");
+        assert!(matches!(
+            parse("--ros-args --enclave").unwrap_err(),
+            ArgsError::MissingValue { .. }
+        ));
+    }
+
+    #[test]
+    fn the_enclave_is_read_short_and_long_and_the_last_wins() {
+        assert_eq!(
+            parse("--ros-args -e /fly/a").unwrap().enclave.as_deref(),
+            Some("/fly/a")
+        );
+        let a = parse("--ros-args --enclave /fly/a --ros-args -e /fly/b").unwrap();
+        assert_eq!(a.enclave.as_deref(), Some("/fly/b"));
+        assert_eq!(parse("--ros-args -p a:=1").unwrap().enclave, None);
     }
 
     #[test]

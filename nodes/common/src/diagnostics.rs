@@ -138,8 +138,18 @@ impl Diagnostics {
         let fqn = node.fully_qualified_name();
         let shared = Arc::clone(&state);
         let shutdown = node.shutdown();
+        let security = match &node.config().security {
+            crate::security::Security::Off => "off".to_string(),
+            crate::security::Security::On(e) => format!("enclave {}", e.name),
+            crate::security::Security::Unsecured { reason } => format!("UNSECURED: {reason}"),
+        };
+        let unsecured = matches!(
+            node.config().security,
+            crate::security::Security::Unsecured { .. }
+        );
         tokio::spawn(async move {
             let mut before: BTreeMap<String, Counts> = BTreeMap::new();
+            let mut security_before = 0;
             let mut last = Instant::now();
             let mut tick = tokio::time::interval(Duration::from_secs(1));
             loop {
@@ -173,7 +183,36 @@ impl Diagnostics {
                             "dds_warnings_suppressed".into(),
                             crate::logging::middleware_suppressed().to_string(),
                         );
-                        build_status(&name, &fqn, st.level, &st.message, &values, &eps, period_s)
+                        values.insert("security".into(), security.clone());
+                        let (events, last) = crate::logging::security_events();
+                        let mut level = st.level;
+                        let mut message = st.message.clone();
+                        if events > 0 {
+                            values.insert("security_events".into(), events.to_string());
+                            values.insert(
+                                "security_last_event".into(),
+                                last.clone().unwrap_or_default(),
+                            );
+                        }
+                        // New security events (a peer rejected, an endpoint denied) and running
+                        // unsecured are warnings.
+                        let note = if events > security_before {
+                            Some(format!(
+                                "security: {} event(s): {}",
+                                events - security_before,
+                                last.unwrap_or_default()
+                            ))
+                        } else if unsecured {
+                            Some(security.clone())
+                        } else {
+                            None
+                        };
+                        security_before = events;
+                        if let Some(n) = note {
+                            level = level.max(Level::Warn);
+                            message = format!("{message}; {n}");
+                        }
+                        build_status(&name, &fqn, level, &message, &values, &eps, period_s)
                     }
                     Err(_) => continue,
                 };

@@ -709,18 +709,7 @@ impl Link {
         let started = std::time::Instant::now();
         let mut told: Option<Vec<String>> = None;
         loop {
-            let discovered: Vec<(String, Source)> = participant
-                .discovered_readers()
-                .iter()
-                .filter_map(|r| {
-                    let dds = r.subscription_topic_data.topic_name();
-                    let ros = dds.strip_prefix("rt")?;
-                    let mut s = [0u8; 12];
-                    s.copy_from_slice(&r.reader_proxy.remote_reader_guid.to_bytes()[..12]);
-                    Some((ros.to_string(), s))
-                })
-                .collect();
-            let missing = self.tracker.unmatched_readers(nodes, outputs, &discovered);
+            let missing = self.unmatched_readers(participant, nodes, outputs);
             if missing.is_empty() {
                 if told.is_some() {
                     log::info!("lockstep: every reader of this node's outputs is matched");
@@ -743,6 +732,28 @@ impl Link {
                 _ = tokio::time::sleep(std::time::Duration::from_millis(20)) => {}
             }
         }
+    }
+
+    /// The readers of `outputs` that `nodes` (as their progress lists their inputs) have and
+    /// `participant` has not discovered yet ([`Tracker::unmatched_readers`]); empty: all there.
+    pub fn unmatched_readers(
+        &self,
+        participant: &rustdds::DomainParticipant,
+        nodes: &[String],
+        outputs: &[String],
+    ) -> Vec<String> {
+        let discovered: Vec<(String, Source)> = participant
+            .discovered_readers()
+            .iter()
+            .filter_map(|r| {
+                let dds = r.subscription_topic_data.topic_name();
+                let ros = dds.strip_prefix("rt")?;
+                let mut s = [0u8; 12];
+                s.copy_from_slice(&r.reader_proxy.remote_reader_guid.to_bytes()[..12]);
+                Some((ros.to_string(), s))
+            })
+            .collect();
+        self.tracker.unmatched_readers(nodes, outputs, &discovered)
     }
 
     /// Waits up to `max` until every reader has acknowledged the progress published.

@@ -9,6 +9,11 @@
 //! counted ([`middleware_suppressed`], in each node's `/diagnostics`). Middleware records are
 //! never forwarded to `/rosout` (rustdds logs while it writes: forwarding could recurse); a few
 //! known to be harmless here are dropped even at error (`is_known_noise`).
+//!
+//! The DDS stack's security events (a remote identity or permissions rejected, a handshake that
+//! failed, an endpoint denied by access control; rustdds logs most at info) are always shown,
+//! as warnings `SECURITY: ...`, each distinct message once, and counted ([`security_events`],
+//! in each node's `/diagnostics`) once [`watch_security`] is on (a secured participant).
 
 use std::{
     cell::Cell,
@@ -64,6 +69,21 @@ static LOGGER: OnceLock<Logger> = OnceLock::new();
 /// Middleware records below their logger's level, counted.
 static SUPPRESSED: AtomicU64 = AtomicU64::new(0);
 
+/// The DDS stack's security events so far: their count and the messages shown.
+#[derive(Debug, Default)]
+struct SecurityLog {
+    count: u64,
+    shown: Vec<String>,
+}
+
+static SECURITY: Mutex<SecurityLog> = Mutex::new(SecurityLog {
+    count: 0,
+    shown: Vec::new(),
+});
+
+/// Distinct security messages shown at most (a rejected peer repeats its announcement).
+const SECURITY_SHOWN_MAX: usize = 64;
+
 thread_local! {
     static IN_ROSOUT: Cell<bool> = const { Cell::new(false) };
 }
@@ -103,6 +123,64 @@ pub fn middleware_suppressed() -> u64 {
     SUPPRESSED.load(Ordering::Relaxed)
 }
 
+/// Whether a record of the DDS stack reports a security event: from its security modules, a
+/// rejection (identity, permissions, handshake), an access control denial, or protected traffic
+/// from an unsecured peer ignored. Transient start-up races it recovers from (keys that arrive
+/// before their endpoint, "trying again later") are not events.
+fn is_security_event(target: &str, msg: &str) -> bool {
+    let security_module = ["rustdds::security", "rustdds::discovery::secure_discovery"]
+        .iter()
+        .any(|m| target.starts_with(m));
+    if !security_module {
+        return false;
+    }
+    let m = msg.to_ascii_lowercase();
+    [
+        "reject",
+        "did not pass",
+        "not allowed",
+        "failed to validate",
+        "incompatible security",
+        "ignoring message",
+    ]
+    .iter()
+    .any(|k| m.contains(k))
+        || (m.contains("validating") && m.contains("failed"))
+}
+
+/// The DDS stack's security events so far: how many, and the last one's message.
+pub fn security_events() -> (u64, Option<String>) {
+    SECURITY
+        .lock()
+        .map(|s| (s.count, s.shown.last().cloned()))
+        .unwrap_or((0, None))
+}
+
+/// Let the DDS stack's info records through to the logger, so its security events (most logged
+/// at info) are seen. Called when a secured participant is built.
+pub fn watch_security() {
+    if log::max_level() < LevelFilter::Info {
+        log::set_max_level(LevelFilter::Info);
+    }
+    WATCH_SECURITY.store(true, Ordering::Relaxed);
+}
+
+static WATCH_SECURITY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Records a security event; returns the message to show if it is new.
+fn note_security_event(msg: &str) -> Option<String> {
+    let mut s = SECURITY.lock().ok()?;
+    s.count += 1;
+    if s.shown.iter().any(|m| m == msg) {
+        return None;
+    }
+    if s.shown.len() >= SECURITY_SHOWN_MAX {
+        s.shown.remove(0);
+    }
+    s.shown.push(msg.to_string());
+    Some(msg.to_string())
+}
+
 /// Install the logger (idempotent): `name` tags every line until a node attaches its own name.
 /// Default level `info`; `RUST_LOG=debug|info|warn|error` or `--log-level` change it.
 pub fn init(name: &str, level: Option<LevelFilter>) {
@@ -128,7 +206,17 @@ pub fn init(name: &str, level: Option<LevelFilter>) {
     // Fails only if another logger is installed; then that one stays in charge.
     let _ = log::set_logger(logger);
     // Middleware records below their level are counted, so they must reach the logger.
-    log::set_max_level(max.max(LevelFilter::Warn));
+    log::set_max_level(max.max(min_level()));
+}
+
+/// The least verbose global level: middleware warnings are counted; with security watched its
+/// info records are read for security events.
+fn min_level() -> LevelFilter {
+    if WATCH_SECURITY.load(Ordering::Relaxed) {
+        LevelFilter::Info
+    } else {
+        LevelFilter::Warn
+    }
 }
 
 /// Sets loggers' own levels (`--log-level NAME:=LEVEL`), after [`init`].
@@ -138,7 +226,7 @@ pub fn set_logger_levels(levels: &[(String, LevelFilter)]) {
     };
     if let Ok(mut l) = logger.levels.lock() {
         l.per_logger = levels.to_vec();
-        log::set_max_level(l.max().max(LevelFilter::Warn));
+        log::set_max_level(l.max().max(min_level()));
     }
 }
 
@@ -152,6 +240,13 @@ pub(crate) fn attach(node: &str, handle: NodeLoggingHandle) {
             *r = Some(handle);
         }
     }
+}
+
+fn unix_now_ns() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i128)
+        .unwrap_or(0)
 }
 
 /// One console line, ROS 2 style.
@@ -195,16 +290,33 @@ impl Log for Logger {
             return;
         }
         let middleware = middleware_logger(record.target()).is_some();
+        if middleware && WATCH_SECURITY.load(Ordering::Relaxed) {
+            let msg = record.args().to_string();
+            if is_security_event(record.target(), &msg) {
+                if let Some(shown) = note_security_event(&msg) {
+                    let node = self
+                        .node
+                        .lock()
+                        .map(|n| n.clone())
+                        .unwrap_or_else(|_| "?".into());
+                    let line = format_line(
+                        log::Level::Warn,
+                        unix_now_ns(),
+                        &node,
+                        &format!("SECURITY: ({}) {shown}", record.target()),
+                    );
+                    let _ = writeln!(std::io::stderr().lock(), "{line}");
+                }
+                return;
+            }
+        }
         if !self.enabled(record.metadata()) {
             if middleware && record.level() <= log::Level::Warn {
                 SUPPRESSED.fetch_add(1, Ordering::Relaxed);
             }
             return;
         }
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() as i128)
-            .unwrap_or(0);
+        let now = unix_now_ns();
         let node = self
             .node
             .lock()
@@ -293,6 +405,43 @@ mod tests {
         assert!(!is_known_noise(
             "No multicast joins succeeded for group 239.255.0.1"
         ));
+    }
+
+    #[test]
+    fn security_events_are_the_security_modules_rejections_and_denials() {
+        let sd = "rustdds::discovery::secure_discovery";
+        assert!(is_security_event(
+            sd,
+            "Failed to validate the identity of the remote participant GuidPrefix(01). Info: x"
+        ));
+        assert!(is_security_event(
+            sd,
+            "Access control check did not pass for authenticated participant G to publish to topic rt/fly/drive/command. Rejecting."
+        ));
+        assert!(is_security_event(
+            sd,
+            "Validating handshake reply message failed. Error: e. Remote guid prefix: G"
+        ));
+        assert!(!is_security_event(
+            sd,
+            "Validated identity of remote participant GuidPrefix(01)"
+        ));
+        assert!(!is_security_event(
+            sd,
+            "Failed to set remote writer GUID G crypto tokens. Storing them & trying again later."
+        ));
+        assert!(!is_security_event(
+            "rustdds::rtps::writer",
+            "Access control check did not pass. Rejecting."
+        ));
+        assert_eq!(
+            note_security_event("one rejection").as_deref(),
+            Some("one rejection")
+        );
+        assert_eq!(note_security_event("one rejection"), None);
+        let (n, last) = security_events();
+        assert!(n >= 2);
+        assert_eq!(last.as_deref(), Some("one rejection"));
     }
 
     #[test]

@@ -23,6 +23,7 @@ use crate::{
         Source,
     },
     qos,
+    security::{Security, SecurityError},
     shutdown::Shutdown,
     topic::{Pub, Sub, TopicStats},
 };
@@ -49,6 +50,9 @@ pub enum NodeError {
         value: String,
         reason: String,
     },
+    /// Security asked for and not possible (docs/security.md).
+    #[error("SECURITY: {0}")]
+    Security(#[from] SecurityError),
     /// `build()` was called outside a tokio runtime.
     #[error(
         "fly_node needs a tokio runtime (call build() inside #[tokio::main] or Runtime::block_on)"
@@ -133,9 +137,42 @@ impl Discovery {
         Ok(Discovery { domain_id, range })
     }
 
-    /// Build the rustdds participant.
-    pub fn participant(&self) -> Result<rustdds::DomainParticipant, NodeError> {
-        let b = rustdds::DomainParticipantBuilder::new(self.domain_id);
+    /// The participant of a tool (not a node: no `--enclave`) from the process environment:
+    /// discovery, and security with `default_enclave` unless `ROS_SECURITY_ENCLAVE_OVERRIDE`.
+    pub fn tool_participant(
+        default_enclave: &str,
+    ) -> Result<rustdds::DomainParticipant, NodeError> {
+        let env = |k: &str| std::env::var(k).ok();
+        let d = Discovery::from_env(env)?;
+        let s = crate::security::resolve(env, None, default_enclave)?;
+        d.participant(&s)
+    }
+
+    /// Build the rustdds participant, secured as `security` says (a Permissive fallback is
+    /// logged as a warning).
+    pub fn participant(
+        &self,
+        security: &Security,
+    ) -> Result<rustdds::DomainParticipant, NodeError> {
+        let mut b = rustdds::DomainParticipantBuilder::new(self.domain_id);
+        match security {
+            Security::Off => {}
+            Security::Unsecured { reason } => log::warn!("SECURITY: {reason}"),
+            Security::On(enclave) => {
+                crate::logging::watch_security();
+                log::info!(
+                    "SECURITY: enclave {} ({})",
+                    enclave.name,
+                    enclave.dir.display()
+                );
+                b = b.builtin_security(
+                    rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                        &enclave.dir,
+                        String::new(),
+                    ),
+                );
+            }
+        }
         let b = match self.range {
             DiscoveryRange::Subnet => b,
             DiscoveryRange::Localhost => b
@@ -145,7 +182,15 @@ impl Discovery {
                 .with_only_networks(std::iter::empty::<IpAddr>())
                 .same_host_loopback(false),
         };
-        crate::dds_health::build_watched(|| b.build().map_err(|e| NodeError::Dds(e.to_string())))
+        crate::dds_health::build_watched(|| {
+            b.build().map_err(|e| match security {
+                Security::On(enclave) => NodeError::Security(SecurityError::Enforced {
+                    enclave: enclave.name.clone(),
+                    reason: format!("DDS Security refused the participant: {e}"),
+                }),
+                _ => NodeError::Dds(e.to_string()),
+            })
+        })
     }
 }
 
@@ -164,6 +209,8 @@ pub struct NodeConfig {
     pub params: ParamValues,
     /// Domain and discovery settings.
     pub discovery: Discovery,
+    /// DDS Security (SROS2 enclave), as rcl resolves it.
+    pub security: Security,
 }
 
 /// Builds a [`FlyNode`].
@@ -174,6 +221,7 @@ pub struct NodeBuilder {
     specs: Vec<ParamSpec>,
     args: Option<Vec<String>>,
     env: Option<Vec<(String, String)>>,
+    default_enclave: String,
 }
 
 impl NodeBuilder {
@@ -185,7 +233,14 @@ impl NodeBuilder {
             specs: Vec::new(),
             args: None,
             env: None,
+            default_enclave: "/".to_string(),
         }
+    }
+    /// The enclave when neither `--enclave` nor `ROS_SECURITY_ENCLAVE_OVERRIDE` names one
+    /// (rcl's default: `/`).
+    pub fn default_enclave(mut self, enclave: &str) -> Self {
+        self.default_enclave = enclave.to_string();
+        self
     }
     /// Default namespace (before `__ns`).
     pub fn namespace(mut self, ns: &str) -> Self {
@@ -271,12 +326,14 @@ impl NodeBuilder {
             &names.node,
             &self.name,
         )?;
-        let discovery = match &self.env {
-            Some(vars) => {
-                Discovery::from_env(|k| vars.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone()))?
-            }
-            None => Discovery::from_env(|k| std::env::var(k).ok())?,
+        let vars = self.env.clone();
+        let get = move |k: &str| match &vars {
+            Some(vars) => vars.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone()),
+            None => std::env::var(k).ok(),
         };
+        let discovery = Discovery::from_env(&get)?;
+        let security =
+            crate::security::resolve(&get, args.enclave.as_deref(), &self.default_enclave)?;
         Ok(NodeConfig {
             original_name: self.name,
             names,
@@ -284,6 +341,7 @@ impl NodeBuilder {
             specs,
             params,
             discovery,
+            security,
         })
     }
 
@@ -362,7 +420,7 @@ impl NodeConfig {
         crate::logging::init(&self.names.node, self.args.log_level);
         crate::logging::set_logger_levels(&self.args.logger_levels);
         let dds = |e: &dyn std::fmt::Display| NodeError::Dds(e.to_string());
-        let participant = self.discovery.participant()?;
+        let participant = self.discovery.participant(&self.security)?;
         let context = Context::from_domain_participant(participant).map_err(|e| dds(&e))?;
 
         let shared = Arc::new(ParamShared {

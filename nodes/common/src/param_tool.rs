@@ -361,7 +361,7 @@ impl ParamClient {
             .enable_all()
             .build()?;
         let dds = |e: &dyn std::fmt::Display| NodeError::Dds(e.to_string());
-        let participant = Discovery::from_env(|k| std::env::var(k).ok())?.participant()?;
+        let participant = Discovery::tool_participant(crate::security::OPERATOR_ENCLAVE)?;
         let context = ros2_client::Context::from_domain_participant(participant.clone())
             .map_err(|e| dds(&e))?;
         let name = NodeName::new("/", &format!("_flystand_param_{}", std::process::id()))

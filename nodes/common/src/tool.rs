@@ -167,8 +167,9 @@ fn runtime() -> Result<tokio::runtime::Runtime, ToolError> {
 
 fn participant() -> Result<rustdds::DomainParticipant, ToolError> {
     crate::logging::init("flystand", Some(log::LevelFilter::Warn));
-    let d = Discovery::from_env(|k| std::env::var(k).ok())?;
-    Ok(d.participant()?)
+    Ok(Discovery::tool_participant(
+        crate::security::OPERATOR_ENCLAVE,
+    )?)
 }
 
 /// Wait up to `wait` for discovery to settle; returns early once `done(graph)` holds.

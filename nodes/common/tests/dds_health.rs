@@ -46,7 +46,9 @@ fn child_breaks_its_dds_stack() {
         // Only rustdds's epoll instances are closed: take the runtime's before the participant.
         let runtime_fds = epoll_fds();
         let discovery = fly_node::Discovery::from_env(|k| std::env::var(k).ok()).expect("env");
-        let participant = discovery.participant().expect("participant");
+        let participant = discovery
+            .participant(&fly_node::security::Security::Off)
+            .expect("participant");
         let threads = dds_health::dds_threads();
         assert!(threads.len() >= 2, "rustdds threads: {threads:?}");
         let fds: Vec<i32> = epoll_fds()

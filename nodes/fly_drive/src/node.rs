@@ -226,6 +226,12 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     link.tracker.reading([command_topic.as_str()]);
     let samples_topic = samples_pub.topic().to_string();
     let state_topic = state_pub.topic().to_string();
+    let outputs = [
+        samples_topic.clone(),
+        state_topic.clone(),
+        clock_pub.topic().to_string(),
+    ];
+    let participant = node.context().domain_participant();
 
     if let Some(startup) = startup_command(&settings) {
         let o = stage.drive.apply_command(0.0, &startup)?;
@@ -358,12 +364,19 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
             })
         } else {
             if !started {
-                let missing = link
+                let mut missing = link
                     .tracker
                     .missing(settings.wait_for.iter().map(String::as_str));
                 if missing.is_empty() {
+                    // A volatile writer's messages before a reader matched never reach it: the
+                    // first block waits until the drive's writers know every waited-for node's
+                    // readers of them (a secured stand matches endpoints well after the
+                    // participants' first progress).
+                    missing = link.unmatched_readers(&participant, &settings.wait_for, &outputs);
+                }
+                if missing.is_empty() {
                     started = true;
-                    log::info!("every node in lockstep_wait_for announced itself; block 0 may go");
+                    log::info!("every node in lockstep_wait_for announced itself and its readers of the drive's outputs are matched; block 0 may go");
                     pacer.rebase(wall_ns(), block_k);
                 } else {
                     if wait_log.is_none_or(|t| t.elapsed() >= Duration::from_secs(5)) {

@@ -144,7 +144,14 @@ pub fn run(mut cfg: ViewConfig, ready: impl FnOnce(&Serving)) -> Result<(), View
         .worker_threads(2)
         .enable_all()
         .build()?;
-    let participant = Discovery::from_env(|k| std::env::var(k).ok())?.participant()?;
+    // Secured, a read-only view is the enclave `/fly/view` (the policy lets it command nothing);
+    // one that forwards clients' commands acts as the operator.
+    let enclave = if cfg.allow_publish {
+        fly_node::security::OPERATOR_ENCLAVE
+    } else {
+        fly_node::security::VIEW_ENCLAVE
+    };
+    let participant = Discovery::tool_participant(enclave)?;
     let result = rt.block_on(serve(cfg, participant, ready));
     rt.shutdown_timeout(Duration::from_secs(2));
     result
