@@ -781,14 +781,16 @@ impl Discovery {
                   if guid == self.dcps_publication.writer.guid() {
                     continue;
                   }
-                  self.send_endpoint_dispose_message(guid);
+                  let protected = self.local_endpoint_discovery_protected(guid);
+                  self.send_endpoint_dispose_message(guid, protected);
                   discovery_db_write(&self.discovery_db).remove_local_topic_writer(guid);
                 }
                 DiscoveryCommand::RemoveLocalReader { guid } => {
                   if guid == self.dcps_subscription.writer.guid() {
                     continue;
                   }
-                  self.send_endpoint_dispose_message(guid);
+                  let protected = self.local_endpoint_discovery_protected(guid);
+                  self.send_endpoint_dispose_message(guid, protected);
                   discovery_db_write(&self.discovery_db).remove_local_topic_reader(guid);
                 }
                 DiscoveryCommand::ManualAssertLiveliness => {
@@ -1116,33 +1118,75 @@ impl Discovery {
     self.spdp_quick_response_sent.remove(&participant_guidp);
   }
 
-  fn send_endpoint_dispose_message(&self, endpoint_guid: GUID) {
+  // flystand patch 16: `discovery_protected` says the endpoint was announced on the secure
+  // SEDP writer (its topic's discovery is protected): it is disposed there only. It was
+  // disposed on both, and every peer logged the plain dispose of a protected topic as a
+  // security violation ("Received a non-secure DCPSSubscription message ... Ignoring").
+  fn send_endpoint_dispose_message(&self, endpoint_guid: GUID, discovery_protected: bool) {
+    #[cfg(not(feature = "security"))]
+    let _ = discovery_protected;
+    #[cfg(feature = "security")]
+    let (plain, secure) = if self.security_opt.is_some() {
+      (!discovery_protected, discovery_protected)
+    } else {
+      (true, false)
+    };
+    #[cfg(not(feature = "security"))]
+    let plain = true;
     let is_writer = endpoint_guid.entity_id.entity_kind.is_writer();
     if is_writer {
-      self
-        .dcps_publication
-        .writer
-        .dispose(&Endpoint_GUID(endpoint_guid), None)
-        .unwrap_or_else(|e| error!("Disposing local Writer: {e:?}"));
+      if plain {
+        self
+          .dcps_publication
+          .writer
+          .dispose(&Endpoint_GUID(endpoint_guid), None)
+          .unwrap_or_else(|e| error!("Disposing local Writer: {e:?}"));
+      }
       #[cfg(feature = "security")]
-      self
-        .dcps_publications_secure
-        .writer
-        .dispose(&Endpoint_GUID(endpoint_guid), None)
-        .unwrap_or_else(|e| error!("Disposing local Writer: {e:?}"));
+      if secure {
+        self
+          .dcps_publications_secure
+          .writer
+          .dispose(&Endpoint_GUID(endpoint_guid), None)
+          .unwrap_or_else(|e| error!("Disposing local Writer: {e:?}"));
+      }
     } else {
       // is reader
-      self
-        .dcps_subscription
-        .writer
-        .dispose(&Endpoint_GUID(endpoint_guid), None)
-        .unwrap_or_else(|e| error!("Disposing local Reader: {e:?}"));
+      if plain {
+        self
+          .dcps_subscription
+          .writer
+          .dispose(&Endpoint_GUID(endpoint_guid), None)
+          .unwrap_or_else(|e| error!("Disposing local Reader: {e:?}"));
+      }
       #[cfg(feature = "security")]
-      self
-        .dcps_subscriptions_secure
-        .writer
-        .dispose(&Endpoint_GUID(endpoint_guid), None)
-        .unwrap_or_else(|e| error!("Disposing local Reader: {e:?}"));
+      if secure {
+        self
+          .dcps_subscriptions_secure
+          .writer
+          .dispose(&Endpoint_GUID(endpoint_guid), None)
+          .unwrap_or_else(|e| error!("Disposing local Reader: {e:?}"));
+      }
+    }
+  }
+
+  // flystand patch 16: whether a local endpoint's topic has protected discovery.
+  fn local_endpoint_discovery_protected(&self, guid: GUID) -> bool {
+    #[cfg(feature = "security")]
+    {
+      let db = discovery_db_read(&self.discovery_db);
+      if guid.entity_id.entity_kind.is_writer() {
+        db.get_local_topic_writer(guid)
+          .is_some_and(super::secure_discovery::writer_discovery_protected)
+      } else {
+        db.get_local_topic_reader(guid)
+          .is_some_and(super::secure_discovery::reader_discovery_protected)
+      }
+    }
+    #[cfg(not(feature = "security"))]
+    {
+      let _ = guid;
+      false
     }
   }
 
@@ -1150,11 +1194,19 @@ impl Discovery {
     let db = discovery_db_read(&self.discovery_db);
 
     for reader in db.get_all_local_topic_readers() {
-      self.send_endpoint_dispose_message(reader.reader_proxy.remote_reader_guid);
+      #[cfg(feature = "security")]
+      let protected = super::secure_discovery::reader_discovery_protected(reader);
+      #[cfg(not(feature = "security"))]
+      let protected = false;
+      self.send_endpoint_dispose_message(reader.reader_proxy.remote_reader_guid, protected);
     }
 
     for writer in db.get_all_local_topic_writers() {
-      self.send_endpoint_dispose_message(writer.writer_proxy.remote_writer_guid);
+      #[cfg(feature = "security")]
+      let protected = super::secure_discovery::writer_discovery_protected(writer);
+      #[cfg(not(feature = "security"))]
+      let protected = false;
+      self.send_endpoint_dispose_message(writer.writer_proxy.remote_writer_guid, protected);
     }
 
     self

@@ -2289,6 +2289,32 @@ impl SecureDiscovery {
     }
   }
 
+  // flystand patch 15: the local endpoint gets the keys of an endpoint of its own participant
+  // (the writer's to decode its data, the reader's to decode its acknowledgements). Each
+  // matched pair is handled once from each side, so each direction is set once.
+  fn exchange_keys_with_own_endpoint(&mut self, local_endpoint_guid: GUID, own_endpoint_guid: GUID) {
+    let mut plugins = self.security_plugins.get_plugins();
+    let res = if own_endpoint_guid.entity_id.entity_kind.is_writer() {
+      let (writer, reader) = (own_endpoint_guid, local_endpoint_guid);
+      plugins
+        .register_matched_remote_reader_if_not_already(reader, writer, false)
+        .and_then(|()| plugins.create_local_writer_crypto_tokens(writer, reader))
+        .and_then(|tokens| plugins.set_remote_writer_crypto_tokens(writer, reader, tokens))
+    } else {
+      let (writer, reader) = (local_endpoint_guid, own_endpoint_guid);
+      plugins
+        .register_matched_remote_writer_if_not_already(writer, reader)
+        .and_then(|()| plugins.create_local_reader_crypto_tokens(reader, writer))
+        .and_then(|tokens| plugins.set_remote_reader_crypto_tokens(reader, writer, tokens))
+    };
+    match res {
+      Ok(()) => debug!("Set the keys of own endpoint {own_endpoint_guid:?} for {local_endpoint_guid:?}"),
+      Err(e) => debug!(
+        "No keys set for own endpoint {own_endpoint_guid:?} at {local_endpoint_guid:?}: {e}"
+      ),
+    }
+  }
+
   pub fn start_key_exchange_with_remote_endpoint(
     &mut self,
     local_endpoint_guid: GUID,
@@ -2325,6 +2351,14 @@ impl SecureDiscovery {
       );
       // Keep on going, since if the error was due to the remote already being
       // registered, sending the keys can still succeed
+    }
+
+    // flystand patch 15: an endpoint of our own participant (patch 12 matches a writer with
+    // the readers of its own participant) is not in the Discovery DB and is sent no key
+    // exchange message: its keys are set here, as the built-in endpoints' are at start-up.
+    if remote_endpoint_guid.prefix == self.local_participant_guid.prefix {
+      self.exchange_keys_with_own_endpoint(local_endpoint_guid, remote_endpoint_guid);
+      return;
     }
 
     // Check if we have stored keys which the remote has sent for this
@@ -2842,4 +2876,30 @@ impl ParticipantGenericMessageHelper {
       message_data: data_holders,
     }
   }
+}
+
+// flystand patch 16: whether a local endpoint was announced on the secure SEDP writer.
+pub(crate) fn reader_discovery_protected(reader: &DiscoveredReaderData) -> bool {
+  reader
+    .subscription_topic_data
+    .security_info()
+    .as_ref()
+    .is_some_and(|i| {
+      EndpointSecurityAttributes::from(i.clone())
+        .topic_security_attributes
+        .is_discovery_protected
+    })
+}
+
+// flystand patch 16: see `reader_discovery_protected`.
+pub(crate) fn writer_discovery_protected(writer: &DiscoveredWriterData) -> bool {
+  writer
+    .publication_topic_data
+    .security_info()
+    .as_ref()
+    .is_some_and(|i| {
+      EndpointSecurityAttributes::from(i.clone())
+        .topic_security_attributes
+        .is_discovery_protected
+    })
 }

@@ -180,6 +180,11 @@ impl CryptographicBuiltin {
     remote_entity_crypto_handle: CryptoHandle,
     key_materials: KeyMaterial_AES_GCM_GMAC_seq,
   ) -> SecurityResult<()> {
+    // flystand patch 13: endpoints that share a crypto handle (two endpoints of one remote
+    // participant matched with one local endpoint) are given the same keys: not an error.
+    if self.decode_key_materials.get(&remote_entity_crypto_handle) == Some(&key_materials) {
+      return SecurityResult::Ok(());
+    }
     match self
       .decode_key_materials
       .insert(remote_entity_crypto_handle, key_materials)

@@ -447,6 +447,18 @@ impl CryptoKeyFactory for CryptographicBuiltin {
         local_datawriter_crypto_handle,
       );
 
+    // flystand patch 13: a second endpoint of the same remote participant matched with this
+    // local endpoint (two readers of one topic in one participant, as a ROS 2 node's `/clock`
+    // readers) maps to the same handle: it is registered already, with the same keys (one
+    // shared secret per participant pair). Registering it again failed and left the pair
+    // without a crypto handle, so nothing could be sent to it.
+    if self
+      .receiver_specific_encode_key_materials
+      .contains_key(&remote_datareader_crypto_handle)
+    {
+      return Ok(remote_datareader_crypto_handle);
+    }
+
     let receiver_specific_encode_key_materials = match common_encode_key_materials {
       CommonEncodeKeyMaterials::Volatile(use_256_bit_key) => {
         let volatile_key_materials =
@@ -582,6 +594,18 @@ impl CryptoKeyFactory for CryptographicBuiltin {
         remote_participant_crypto_handle,
         local_datareader_crypto_handle,
       );
+
+    // flystand patch 13: a second endpoint of the same remote participant matched with this
+    // local endpoint (two readers of one topic in one participant, as a ROS 2 node's `/clock`
+    // readers) maps to the same handle: it is registered already, with the same keys (one
+    // shared secret per participant pair). Registering it again failed and left the pair
+    // without a crypto handle, so nothing could be sent to it.
+    if self
+      .receiver_specific_encode_key_materials
+      .contains_key(&remote_datawriter_crypto_handle)
+    {
+      return Ok(remote_datawriter_crypto_handle);
+    }
 
     let receiver_specific_encode_key_materials = match common_encode_key_materials {
       CommonEncodeKeyMaterials::Volatile(use_256_bit_key) => {

@@ -785,8 +785,6 @@ impl CryptoTransform for CryptographicBuiltin {
       return Err(security_error("Encoded payload smaller than minimum size"));
     }
     let (header_bytes, content_and_footer_bytes) = encoded_buffer.split_at(head_len);
-    let (content_bytes, footer_bytes) =
-      content_and_footer_bytes.split_at(content_and_footer_bytes.len() - foot_len);
 
     // Deserialize crypto header and footer
 
@@ -803,7 +801,40 @@ impl CryptoTransform for CryptographicBuiltin {
       builtin_crypto_header_extra: BuiltinCryptoHeaderExtra(initialization_vector),
     } = crypto_header.try_into()?;
 
-    let BuiltinCryptoFooter { common_mac, .. } = BuiltinCryptoFooter::try_from(footer_bytes)?;
+    // flystand patch 14: the DATA submessage pads its payload to a multiple of 4 bytes
+    // (`Data::write_to`) and the reader's payload is the rest of the submessage, padding
+    // included (`Data::deserialize_data`), so the footer does not always end the buffer. An
+    // encrypted payload's CryptoContent carries its length: the footer follows it. A signed
+    // payload has no length: the footer is the one of the (at most 4) candidates ending in
+    // 0..=3 bytes of zero padding whose MAC checks.
+    let encrypted = matches!(
+      transformation_kind,
+      BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES128_GCM
+        | BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES256_GCM
+    );
+    let content_len_candidates: Vec<usize> = if encrypted {
+      let too_short = || security_error("Encoded payload shorter than its CryptoContent");
+      let len_bytes: [u8; 4] = content_and_footer_bytes
+        .get(..4)
+        .and_then(|b| b.try_into().ok())
+        .ok_or_else(too_short)?;
+      let content_len = 4 + u32::from_be_bytes(len_bytes) as usize;
+      if content_len + foot_len > content_and_footer_bytes.len() {
+        return Err(too_short());
+      }
+      vec![content_len]
+    } else {
+      let total = content_and_footer_bytes.len() - foot_len;
+      (0..=3usize)
+        .filter(|pad| *pad <= total)
+        .filter(|pad| {
+          content_and_footer_bytes[content_and_footer_bytes.len() - pad..]
+            .iter()
+            .all(|b| *b == 0)
+        })
+        .map(|pad| total - pad)
+        .collect()
+    };
 
     // Get the payload decode key material
     let decode_key_material = self.session_decode_crypto_materials(
@@ -826,24 +857,34 @@ impl CryptoTransform for CryptographicBuiltin {
 
     let decode_key = &decode_key_material.session_key;
 
-    match transformation_kind {
-      BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_NONE => {
-        Err(create_security_error_and_log!(
-          "Transformation kind NONE found in decode_serialized_payload. If the transformation \
-           kind is NONE, this method should not have been called."
-        ))
-      }
-      BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES128_GMAC
-      | BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES256_GMAC => {
-        validate_mac(decode_key, initialization_vector, content_bytes, common_mac)
-          // if validate_mac succeeds, then map result to content bytes
-          .map(|()| Vec::from(content_bytes))
-      }
-      BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES128_GCM
-      | BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES256_GCM => {
-        let ciphertext = CryptoContent::read_from_buffer(content_bytes)?.data;
-        decrypt(decode_key, initialization_vector, &ciphertext, common_mac)
+    let mut result = Err(security_error("Encoded payload smaller than minimum size"));
+    for content_len in content_len_candidates {
+      let (content_bytes, rest) = content_and_footer_bytes.split_at(content_len);
+      let footer_bytes = &rest[..foot_len];
+      let BuiltinCryptoFooter { common_mac, .. } = BuiltinCryptoFooter::try_from(footer_bytes)?;
+      result = match transformation_kind {
+        BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_NONE => {
+          return Err(create_security_error_and_log!(
+            "Transformation kind NONE found in decode_serialized_payload. If the transformation \
+             kind is NONE, this method should not have been called."
+          ))
+        }
+        BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES128_GMAC
+        | BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES256_GMAC => {
+          validate_mac(decode_key, initialization_vector, content_bytes, common_mac)
+            // if validate_mac succeeds, then map result to content bytes
+            .map(|()| Vec::from(content_bytes))
+        }
+        BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES128_GCM
+        | BuiltinCryptoTransformationKind::CRYPTO_TRANSFORMATION_KIND_AES256_GCM => {
+          let ciphertext = CryptoContent::read_from_buffer(content_bytes)?.data;
+          decrypt(decode_key, initialization_vector, &ciphertext, common_mac)
+        }
+      };
+      if result.is_ok() {
+        break;
       }
     }
+    result
   }
 }

@@ -16,7 +16,8 @@ use super::{
 /// KeyMaterial_AES_GCM_GMAC type from section 9.5.2.1.1 of the Security
 /// specification (v. 1.1)
 #[allow(non_camel_case_types)] // We use the name from the spec
-#[derive(Clone, Debug)]
+// flystand patch 13: PartialEq, to tell the same keys registered again from different ones.
+#[derive(Clone, Debug, PartialEq)]
 pub(super) struct KeyMaterial_AES_GCM_GMAC {
   pub transformation_kind: BuiltinCryptoTransformationKind,
   pub master_salt: BuiltinKey, // Salt length should match the keys by 9.5.3.3.2
@@ -77,7 +78,8 @@ impl TryFrom<KeyMaterial_AES_GCM_GMAC> for CryptoToken {
 /// In case of Two, the first one is for metadata(headers) and payload and
 /// the second for payload only.
 #[allow(non_camel_case_types)] // We use the name from the spec
-#[derive(Clone, Debug)]
+// flystand patch 13: PartialEq (see KeyMaterial_AES_GCM_GMAC).
+#[derive(Clone, Debug, PartialEq)]
 pub(super) enum KeyMaterial_AES_GCM_GMAC_seq {
   One(KeyMaterial_AES_GCM_GMAC),
   Two(KeyMaterial_AES_GCM_GMAC, KeyMaterial_AES_GCM_GMAC),

@@ -1,0 +1,144 @@
+//! Pins the `patched/rustdds` security changes (patched/README.md, rustdds sections 13 and 14)
+//! with two participants secured by a keystore of the stand's governance
+//! (`config/security/governance.xml`: `torque_setpoint` metadata and data ENCRYPT):
+//! - 14: every sample arrives whatever its length; unpatched, a payload whose length is not a
+//!   multiple of 4 failed to decrypt (the DATA submessage's padding was taken for the footer);
+//! - 13: two readers of one topic in one participant (a ROS 2 node's two `/clock` readers) both
+//!   get every sample; unpatched the second reader's crypto handle failed to register and the
+//!   pair had none.
+//!
+//! Run inside a loopback-only namespace:
+//! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --test secure_delivery'`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use fly_msgs::topics;
+use fly_node::{
+    raw::{self, RawReader, RawWriter},
+    security::{keystore::Keystore, policy::Policy},
+    testing::assert_private_netns,
+};
+use futures::StreamExt;
+use rustdds::{DomainParticipant, QosPolicies};
+
+/// Authentication (PKI-DH handshake) and then matching.
+const TIMEOUT: Duration = Duration::from_secs(20);
+
+fn qos() -> QosPolicies {
+    (&fly_node::qos::to_profile(&topics::TORQUE_SETPOINT.qos)).into()
+}
+
+/// A keystore of the stand's governance on `domain` with enclaves `/t/a` and `/t/b` (every
+/// topic allowed: this pins the crypto, not the policy).
+fn keystore(dir: &Path, domain: u16) -> Keystore {
+    let gov = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/security/governance.xml"),
+    )
+    .unwrap();
+    let ks = Keystore::at(dir.join("keystore"));
+    ks.create(&gov, domain).unwrap();
+    for e in ["/t/a", "/t/b"] {
+        ks.create_enclave(e, domain, Some(&Policy::allow_all(e)))
+            .unwrap();
+    }
+    ks
+}
+
+fn participant(ks: &Keystore, enclave: &str, domain: u16) -> DomainParticipant {
+    rustdds::DomainParticipantBuilder::new(domain)
+        .builtin_security(
+            rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                ks.enclave_dir(enclave),
+                String::new(),
+            ),
+        )
+        .build()
+        .unwrap()
+}
+
+fn eventually(what: &str, mut cond: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !cond() {
+        assert!(
+            t0.elapsed() < TIMEOUT,
+            "timed out after {TIMEOUT:?} waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Sample `k`: a CDR header, `k`, and `k % 4` more bytes (lengths 8..=11: every padding).
+fn sample(k: u32) -> Vec<u8> {
+    let mut b = vec![0, 1, 0, 0];
+    b.extend_from_slice(&k.to_le_bytes());
+    b.extend(std::iter::repeat_n(0xa5, (k % 4) as usize));
+    b
+}
+
+async fn collect(r: &RawReader, n: usize) -> Vec<Vec<u8>> {
+    let mut got = Vec::new();
+    let s = r.stream();
+    futures::pin_mut!(s);
+    let _ = tokio::time::timeout(TIMEOUT, async {
+        while got.len() < n {
+            match s.next().await {
+                Some(Ok(x)) => got.push(x.bytes.to_vec()),
+                Some(Err(e)) => panic!("reader error: {e}"),
+                None => break,
+            }
+        }
+    })
+    .await;
+    got
+}
+
+fn deliver(domain: u16, readers: usize) {
+    assert_private_netns();
+    let tmp = tempfile::tempdir().unwrap();
+    let ks = keystore(tmp.path(), domain);
+    let a = participant(&ks, "/t/a", domain);
+    let b = participant(&ks, "/t/b", domain);
+    let type_name = topics::TORQUE_SETPOINT.type_info().dds_type_name;
+    let ta = raw::topic(&a, "/fly/torque_setpoint", type_name, &qos()).unwrap();
+    let tb = raw::topic(&b, "/fly/torque_setpoint", type_name, &qos()).unwrap();
+    let rs: Vec<RawReader> = (0..readers)
+        .map(|_| RawReader::new(&b, &tb, &qos()).unwrap())
+        .collect();
+    let w = RawWriter::new(&a, &ta, &qos()).unwrap();
+    eventually(
+        &format!("the writer to match {readers} secured readers"),
+        || w.matched_readers() == readers,
+    );
+    let n = 12u32;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let got = rt.block_on(async {
+        let got = futures::future::join_all(rs.iter().map(|r| collect(r, n as usize)));
+        for k in 0..n {
+            w.write(sample(k)).unwrap();
+        }
+        got.await
+    });
+    let want: Vec<Vec<u8>> = (0..n).map(sample).collect();
+    for (i, g) in got.iter().enumerate() {
+        let lens: Vec<usize> = g.iter().map(Vec::len).collect();
+        assert_eq!(
+            g, &want,
+            "secured reader {i} of {readers} did not get all {n} encrypted samples (lengths got: {lens:?})"
+        );
+    }
+}
+
+#[test]
+fn encrypted_samples_of_every_length_arrive() {
+    deliver(51, 1);
+}
+
+#[test]
+fn two_readers_of_one_topic_in_one_secured_participant_both_get_every_sample() {
+    deliver(52, 2);
+}
