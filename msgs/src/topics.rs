@@ -335,7 +335,7 @@ pub const DRIVE_SAMPLES: Topic = Topic {
     rate: Rate::Hz(100.0),
     rate_text: "100 Hz, blocks of 100 samples (10 kHz)",
     publishers: &["fly_drive"],
-    subscribers: &["fly_plant"],
+    subscribers: &["fly_plant", "fly_estimator"],
     units: "m",
     purpose: "Actuator displacement samples the plant integrates (gapless, indexed).",
 };
@@ -361,7 +361,7 @@ pub const WING_ANGLE: Topic = Topic {
     rate: Rate::Hz(2000.0),
     rate_text: "2 kHz",
     publishers: &["fly_plant"],
-    subscribers: &["fly_estimator", "users"],
+    subscribers: &["fly_estimator", "fly_state_publisher", "users"],
     units: "rad, rad/s",
     purpose: "Wing angles: joints left_stroke, right_stroke, left_rotation, right_rotation.",
 };
