@@ -6,6 +6,11 @@
 //! - 13: two readers of one topic in one participant (a ROS 2 node's two `/clock` readers) both
 //!   get every sample; unpatched the second reader's crypto handle failed to register and the
 //!   pair had none.
+//! - 15: a reader of the writer's own secured participant gets its encrypted samples (`flystand
+//!   view` plots the setpoints it publishes); unpatched its endpoints had no keys of each other
+//!   ("Could not find EndpointSecurityAttributes") and nothing could be decoded;
+//! - 16: a reader of a protected topic that goes away is disposed on the secure SEDP writer
+//!   only: the peer sees it go and logs no plain dispose of a protected topic.
 //!
 //! Run inside a loopback-only namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --test secure_delivery'`.
@@ -32,11 +37,24 @@ fn qos() -> QosPolicies {
 
 /// A keystore of the stand's governance on `domain` with enclaves `/t/a` and `/t/b` (every
 /// topic allowed: this pins the crypto, not the policy).
+/// Also `rt/plain/*`: discovery unprotected (announced on the plain SEDP writer), nothing else.
 fn keystore(dir: &Path, domain: u16) -> Keystore {
     let gov = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/security/governance.xml"),
     )
     .unwrap();
+    let plain_rule = "<topic_rule><topic_expression>rt/plain/*</topic_expression>\
+        <enable_discovery_protection>false</enable_discovery_protection>\
+        <enable_liveliness_protection>false</enable_liveliness_protection>\
+        <enable_read_access_control>false</enable_read_access_control>\
+        <enable_write_access_control>false</enable_write_access_control>\
+        <metadata_protection_kind>NONE</metadata_protection_kind>\
+        <data_protection_kind>NONE</data_protection_kind></topic_rule>";
+    let gov = gov.replacen(
+        "<topic_access_rules>",
+        &format!("<topic_access_rules>{plain_rule}"),
+        1,
+    );
     let ks = Keystore::at(dir.join("keystore"));
     ks.create(&gov, domain).unwrap();
     for e in ["/t/a", "/t/b"] {
@@ -131,6 +149,110 @@ fn deliver(domain: u16, readers: usize) {
             "secured reader {i} of {readers} did not get all {n} encrypted samples (lengths got: {lens:?})"
         );
     }
+}
+
+/// Every rustdds record of this process (both participants live here).
+static RECORDS: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+struct Capture;
+
+impl log::Log for Capture {
+    fn enabled(&self, _: &log::Metadata) -> bool {
+        true
+    }
+    fn log(&self, r: &log::Record) {
+        if r.target().starts_with("rustdds") {
+            if let Ok(mut v) = RECORDS.lock() {
+                v.push(format!("{}: {}", r.target(), r.args()));
+            }
+        }
+    }
+    fn flush(&self) {}
+}
+
+fn capture_logs() {
+    static CAPTURE: Capture = Capture;
+    if log::set_logger(&CAPTURE).is_ok() {
+        log::set_max_level(log::LevelFilter::Info);
+    }
+}
+
+#[test]
+fn a_reader_of_the_writers_own_secured_participant_gets_its_encrypted_samples() {
+    assert_private_netns();
+    let domain = 53;
+    let tmp = tempfile::tempdir().unwrap();
+    let ks = keystore(tmp.path(), domain);
+    let a = participant(&ks, "/t/a", domain);
+    let type_name = topics::TORQUE_SETPOINT.type_info().dds_type_name;
+    let t = raw::topic(&a, "/fly/torque_setpoint", type_name, &qos()).unwrap();
+    let r = RawReader::new(&a, &t, &qos()).unwrap();
+    let w = RawWriter::new(&a, &t, &qos()).unwrap();
+    eventually("the writer to match its own participant's reader", || {
+        w.matched_readers() == 1
+    });
+    let n = 12u32;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let got = rt.block_on(async {
+        let got = collect(&r, n as usize);
+        for k in 0..n {
+            w.write(sample(k)).unwrap();
+        }
+        got.await
+    });
+    assert_eq!(
+        got,
+        (0..n).map(sample).collect::<Vec<_>>(),
+        "the reader of the writer's own secured participant did not get its {n} encrypted samples"
+    );
+}
+
+#[test]
+fn a_protected_reader_that_goes_is_disposed_on_the_secure_channel_only() {
+    assert_private_netns();
+    capture_logs();
+    let domain = 54;
+    let tmp = tempfile::tempdir().unwrap();
+    let ks = keystore(tmp.path(), domain);
+    let a = participant(&ks, "/t/a", domain);
+    let b = participant(&ks, "/t/b", domain);
+    let type_name = topics::TORQUE_SETPOINT.type_info().dds_type_name;
+    let ta = raw::topic(&a, "/fly/torque_setpoint", type_name, &qos()).unwrap();
+    let tb = raw::topic(&b, "/fly/torque_setpoint", type_name, &qos()).unwrap();
+    let w = RawWriter::new(&a, &ta, &qos()).unwrap();
+    let r = RawReader::new(&b, &tb, &qos()).unwrap();
+    eventually("the writer to match the secured reader", || {
+        w.matched_readers() == 1
+    });
+    drop(r);
+    eventually("the writer to see the reader go", || {
+        w.matched_readers() == 0
+    });
+    // Barrier: a reader announced on b's plain SEDP writer after the dispose. That writer is
+    // reliable and in order, so once a has matched the new reader it has handled a plain
+    // dispose too, had b sent one.
+    let pa = raw::topic(&a, "/plain/barrier", type_name, &qos()).unwrap();
+    let pb = raw::topic(&b, "/plain/barrier", type_name, &qos()).unwrap();
+    let pw = RawWriter::new(&a, &pa, &qos()).unwrap();
+    let _pr = RawReader::new(&b, &pb, &qos()).unwrap();
+    eventually("the plain barrier reader to match", || {
+        pw.matched_readers() == 1
+    });
+    let plain: Vec<String> = RECORDS
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|m| m.contains("non-secure"))
+        .cloned()
+        .collect();
+    assert!(
+        plain.is_empty(),
+        "a protected endpoint was disposed in the clear:\n{}",
+        plain.join("\n")
+    );
 }
 
 #[test]
