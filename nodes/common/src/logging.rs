@@ -118,6 +118,14 @@ fn is_known_noise(msg: &str) -> bool {
         || msg.starts_with("Cannot notify spin task to stop")
 }
 
+/// A secured writer's or reader's first send to an endpoint matched a moment before the
+/// discovery thread registered its keys: that send fails and the reliable protocol resends it
+/// once they are (rustdds logs it as an error). Counted, not shown.
+fn is_startup_key_race(msg: &str) -> bool {
+    let m = "Could not find a remote EndpointCryptoHandle";
+    msg.starts_with(m) || (msg.starts_with("Failed to send message to") && msg.contains(m))
+}
+
 /// Middleware warnings and errors not shown so far (their logger's level is above them).
 pub fn middleware_suppressed() -> u64 {
     SUPPRESSED.load(Ordering::Relaxed)
@@ -137,6 +145,7 @@ fn is_security_event(target: &str, msg: &str) -> bool {
     let m = msg.to_ascii_lowercase();
     [
         "reject",
+        "certificate",
         "did not pass",
         "not allowed",
         "failed to validate",
@@ -146,6 +155,7 @@ fn is_security_event(target: &str, msg: &str) -> bool {
     .iter()
     .any(|k| m.contains(k))
         || (m.contains("validating") && m.contains("failed"))
+        || (m.contains("handshake") && m.contains("failed"))
 }
 
 /// The DDS stack's security events so far: how many, and the last one's message.
@@ -310,6 +320,10 @@ impl Log for Logger {
                 return;
             }
         }
+        if middleware && is_startup_key_race(&record.args().to_string()) {
+            SUPPRESSED.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
         if !self.enabled(record.metadata()) {
             if middleware && record.level() <= log::Level::Warn {
                 SUPPRESSED.fetch_add(1, Ordering::Relaxed);
@@ -422,6 +436,10 @@ mod tests {
             sd,
             "Validating handshake reply message failed. Error: e. Remote guid prefix: G"
         ));
+        assert!(is_security_event(
+            sd,
+            "Replying to a handshake request failed: Security exception: Certificate signature verification failure"
+        ));
         assert!(!is_security_event(
             sd,
             "Validated identity of remote participant GuidPrefix(01)"
@@ -433,6 +451,15 @@ mod tests {
         assert!(!is_security_event(
             "rustdds::rtps::writer",
             "Access control check did not pass. Rejecting."
+        ));
+        assert!(is_startup_key_race(
+            "Could not find a remote EndpointCryptoHandle for the (local_endpoint_guid, proxy_guid) pair (a, b)"
+        ));
+        assert!(is_startup_key_race(
+            "Failed to send message to readers. Encoding failed: SecurityError { msg: \"Could not find a remote EndpointCryptoHandle for x\" }"
+        ));
+        assert!(!is_startup_key_race(
+            "Failed to send message to readers: Os error"
         ));
         assert_eq!(
             note_security_event("one rejection").as_deref(),

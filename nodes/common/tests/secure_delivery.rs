@@ -9,6 +9,9 @@
 //! - 15: a reader of the writer's own secured participant gets its encrypted samples (`flystand
 //!   view` plots the setpoints it publishes); unpatched its endpoints had no keys of each other
 //!   ("Could not find EndpointSecurityAttributes") and nothing could be decoded;
+//! - 17: topics and readers created at once from two threads of one secured participant (a
+//!   node's main task and ros2-client's spinner) do not deadlock; unpatched the reader took
+//!   the plugins' lock, then the participant's, and `create_topic` the other way round;
 //! - 16: a reader of a protected topic that goes away is disposed on the secure SEDP writer
 //!   only: the peer sees it go and logs no plain dispose of a protected topic.
 //!
@@ -253,6 +256,36 @@ fn a_protected_reader_that_goes_is_disposed_on_the_secure_channel_only() {
         "a protected endpoint was disposed in the clear:\n{}",
         plain.join("\n")
     );
+}
+
+#[test]
+fn topics_and_readers_created_from_two_threads_at_once_do_not_deadlock() {
+    assert_private_netns();
+    let domain = 55;
+    let tmp = tempfile::tempdir().unwrap();
+    let ks = keystore(tmp.path(), domain);
+    let a = participant(&ks, "/t/a", domain);
+    let type_name = topics::TORQUE_SETPOINT.type_info().dds_type_name;
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    let rounds = 500;
+    for side in 0..2 {
+        let a = a.clone();
+        let done = done_tx.clone();
+        std::thread::spawn(move || {
+            for k in 0..rounds {
+                // Both orders at once: a topic (participant, then plugins) and a reader
+                // (plugins, then participant when unpatched).
+                let t = raw::topic(&a, &format!("/t{side}/n{k}"), type_name, &qos()).unwrap();
+                let _r = RawReader::new(&a, &t, &qos()).unwrap();
+            }
+            let _ = done.send(side);
+        });
+    }
+    for _ in 0..2 {
+        done_rx
+            .recv_timeout(Duration::from_secs(60))
+            .expect("creating topics and readers from two threads deadlocked (60 s)");
+    }
 }
 
 #[test]
