@@ -331,7 +331,7 @@ pub const ACTUATOR_SETPOINT: Topic = Topic {
 pub const DRIVE_SAMPLES: Topic = Topic {
     name: "drive/samples",
     type_name: "fly_msgs/msg/ActuatorSamples",
-    qos: Qos::reliable(200),
+    qos: Qos::latched(200),
     rate: Rate::Hz(100.0),
     rate_text: "100 Hz, blocks of 100 samples (10 kHz)",
     publishers: &["fly_drive"],
@@ -357,7 +357,7 @@ pub const DRIVE_STATE: Topic = Topic {
 pub const WING_ANGLE: Topic = Topic {
     name: "wing_angle",
     type_name: "sensor_msgs/msg/JointState",
-    qos: Qos::reliable(200),
+    qos: Qos::latched(200),
     rate: Rate::Hz(2000.0),
     rate_text: "2 kHz",
     publishers: &["fly_plant"],
@@ -370,7 +370,7 @@ pub const WING_ANGLE: Topic = Topic {
 pub const WING_FORCES: Topic = Topic {
     name: "wing_forces",
     type_name: "fly_msgs/msg/WingForces",
-    qos: Qos::reliable(200),
+    qos: Qos::latched(200),
     rate: Rate::Hz(2000.0),
     rate_text: "2 kHz",
     publishers: &["fly_plant"],
@@ -383,7 +383,7 @@ pub const WING_FORCES: Topic = Topic {
 pub const BODY_TORQUE: Topic = Topic {
     name: "body_torque",
     type_name: "geometry_msgs/msg/WrenchStamped",
-    qos: Qos::reliable(200),
+    qos: Qos::latched(200),
     rate: Rate::Hz(1000.0),
     rate_text: "1 kHz",
     publishers: &["fly_torque_sensor"],

@@ -73,9 +73,24 @@ fn lookup_accepts_table_and_resolved_names_and_lists_valid_ones() {
 
 #[test]
 fn qos_follows_the_design() {
-    // Echo-able topics: reliable volatile keep-last.
-    for t in [&topics::WING_ANGLE, &topics::BODY_TORQUE] {
+    // The lockstep's data links: reliable transient-local keep-last, so a reader matched after
+    // the first samples (a secured stand matches endpoints seconds after start, a restarted
+    // node) gets them; `ros2 topic echo` (reliable, volatile) still matches.
+    for t in [
+        &topics::DRIVE_SAMPLES,
+        &topics::WING_ANGLE,
+        &topics::WING_FORCES,
+        &topics::BODY_TORQUE,
+    ] {
         assert_eq!(t.qos.reliability, Reliability::Reliable);
+        assert_eq!(t.qos.durability, Durability::TransientLocal);
+    }
+    // Commands never replay to a restarted drive.
+    for t in [
+        &topics::DRIVE_COMMAND,
+        &topics::ACTUATOR_SETPOINT,
+        &topics::TORQUE_SETPOINT,
+    ] {
         assert_eq!(t.qos.durability, Durability::Volatile);
     }
     // A restarted controller gets the strokes it must answer; a joining node every node's
@@ -103,7 +118,7 @@ fn offered_qos_yaml_is_rosbag2_jazzy_text() {
 - history: keep_last
   depth: 200
   reliability: reliable
-  durability: volatile
+  durability: transient_local
   deadline:
     sec: 9223372036
     nsec: 854775807
@@ -155,7 +170,7 @@ fn offered_qos_yaml_parses_as_yaml_with_the_same_values() {
 fn markdown_table_has_a_row_per_topic() {
     let t = topics::markdown_table();
     assert_eq!(t.lines().count(), 2 + 20);
-    assert!(t.contains("| `/fly/wing_angle` | `sensor_msgs/msg/JointState` | reliable, volatile, keep-last 200 | 2 kHz | fly_plant |"), "{t}");
+    assert!(t.contains("| `/fly/wing_angle` | `sensor_msgs/msg/JointState` | reliable, transient-local, keep-last 200 | 2 kHz | fly_plant |"), "{t}");
     assert!(
         t.contains("| `/clock` | `rosgraph_msgs/msg/Clock` | best-effort, volatile, keep-last 1 |"),
         "{t}"
