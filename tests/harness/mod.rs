@@ -6,7 +6,9 @@
 
 pub use fly_testkit::*;
 
+pub mod capture;
 pub mod expect;
+pub mod fastdds;
 pub mod params;
 pub mod replay;
 pub mod stand_set;

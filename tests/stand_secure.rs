@@ -1,0 +1,387 @@
+//! The stand secured by its SROS2 policy (#15), proven by an independent DDS implementation:
+//! Debian's Fast DDS 2.9 (`tests/fastdds/secure_peer.cpp`) with the enclaves of a keystore
+//! `flystand security generate-artifacts` made.
+//! - the operator's enclave reads the secured wing angles and its encrypted drive commands move
+//!   the drive, while a loopback capture sees the wing angles in clear and the commands never;
+//! - without credentials, with another keystore's, or with an enclave the policy does not let
+//!   command (Fast DDS and flystand's own tool), nothing reaches the drive, and the stand says
+//!   so in its log and /diagnostics;
+//! - a node whose enclave is unusable refuses to start under Enforce, naming the reason.
+//!
+//! The stand runs without the controller (the drive waits for the others only), so every drive
+//! command the drive counts is the peer's.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
+
+mod harness;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use harness::capture::LoopbackCapture;
+use harness::{bin_path, fastdds, stand_set, Stand};
+use serde_json::Value;
+
+/// Bytes of the peer's drive commands (their header's frame id) that must never travel in clear.
+const MARKER: &str = "flystand-secret-7f3a9c";
+
+/// The nodes of these tests: the stand without the controller.
+const NODES: &str = "fly_plant,fly_torque_sensor,fly_estimator,fly_state_publisher,fly_drive";
+const DRIVE_WAITS_FOR: &str =
+    "fly_drive:lockstep_wait_for:=fly_plant,fly_torque_sensor,fly_estimator,fly_state_publisher";
+
+/// `flystand security generate-artifacts DIR` in the stand's domain: the stand's keystore.
+fn keystore(stand: &mut Stand, name: &str) -> PathBuf {
+    let ks = stand.dir.path().join(name);
+    let arg = ks.display().to_string();
+    let (ok, out) = harness::flystand_output(
+        stand,
+        &format!("make_{name}"),
+        &["security", "generate-artifacts", &arg],
+    );
+    assert!(ok, "generate-artifacts failed: {out:?}");
+    assert!(
+        out.iter().any(|l| l == "enclave /fly/operator"),
+        "generate-artifacts listed {out:?}"
+    );
+    ks
+}
+
+fn enclave(ks: &Path, name: &str) -> String {
+    ks.join("enclaves/fly").join(name).display().to_string()
+}
+
+fn secure_env(ks: &Path) -> Vec<(&'static str, String)> {
+    vec![
+        ("ROS_SECURITY_KEYSTORE", ks.display().to_string()),
+        ("ROS_SECURITY_ENABLE", "true".into()),
+        ("ROS_SECURITY_STRATEGY", "Enforce".into()),
+    ]
+}
+
+/// `flystand launch --keystore KS` of [`NODES`].
+fn launch(stand: &mut Stand, ks: &Path) {
+    let exe_dir = bin_path("fly_drive")
+        .parent()
+        .unwrap()
+        .display()
+        .to_string();
+    let params = stand_set::params_file().display().to_string();
+    let ks = ks.display().to_string();
+    let args = [
+        "launch",
+        "--exe-dir",
+        &exe_dir,
+        "--params-file",
+        &params,
+        "--namespace",
+        stand_set::NS,
+        "--nodes",
+        NODES,
+        "--keystore",
+        &ks,
+        "--",
+        "-p",
+        DRIVE_WAITS_FOR,
+    ];
+    stand.spawn("launch", bin_path("flystand"), &args);
+}
+
+/// `flystand ARGS` secured with `ks` (enclave `override_enclave`, else the tool's own) to its
+/// exit: whether it succeeded and its whole output.
+fn flystand_secured(
+    stand: &mut Stand,
+    name: &str,
+    ks: &Path,
+    override_enclave: Option<&str>,
+    args: &[&str],
+) -> (bool, String) {
+    let mut env = secure_env(ks);
+    if let Some(e) = override_enclave {
+        env.push(("ROS_SECURITY_ENCLAVE_OVERRIDE", e.to_string()));
+    }
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let p = stand.spawn_env(name, bin_path("flystand"), args, &env);
+    let st = p.wait_exit(Duration::from_secs(90)).unwrap();
+    (st.success(), p.log())
+}
+
+/// One field of the next drive/state, read secured as the operator.
+fn drive_state(stand: &mut Stand, name: &str, ks: &Path, field: &str) -> f64 {
+    let (ok, log) = flystand_secured(
+        stand,
+        name,
+        ks,
+        None,
+        &[
+            "topic",
+            "echo",
+            "/fly/drive/state",
+            "--once",
+            "--field",
+            field,
+            "--timeout",
+            "60",
+        ],
+    );
+    assert!(ok, "reading drive/state secured failed:\n{log}");
+    log.lines()
+        .filter(|l| !l.starts_with('['))
+        .find_map(|l| l.trim().parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no {field} in:\n{log}"))
+}
+
+/// Waits until the secured stand runs: a secured operator reads a wing angle.
+fn wait_running(stand: &mut Stand, ks: &Path) {
+    let (ok, log) = flystand_secured(
+        stand,
+        "wait_running",
+        ks,
+        None,
+        &[
+            "topic",
+            "echo",
+            "/fly/wing_angle",
+            "--once",
+            "--timeout",
+            "60",
+        ],
+    );
+    assert!(
+        ok,
+        "the secured stand did not run:\n{log}\n{}",
+        stand.logs()
+    );
+}
+
+/// The Fast DDS peer with `args` (enclave folder first if any) to its exit: exit success and
+/// its JSON report (if it printed one), and its whole output.
+fn peer(
+    stand: &mut Stand,
+    name: &str,
+    enclave: Option<&str>,
+    args: &[&str],
+) -> (bool, Option<Value>, String) {
+    let domain = stand.domain_id.to_string();
+    let mut all = vec!["--domain", &domain];
+    if let Some(e) = enclave {
+        all.extend(["--enclave", e]);
+    }
+    all.extend_from_slice(args);
+    let p = stand.spawn(name, fastdds::secure_peer(), &all);
+    let st = p.wait_exit(Duration::from_secs(90)).unwrap();
+    let log = p.log();
+    let report = log
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap());
+    (st.success(), report, log)
+}
+
+fn num(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no number {key} in {v}"))
+}
+
+#[test]
+fn a_fastdds_operator_reads_the_secured_stand_and_its_encrypted_commands_move_the_drive() {
+    let mut stand = Stand::new("secure_operator");
+    let ks = keystore(&mut stand, "keystore");
+    launch(&mut stand, &ks);
+    wait_running(&mut stand, &ks);
+    let before = drive_state(&mut stand, "accepted_before", &ks, "commands_accepted");
+    assert_eq!(before, 0.0, "the drive had commands before the peer's");
+
+    let capture = LoopbackCapture::start(vec![b"left_stroke".to_vec(), MARKER.as_bytes().to_vec()]);
+    let op = enclave(&ks, "operator");
+    let (ok, r, log) = peer(&mut stand, "fd_listen", Some(&op), &["listen", "4"]);
+    let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
+    assert!(ok, "{log}");
+    assert!(
+        num(&r, "wing_angle_samples") > 1000.0,
+        "the Fast DDS operator got {} wing angles in 4 s (2 kHz published): {r}",
+        r["wing_angle_samples"]
+    );
+    assert_eq!(r["joint_names"][0], "left_stroke", "{r}");
+    assert!(num(&r, "unauthorized_participants") == 0.0, "{r}");
+
+    let (ok, r, log) = peer(
+        &mut stand,
+        "fd_command",
+        Some(&op),
+        &["--frame-id", MARKER, "command", "2.5e-4", "3"],
+    );
+    let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
+    assert!(ok, "{log}");
+    assert!(
+        num(&r, "matched_readers") >= 1.0,
+        "the drive did not match: {r}"
+    );
+    let sent = num(&r, "sent");
+    assert_eq!(sent, 30.0, "{r}");
+    let seen = capture.stop();
+
+    // Reliable: every command the peer sent after the match, decrypted and counted.
+    let t0 = Instant::now();
+    let accepted = loop {
+        let a = drive_state(&mut stand, "accepted_after", &ks, "commands_accepted");
+        if a >= sent || t0.elapsed() > Duration::from_secs(30) {
+            break a;
+        }
+    };
+    assert_eq!(
+        accepted, sent,
+        "the drive accepted {accepted} of the operator's {sent} encrypted commands"
+    );
+    let (clear, secret) = (seen.containing[0], seen.containing[1]);
+    assert!(
+        clear > 0,
+        "the capture saw no wing angle in clear ({} packets): it captured nothing useful",
+        seen.packets
+    );
+    assert_eq!(
+        secret, 0,
+        "an encrypted drive command travelled in clear ({} packets, {clear} with wing angles)",
+        seen.packets
+    );
+    assert!(
+        stand.proc("launch").try_status().is_none(),
+        "the secured stand stopped:\n{}",
+        stand.logs()
+    );
+}
+
+#[test]
+fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_says_so() {
+    let mut stand = Stand::new("secure_intruders");
+    let ks = keystore(&mut stand, "keystore");
+    let stranger = keystore(&mut stand, "stranger");
+    launch(&mut stand, &ks);
+    wait_running(&mut stand, &ks);
+
+    // No credentials: discovery sees participants, nothing matches.
+    let (ok, r, log) = peer(&mut stand, "fd_plain_listen", None, &["listen", "3"]);
+    let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
+    assert!(ok, "{log}");
+    assert_eq!(num(&r, "wing_angle_samples"), 0.0, "{r}");
+    assert_eq!(num(&r, "matched_writers"), 0.0, "{r}");
+    let (_, r, log) = peer(
+        &mut stand,
+        "fd_plain_command",
+        None,
+        &["--timeout", "3", "command", "2.5e-4", "2"],
+    );
+    let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
+    assert_eq!(num(&r, "matched_readers"), 0.0, "{r}");
+
+    // Another keystore's operator: authentication fails both ways.
+    let other = enclave(&stranger, "operator");
+    let (_, r, log) = peer(
+        &mut stand,
+        "fd_stranger",
+        Some(&other),
+        &["--timeout", "5", "command", "2.5e-4", "2"],
+    );
+    let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
+    assert_eq!(num(&r, "matched_readers"), 0.0, "{r}");
+    assert_eq!(num(&r, "authorized_participants"), 0.0, "{r}");
+
+    // The stand's view enclave may not command: Fast DDS refuses to create the writer.
+    let view = enclave(&ks, "view");
+    let (ok, _, log) = peer(
+        &mut stand,
+        "fd_view_command",
+        Some(&view),
+        &["command", "2.5e-4", "2"],
+    );
+    assert!(
+        !ok,
+        "the view enclave's Fast DDS writer of drive/command was created:\n{log}"
+    );
+    assert!(
+        log.contains("rt/fly/drive/command") && log.contains("allow rule"),
+        "{log}"
+    );
+    // And so does flystand's own tool, naming the topic.
+    let (ok, log) = flystand_secured(
+        &mut stand,
+        "pub_as_view",
+        &ks,
+        Some("/fly/view"),
+        &[
+            "topic",
+            "pub",
+            "/fly/drive/command",
+            "fly_msgs/msg/DriveCommand",
+            "{fields: 2, power_amplitude_m: 2.5e-4}",
+            "--once",
+        ],
+    );
+    assert!(
+        !ok,
+        "flystand published drive commands as /fly/view:\n{log}"
+    );
+    assert!(
+        log.contains("Not allowed") && log.contains("rt/fly/drive/command"),
+        "{log}"
+    );
+
+    assert_eq!(
+        drive_state(&mut stand, "accepted", &ks, "commands_accepted"),
+        0.0,
+        "the drive accepted a command from a peer the policy does not permit"
+    );
+
+    // Not silent: the nodes logged the stranger's rejection and report it in /diagnostics.
+    let logs = stand.logs();
+    assert!(
+        logs.lines()
+            .any(|l| l.contains("[fly_drive") && l.contains("SECURITY: (")),
+        "the drive logged no security event:\n{logs}"
+    );
+    let (ok, diag) = flystand_secured(
+        &mut stand,
+        "diagnostics",
+        &ks,
+        None,
+        &[
+            "topic",
+            "echo",
+            "/diagnostics",
+            "--count",
+            "15",
+            "--timeout",
+            "30",
+        ],
+    );
+    assert!(ok, "{diag}");
+    assert!(
+        diag.contains("key: security_events") && diag.contains("key: security_last_event"),
+        "no security event in /diagnostics:\n{diag}"
+    );
+    assert!(diag.contains("value: enclave /fly/fly_drive"), "{diag}");
+}
+
+#[test]
+fn a_node_with_an_unusable_enclave_refuses_to_start_under_enforce() {
+    let mut stand = Stand::new("secure_refusal");
+    let ks = keystore(&mut stand, "keystore");
+    let env = secure_env(&ks);
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let args = stand_set::node_args(&["--enclave", "/fly/nobody"]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let p = stand.spawn_env("drive_nobody", bin_path("fly_drive"), &args, &env);
+    let st = p.wait_exit(Duration::from_secs(30)).unwrap();
+    let log = p.log();
+    assert!(
+        !st.success(),
+        "fly_drive started with a missing enclave:\n{log}"
+    );
+    assert!(
+        log.contains("ROS_SECURITY_STRATEGY=Enforce")
+            && log.contains("/fly/nobody")
+            && log.contains("create-enclave"),
+        "{log}"
+    );
+}
