@@ -18,7 +18,16 @@ const NODES: [&str; 6] = [
     "fly_controller",
     "fly_state_publisher",
 ];
-const LOCKSTEP: [&str; 6] = NODES;
+/// The lockstep's nodes: the six and the recorder (it holds the stand until it has recorded).
+const LOCKSTEP: [&str; 7] = [
+    "fly_drive",
+    "fly_plant",
+    "fly_torque_sensor",
+    "fly_estimator",
+    "fly_controller",
+    "fly_state_publisher",
+    "fly_recorder",
+];
 /// Enclaves that read the whole stand.
 const READ_ALL: [&str; 4] = ["operator", "view", "fly_recorder", "experiment"];
 

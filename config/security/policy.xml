@@ -153,6 +153,7 @@
       <profiles>
         <profile ns="/fly" node="fly_recorder">
           <topics publish="ALLOW">
+            <topic>stand/progress</topic>
             <topic>/rosout</topic>
             <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>

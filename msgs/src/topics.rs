@@ -300,11 +300,13 @@ pub fn resolve_name(name: &str, namespace: &str) -> String {
 const OPERATOR: &str = "operator";
 const EXPERIMENT: &str = "experiment";
 
-/// `drive/command`: commands to the actuator drive.
+/// `drive/command`: commands to the actuator drive. Published transient-local (a recorder
+/// matched after the first commands still records them); the drive subscribes with
+/// [`DRIVE_COMMAND_DRIVE_QOS`], volatile: a restarted drive never applies a stale command.
 pub const DRIVE_COMMAND: Topic = Topic {
     name: "drive/command",
     type_name: "fly_msgs/msg/DriveCommand",
-    qos: Qos::reliable(20),
+    qos: Qos::latched(20),
     rate: Rate::Hz(100.0),
     rate_text: "100 Hz (controller)",
     publishers: &["fly_controller", OPERATOR],
@@ -312,6 +314,10 @@ pub const DRIVE_COMMAND: Topic = Topic {
     units: "Hz, m",
     purpose: "Actuator drive command: power frequency, amplitude, offset and control actuator displacements.",
 };
+
+/// The drive's own subscription to [`DRIVE_COMMAND`]: volatile, so it is never given the
+/// commands published before it (re)started.
+pub const DRIVE_COMMAND_DRIVE_QOS: Qos = Qos::reliable(20);
 
 /// `actuator_setpoint`: open-loop actuator inputs for the controller to forward.
 pub const ACTUATOR_SETPOINT: Topic = Topic {
@@ -396,7 +402,7 @@ pub const BODY_TORQUE: Topic = Topic {
 pub const TORQUE_SENSOR_STATUS: Topic = Topic {
     name: "torque_sensor/status",
     type_name: "fly_msgs/msg/TorqueSensorStatus",
-    qos: Qos::reliable(10),
+    qos: Qos::latched(10),
     rate: Rate::Hz(10.0),
     rate_text: "10 Hz",
     publishers: &["fly_torque_sensor"],
@@ -448,7 +454,7 @@ pub const TORQUE_SETPOINT: Topic = Topic {
 pub const CONTROLLER_STATUS: Topic = Topic {
     name: "controller/status",
     type_name: "fly_msgs/msg/ControllerStatus",
-    qos: Qos::reliable(20),
+    qos: Qos::latched(20),
     rate: Rate::PerStroke,
     rate_text: "once per stroke",
     publishers: &["fly_controller"],
@@ -488,7 +494,7 @@ pub const STAND_PROGRESS: Topic = Topic {
 pub const TF: Topic = Topic {
     name: "/tf",
     type_name: "tf2_msgs/msg/TFMessage",
-    qos: Qos::reliable(100),
+    qos: Qos::latched(100),
     rate: Rate::Hz(500.0),
     rate_text: "tf_rate_hz of stand time (500 Hz)",
     publishers: &["fly_state_publisher"],

@@ -85,13 +85,31 @@ fn qos_follows_the_design() {
         assert_eq!(t.qos.reliability, Reliability::Reliable);
         assert_eq!(t.qos.durability, Durability::TransientLocal);
     }
-    // Commands never replay to a restarted drive.
+    // The lockstep nodes' other outputs the recorder holds the stand for: transient-local too.
     for t in [
         &topics::DRIVE_COMMAND,
+        &topics::CONTROLLER_STATUS,
+        &topics::TORQUE_SENSOR_STATUS,
+        &topics::TF,
+    ] {
+        assert_eq!(t.qos.durability, Durability::TransientLocal, "{}", t.name);
+    }
+    // Commands never replay to a restarted drive or controller: the drive subscribes volatile,
+    // the operator's setpoints are volatile.
+    assert_eq!(
+        topics::DRIVE_COMMAND_DRIVE_QOS.durability,
+        Durability::Volatile
+    );
+    assert_eq!(
+        topics::DRIVE_COMMAND_DRIVE_QOS.depth(),
+        topics::DRIVE_COMMAND.qos.depth()
+    );
+    for t in [
         &topics::ACTUATOR_SETPOINT,
         &topics::TORQUE_SETPOINT,
+        &topics::TORQUE_SENSOR_TARE,
     ] {
-        assert_eq!(t.qos.durability, Durability::Volatile);
+        assert_eq!(t.qos.durability, Durability::Volatile, "{}", t.name);
     }
     // A restarted controller gets the strokes it must answer; a joining node every node's
     // last progress (docs/stand-time.md).

@@ -211,7 +211,11 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
     let samples_pub = node.publisher::<ActuatorSamples>(&topics::DRIVE_SAMPLES)?;
     let state_pub = node.publisher::<DriveStateMsg>(&topics::DRIVE_STATE)?;
     let clock_pub = node.publisher::<Clock>(&topics::CLOCK)?;
-    let commands = node.subscription::<DriveCommandMsg>(&topics::DRIVE_COMMAND)?;
+    // Volatile: a restarted drive is never given the commands published before it started.
+    let commands = node.subscription_named::<DriveCommandMsg>(
+        topics::DRIVE_COMMAND.name,
+        &topics::DRIVE_COMMAND_DRIVE_QOS,
+    )?;
     let mut link = lockstep::Link::new(&mut node)?;
     // Diagnostics are stamped with the stand time the drive has reached.
     let stand_clock = NodeClock::manual(stand_time::of_sample(0, fs).to_nanos());
