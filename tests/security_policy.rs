@@ -59,37 +59,42 @@ fn policy() -> Policy {
     Policy::load(&p).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn table_publishers(t: &Topic) -> Vec<String> {
-    t.publishers.iter().flat_map(|p| enclaves_of(p)).collect()
-}
-
-#[test]
-fn every_enclave_publishes_exactly_the_topics_the_table_gives_it() {
+/// Every disagreement between the policy's `publish` (or subscribe) rights and `table` (the
+/// enclaves that should have them, per topic), one line each.
+fn disagreements(publish: bool, table: impl Fn(&Topic) -> Vec<String>) -> Vec<String> {
     let policy = policy();
+    let verb = if publish { "publish" } else { "subscribe" };
     let mut wrong = Vec::new();
     for t in topics::all() {
         let dds = t.dds_name(DEFAULT_NAMESPACE);
-        let publishers = table_publishers(t);
+        let should_have = table(t);
         for e in &policy.enclaves {
-            // Every participant writes its log and diagnostics.
-            let may = e.may(&dds, true);
-            let should =
-                publishers.contains(&e.path) || (matches!(t.name, "/rosout" | "/diagnostics"));
+            let may = e.may(&dds, publish);
+            let should = should_have.contains(&e.path);
             if may != should {
                 wrong.push(format!(
-                    "{}: policy {} publishing {}, topic table says {}",
+                    "{}: policy {} {verb}ing {}, topic table says it does {}",
                     e.path,
                     if may { "allows" } else { "denies" },
                     t.resolve(DEFAULT_NAMESPACE),
-                    if should {
-                        "it publishes"
-                    } else {
-                        "it does not"
-                    }
+                    if should { "" } else { "not" }
                 ));
             }
         }
     }
+    wrong
+}
+
+#[test]
+fn every_enclave_publishes_exactly_the_topics_the_table_gives_it() {
+    let wrong = disagreements(true, |t| {
+        let mut v: Vec<String> = t.publishers.iter().flat_map(|p| enclaves_of(p)).collect();
+        // Every participant writes its log and diagnostics.
+        if matches!(t.name, "/rosout" | "/diagnostics") {
+            v.extend(policy().enclaves.iter().map(|e| e.path.clone()));
+        }
+        v
+    });
     assert!(
         wrong.is_empty(),
         "policy and topic table disagree:\n{}",
@@ -99,34 +104,13 @@ fn every_enclave_publishes_exactly_the_topics_the_table_gives_it() {
 
 #[test]
 fn every_enclave_subscribes_what_the_table_gives_it_and_no_more() {
-    let policy = policy();
-    let mut wrong = Vec::new();
-    for t in topics::all() {
-        let dds = t.dds_name(DEFAULT_NAMESPACE);
-        let subscribers: Vec<String> = t
-            .subscribers
+    let wrong = disagreements(false, |t| {
+        t.subscribers
             .iter()
             .flat_map(|s| enclaves_of(s))
             .chain(READ_ALL.iter().map(|s| enclave(s)))
-            .collect();
-        for e in &policy.enclaves {
-            let may = e.may(&dds, false);
-            let should = subscribers.contains(&e.path);
-            if may != should {
-                wrong.push(format!(
-                    "{}: policy {} subscribing {}, topic table says {}",
-                    e.path,
-                    if may { "allows" } else { "denies" },
-                    t.resolve(DEFAULT_NAMESPACE),
-                    if should {
-                        "it subscribes"
-                    } else {
-                        "it does not"
-                    }
-                ));
-            }
-        }
-    }
+            .collect()
+    });
     assert!(
         wrong.is_empty(),
         "policy and topic table disagree:\n{}",

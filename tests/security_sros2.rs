@@ -13,7 +13,7 @@ mod harness;
 use std::path::Path;
 use std::time::Duration;
 
-use harness::{bin_path, repo_root, stand_set, Stand};
+use harness::{repo_root, security, stand_set, Stand};
 use serde_json::Value;
 
 /// `sros2_keystore.py ARGS` in the stand's domain; its JSON report.
@@ -44,65 +44,8 @@ fn list_enclaves(stand: &mut Stand, ks: &Path) -> Vec<String> {
 }
 
 fn launch(stand: &mut Stand, ks: &Path) {
-    let exe_dir = bin_path("fly_drive")
-        .parent()
-        .unwrap()
-        .display()
-        .to_string();
-    let params = stand_set::params_file().display().to_string();
     let ks = ks.display().to_string();
-    stand.spawn(
-        "launch",
-        bin_path("flystand"),
-        &[
-            "launch",
-            "--exe-dir",
-            &exe_dir,
-            "--params-file",
-            &params,
-            "--namespace",
-            stand_set::NS,
-            "--keystore",
-            &ks,
-        ],
-    );
-}
-
-/// `flystand topic echo TOPIC --once --field FIELD` secured with `ks`, as `enclave`: the value.
-fn echo_secured(stand: &mut Stand, ks: &Path, enclave: &str, topic: &str, field: &str) -> f64 {
-    let ks = ks.display().to_string();
-    let env = [
-        ("ROS_SECURITY_KEYSTORE", ks.as_str()),
-        ("ROS_SECURITY_ENABLE", "true"),
-        ("ROS_SECURITY_STRATEGY", "Enforce"),
-        ("ROS_SECURITY_ENCLAVE_OVERRIDE", enclave),
-    ];
-    let p = stand.spawn_env(
-        "echo",
-        bin_path("flystand"),
-        &[
-            "topic",
-            "echo",
-            topic,
-            "--once",
-            "--field",
-            field,
-            "--timeout",
-            "60",
-        ],
-        &env,
-    );
-    let st = p.wait_exit(Duration::from_secs(90)).unwrap();
-    let log = p.log();
-    assert!(
-        st.success(),
-        "{enclave} could not read {topic} from the stand:\n{log}\n{}",
-        stand.logs()
-    );
-    log.lines()
-        .filter(|l| !l.starts_with('['))
-        .find_map(|l| l.trim().parse::<f64>().ok())
-        .unwrap_or_else(|| panic!("no {field} in:\n{log}"))
+    stand_set::launch_with(stand, &["--keystore", &ks], &[]);
 }
 
 #[test]
@@ -130,10 +73,11 @@ fn a_keystore_sros2_made_runs_the_secured_stand() {
     assert_eq!(list_enclaves(&mut stand, &ks), sros2_list);
     launch(&mut stand, &ks);
     // The controller's status reaches the operator: the whole loop runs under sros2's keys.
-    let yaw = echo_secured(
+    let yaw = security::echo_field(
         &mut stand,
+        "echo",
         &ks,
-        "/fly/operator",
+        Some("/fly/operator"),
         "/fly/controller/status",
         "setpoint_yaw_nm",
     );
@@ -178,10 +122,11 @@ fn sros2_reads_a_flystand_keystore_and_adds_an_enclave_that_works() {
         "{r}"
     );
     launch(&mut stand, &ks);
-    let a = echo_secured(
+    let a = security::echo_field(
         &mut stand,
+        "echo",
         &ks,
-        "/fly/operator2",
+        Some("/fly/operator2"),
         "/fly/wing_angle",
         "position[0]",
     );

@@ -14,11 +14,11 @@
 
 mod harness;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use harness::capture::LoopbackCapture;
-use harness::{bin_path, fastdds, stand_set, Stand};
+use harness::{bin_path, fastdds, security, stand_set, Stand};
 use serde_json::Value;
 
 /// Bytes of the peer's drive commands (their header's frame id) that must never travel in clear.
@@ -29,110 +29,24 @@ const NODES: &str = "fly_plant,fly_torque_sensor,fly_estimator,fly_state_publish
 const DRIVE_WAITS_FOR: &str =
     "fly_drive:lockstep_wait_for:=fly_plant,fly_torque_sensor,fly_estimator,fly_state_publisher";
 
-/// `flystand security generate-artifacts DIR` in the stand's domain: the stand's keystore.
-fn keystore(stand: &mut Stand, name: &str) -> PathBuf {
-    let ks = stand.dir.path().join(name);
-    let arg = ks.display().to_string();
-    let (ok, out) = harness::flystand_output(
-        stand,
-        &format!("make_{name}"),
-        &["security", "generate-artifacts", &arg],
-    );
-    assert!(ok, "generate-artifacts failed: {out:?}");
-    assert!(
-        out.iter().any(|l| l == "enclave /fly/operator"),
-        "generate-artifacts listed {out:?}"
-    );
-    ks
-}
-
-fn enclave(ks: &Path, name: &str) -> String {
-    ks.join("enclaves/fly").join(name).display().to_string()
-}
-
-fn secure_env(ks: &Path) -> Vec<(&'static str, String)> {
-    vec![
-        ("ROS_SECURITY_KEYSTORE", ks.display().to_string()),
-        ("ROS_SECURITY_ENABLE", "true".into()),
-        ("ROS_SECURITY_STRATEGY", "Enforce".into()),
-    ]
-}
-
 /// `flystand launch --keystore KS` of [`NODES`].
 fn launch(stand: &mut Stand, ks: &Path) {
-    let exe_dir = bin_path("fly_drive")
-        .parent()
-        .unwrap()
-        .display()
-        .to_string();
-    let params = stand_set::params_file().display().to_string();
     let ks = ks.display().to_string();
-    let args = [
-        "launch",
-        "--exe-dir",
-        &exe_dir,
-        "--params-file",
-        &params,
-        "--namespace",
-        stand_set::NS,
-        "--nodes",
-        NODES,
-        "--keystore",
-        &ks,
-        "--",
-        "-p",
-        DRIVE_WAITS_FOR,
-    ];
-    stand.spawn("launch", bin_path("flystand"), &args);
-}
-
-/// `flystand ARGS` secured with `ks` (enclave `override_enclave`, else the tool's own) to its
-/// exit: whether it succeeded and its whole output.
-fn flystand_secured(
-    stand: &mut Stand,
-    name: &str,
-    ks: &Path,
-    override_enclave: Option<&str>,
-    args: &[&str],
-) -> (bool, String) {
-    let mut env = secure_env(ks);
-    if let Some(e) = override_enclave {
-        env.push(("ROS_SECURITY_ENCLAVE_OVERRIDE", e.to_string()));
-    }
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let p = stand.spawn_env(name, bin_path("flystand"), args, &env);
-    let st = p.wait_exit(Duration::from_secs(90)).unwrap();
-    (st.success(), p.log())
+    stand_set::launch_with(
+        stand,
+        &["--nodes", NODES, "--keystore", &ks],
+        &["-p", DRIVE_WAITS_FOR],
+    );
 }
 
 /// One field of the next drive/state, read secured as the operator.
 fn drive_state(stand: &mut Stand, name: &str, ks: &Path, field: &str) -> f64 {
-    let (ok, log) = flystand_secured(
-        stand,
-        name,
-        ks,
-        None,
-        &[
-            "topic",
-            "echo",
-            "/fly/drive/state",
-            "--once",
-            "--field",
-            field,
-            "--timeout",
-            "60",
-        ],
-    );
-    assert!(ok, "reading drive/state secured failed:\n{log}");
-    log.lines()
-        .filter(|l| !l.starts_with('['))
-        .find_map(|l| l.trim().parse::<f64>().ok())
-        .unwrap_or_else(|| panic!("no {field} in:\n{log}"))
+    security::echo_field(stand, name, ks, None, "/fly/drive/state", field)
 }
 
 /// Waits until the secured stand runs: a secured operator reads a wing angle.
 fn wait_running(stand: &mut Stand, ks: &Path) {
-    let (ok, log) = flystand_secured(
+    let (ok, log) = security::flystand(
         stand,
         "wait_running",
         ks,
@@ -187,14 +101,14 @@ fn num(v: &Value, key: &str) -> f64 {
 #[test]
 fn a_fastdds_operator_reads_the_secured_stand_and_its_encrypted_commands_move_the_drive() {
     let mut stand = Stand::new("secure_operator");
-    let ks = keystore(&mut stand, "keystore");
+    let ks = security::keystore(&mut stand, "keystore");
     launch(&mut stand, &ks);
     wait_running(&mut stand, &ks);
     let before = drive_state(&mut stand, "accepted_before", &ks, "commands_accepted");
     assert_eq!(before, 0.0, "the drive had commands before the peer's");
 
     let capture = LoopbackCapture::start(vec![b"left_stroke".to_vec(), MARKER.as_bytes().to_vec()]);
-    let op = enclave(&ks, "operator");
+    let op = security::enclave_dir(&ks, "operator");
     let (ok, r, log) = peer(&mut stand, "fd_listen", Some(&op), &["listen", "4"]);
     let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
     assert!(ok, "{log}");
@@ -255,8 +169,8 @@ fn a_fastdds_operator_reads_the_secured_stand_and_its_encrypted_commands_move_th
 #[test]
 fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_says_so() {
     let mut stand = Stand::new("secure_intruders");
-    let ks = keystore(&mut stand, "keystore");
-    let stranger = keystore(&mut stand, "stranger");
+    let ks = security::keystore(&mut stand, "keystore");
+    let stranger = security::keystore(&mut stand, "stranger");
     launch(&mut stand, &ks);
     wait_running(&mut stand, &ks);
 
@@ -276,7 +190,7 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
     assert_eq!(num(&r, "matched_readers"), 0.0, "{r}");
 
     // Another keystore's operator: authentication fails both ways.
-    let other = enclave(&stranger, "operator");
+    let other = security::enclave_dir(&stranger, "operator");
     let (_, r, log) = peer(
         &mut stand,
         "fd_stranger",
@@ -288,7 +202,7 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
     assert_eq!(num(&r, "authorized_participants"), 0.0, "{r}");
 
     // The stand's view enclave may not command: Fast DDS refuses to create the writer.
-    let view = enclave(&ks, "view");
+    let view = security::enclave_dir(&ks, "view");
     let (ok, _, log) = peer(
         &mut stand,
         "fd_view_command",
@@ -304,7 +218,7 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
         "{log}"
     );
     // And so does flystand's own tool, naming the topic.
-    let (ok, log) = flystand_secured(
+    let (ok, log) = security::flystand(
         &mut stand,
         "pub_as_view",
         &ks,
@@ -340,7 +254,7 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
             .any(|l| l.contains("[fly_drive") && l.contains("SECURITY: (")),
         "the drive logged no security event:\n{logs}"
     );
-    let (ok, diag) = flystand_secured(
+    let (ok, diag) = security::flystand(
         &mut stand,
         "diagnostics",
         &ks,
@@ -366,8 +280,8 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
 #[test]
 fn a_node_with_an_unusable_enclave_refuses_to_start_under_enforce() {
     let mut stand = Stand::new("secure_refusal");
-    let ks = keystore(&mut stand, "keystore");
-    let env = secure_env(&ks);
+    let ks = security::keystore(&mut stand, "keystore");
+    let env = security::env(&ks, None);
     let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
     let args = stand_set::node_args(&["--enclave", "/fly/nobody"]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();

@@ -11,6 +11,7 @@ pub mod expect;
 pub mod fastdds;
 pub mod params;
 pub mod replay;
+pub mod security;
 pub mod stand_set;
 pub mod view;
 

@@ -86,6 +86,12 @@ pub fn spawn_set(stand: &mut Stand, extra: &dyn Fn(&str) -> Vec<String>) {
 
 /// Starts the set through `flystand launch` (child `launch`) with `extra` ROS arguments for every node.
 pub fn launch<'a>(stand: &'a mut Stand, extra: &[&str]) -> &'a mut Proc {
+    launch_with(stand, &[], extra)
+}
+
+/// Like [`launch`], with `options` for `flystand launch` itself (`--keystore DIR`,
+/// `--nodes A,B`).
+pub fn launch_with<'a>(stand: &'a mut Stand, options: &[&str], extra: &[&str]) -> &'a mut Proc {
     let exe_dir = bin_path("fly_drive")
         .parent()
         .expect("target/<profile>")
@@ -100,8 +106,9 @@ pub fn launch<'a>(stand: &'a mut Stand, extra: &[&str]) -> &'a mut Proc {
         &params,
         "--namespace",
         NS,
-        "--",
     ];
+    args.extend_from_slice(options);
+    args.push("--");
     args.extend_from_slice(extra);
     stand.spawn("launch", bin_path("flystand"), &args)
 }
