@@ -9,7 +9,7 @@ use std::path::Path;
 use fly_msgs::topics::{self, Topic, DEFAULT_NAMESPACE};
 use fly_node::security::policy::Policy;
 
-/// The node enclaves, the operator's and the tools'.
+/// The node set's enclaves.
 const NODES: [&str; 6] = [
     "fly_drive",
     "fly_plant",
@@ -17,16 +17,6 @@ const NODES: [&str; 6] = [
     "fly_estimator",
     "fly_controller",
     "fly_state_publisher",
-];
-/// The lockstep's nodes: the six and the recorder (it holds the stand until it has recorded).
-const LOCKSTEP: [&str; 7] = [
-    "fly_drive",
-    "fly_plant",
-    "fly_torque_sensor",
-    "fly_estimator",
-    "fly_controller",
-    "fly_state_publisher",
-    "fly_recorder",
 ];
 /// Enclaves that read the whole stand.
 const READ_ALL: [&str; 4] = ["operator", "view", "fly_recorder", "experiment"];
@@ -44,7 +34,8 @@ fn enclaves_of(entry: &str) -> Vec<String> {
         "experiment" | "flystand experiment" => vec!["experiment"],
         "recorder" => vec!["fly_recorder"],
         "users" => READ_ALL.to_vec(),
-        "every lockstep node" => LOCKSTEP.to_vec(),
+        // The set and the recorder (it holds the stand until it has recorded).
+        "every lockstep node" => NODES.iter().copied().chain(["fly_recorder"]).collect(),
         "every node" | "all nodes with use_sim_time" => {
             NODES.iter().chain(READ_ALL.iter()).copied().collect()
         }
