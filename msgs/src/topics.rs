@@ -269,6 +269,21 @@ impl Topic {
         self.publishers.contains(&OPERATOR)
     }
 
+    /// The QoS a live reader asks for (a tool, `flystand view`): the table's, but volatile for
+    /// the topics that are transient-local only so that a lockstep reader matched late gets
+    /// what it missed ([`LATE_MATCH_LINKS`]): a live reader wants the stream from now on, not
+    /// a burst of the writer's last `depth` messages.
+    pub fn live_reader_qos(&self) -> Qos {
+        if LATE_MATCH_LINKS.iter().any(|t| t.name == self.name) {
+            Qos {
+                durability: Durability::Volatile,
+                ..self.qos
+            }
+        } else {
+            self.qos
+        }
+    }
+
     /// Whether messages of type `T` go on this topic.
     pub fn carries<T: crate::RosMessage>(&self) -> bool {
         self.type_name == T::TYPE_NAME
@@ -567,6 +582,21 @@ pub const ROSOUT: Topic = Topic {
     units: "-",
     purpose: "Log messages (ROS 2 rosout QoS).",
 };
+
+/// The topics transient-local only so that a lockstep reader matched late (a secured stand
+/// matches endpoints seconds after start) gets what it missed: the lockstep's data links and the
+/// other outputs the recorder holds the stand for (docs/stand-time.md). Late joiners that want
+/// history (`stroke`, `stand/progress`, `/tf_static`, ...) are not among them.
+pub const LATE_MATCH_LINKS: [&Topic; 8] = [
+    &DRIVE_COMMAND,
+    &DRIVE_SAMPLES,
+    &WING_ANGLE,
+    &WING_FORCES,
+    &BODY_TORQUE,
+    &TORQUE_SENSOR_STATUS,
+    &CONTROLLER_STATUS,
+    &TF,
+];
 
 /// Every topic, in table order.
 pub const ALL: [&Topic; 20] = [

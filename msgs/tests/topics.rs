@@ -85,14 +85,31 @@ fn qos_follows_the_design() {
         assert_eq!(t.qos.reliability, Reliability::Reliable);
         assert_eq!(t.qos.durability, Durability::TransientLocal);
     }
-    // The lockstep nodes' other outputs the recorder holds the stand for: transient-local too.
-    for t in [
-        &topics::DRIVE_COMMAND,
-        &topics::CONTROLLER_STATUS,
-        &topics::TORQUE_SENSOR_STATUS,
-        &topics::TF,
-    ] {
+    // The lockstep nodes' other outputs the recorder holds the stand for: transient-local too;
+    // a live reader (tool, view) reads all of these volatile.
+    for t in topics::LATE_MATCH_LINKS {
         assert_eq!(t.qos.durability, Durability::TransientLocal, "{}", t.name);
+        assert_eq!(
+            t.live_reader_qos(),
+            Qos {
+                durability: Durability::Volatile,
+                ..t.qos
+            },
+            "{}",
+            t.name
+        );
+    }
+    for t in [
+        &topics::STROKE,
+        &topics::TF_STATIC,
+        &topics::ROBOT_DESCRIPTION,
+    ] {
+        assert_eq!(
+            t.live_reader_qos(),
+            t.qos,
+            "{}: history for late joiners",
+            t.name
+        );
     }
     // Commands never replay to a restarted drive or controller: the drive subscribes volatile,
     // the operator's setpoints are volatile.

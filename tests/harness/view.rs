@@ -20,8 +20,13 @@ pub fn serving(p: &Proc) -> Serving {
 
 /// `flystand view ARGS` as child `name` of `stand`: its URLs.
 pub fn start(stand: &mut Stand, name: &str, args: &[&str]) -> Serving {
+    start_env(stand, name, args, &[])
+}
+
+/// Like [`start`], with extra environment variables (a secured view).
+pub fn start_env(stand: &mut Stand, name: &str, args: &[&str], env: &[(&str, &str)]) -> Serving {
     let mut all = vec!["view"];
     all.extend_from_slice(args);
-    let p = stand.spawn(name, bin_path("flystand"), &all);
+    let p = stand.spawn_env(name, bin_path("flystand"), &all, env);
     serving(p)
 }

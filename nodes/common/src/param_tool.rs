@@ -355,13 +355,19 @@ impl ParamClient {
     /// A client whose calls wait up to `wait` for the service to be discovered, then as long
     /// again for the answer.
     pub fn new(wait: Duration) -> Result<ParamClient, ParamToolError> {
+        ParamClient::with_enclave(wait, crate::security::OPERATOR_ENCLAVE)
+    }
+
+    /// Like [`ParamClient::new`], secured (when security is on) as `enclave` unless
+    /// `ROS_SECURITY_ENCLAVE_OVERRIDE` names another.
+    pub fn with_enclave(wait: Duration, enclave: &str) -> Result<ParamClient, ParamToolError> {
         crate::logging::init("flystand", Some(log::LevelFilter::Warn));
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .enable_all()
             .build()?;
         let dds = |e: &dyn std::fmt::Display| NodeError::Dds(e.to_string());
-        let participant = Discovery::tool_participant(crate::security::OPERATOR_ENCLAVE)?;
+        let participant = Discovery::tool_participant(enclave)?;
         let context = ros2_client::Context::from_domain_participant(participant.clone())
             .map_err(|e| dds(&e))?;
         let name = NodeName::new("/", &format!("_flystand_param_{}", std::process::id()))

@@ -53,6 +53,8 @@ mod tests {
             Some(policy::Reliability::Reliable { .. })
         ));
         assert_eq!(p.history(), Some(policy::History::KeepLast { depth: 200 }));
+        assert_eq!(p.durability(), Some(policy::Durability::TransientLocal));
+        let p: QosPolicies = (&to_profile(&fly_msgs::topics::TORQUE_SETPOINT.qos)).into();
         assert_eq!(p.durability(), Some(policy::Durability::Volatile));
         let p: QosPolicies = (&to_profile(&fly_msgs::topics::CLOCK.qos)).into();
         assert_eq!(p.reliability(), Some(policy::Reliability::BestEffort));

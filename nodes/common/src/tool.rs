@@ -308,7 +308,7 @@ async fn resolve_topic(
         return Ok(Resolved {
             name: full,
             info: fly_msgs::lookup_or_err(t.type_name)?,
-            qos: t.qos,
+            qos: t.live_reader_qos(),
         });
     }
     if let Some(given) = given_type {

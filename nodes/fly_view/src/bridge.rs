@@ -68,16 +68,17 @@ fn policies(q: &Qos) -> QosPolicies {
     (&to_profile(q)).into()
 }
 
-/// The QoS the bridge reads `t` with: the table's for transient-local topics and for the ones
-/// sent on demand (commands, setpoints: few, and each one matters, including one a client sent
-/// through this view just after advertising it), best effort for the streams (a slow browser
-/// never holds back the stand's writers).
+/// The QoS the bridge reads `t` with: a live reader's ([`Topic::live_reader_qos`]), as is for
+/// transient-local topics and for the ones sent on demand (commands, setpoints: few, and each
+/// one matters, including one a client sent through this view just after advertising it), best
+/// effort for the streams (a slow browser never holds back the stand's writers).
 pub fn reader_qos(t: &Topic) -> Qos {
-    match (t.qos.durability, t.rate) {
-        (Durability::TransientLocal, _) | (_, Rate::OnDemand) => t.qos,
+    let q = t.live_reader_qos();
+    match (q.durability, t.rate) {
+        (Durability::TransientLocal, _) | (_, Rate::OnDemand) => q,
         (Durability::Volatile, _) => Qos {
             reliability: Reliability::BestEffort,
-            ..t.qos
+            ..q
         },
     }
 }

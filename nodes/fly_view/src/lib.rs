@@ -144,17 +144,21 @@ pub fn run(mut cfg: ViewConfig, ready: impl FnOnce(&Serving)) -> Result<(), View
         .worker_threads(2)
         .enable_all()
         .build()?;
-    // Secured, a read-only view is the enclave `/fly/view` (the policy lets it command nothing);
-    // one that forwards clients' commands acts as the operator.
-    let enclave = if cfg.allow_publish {
-        fly_node::security::OPERATOR_ENCLAVE
-    } else {
-        fly_node::security::VIEW_ENCLAVE
-    };
+    let enclave = view_enclave(cfg.allow_publish);
     let participant = Discovery::tool_participant(enclave)?;
     let result = rt.block_on(serve(cfg, participant, ready));
     rt.shutdown_timeout(Duration::from_secs(2));
     result
+}
+
+/// Secured, a read-only view is the enclave `/fly/view` (the policy lets it command nothing);
+/// one that forwards clients' commands acts as the operator.
+fn view_enclave(allow_publish: bool) -> &'static str {
+    if allow_publish {
+        fly_node::security::OPERATOR_ENCLAVE
+    } else {
+        fly_node::security::VIEW_ENCLAVE
+    }
 }
 
 async fn serve(
@@ -187,7 +191,10 @@ async fn serve(
         .capabilities(caps)
         .supported_encodings(["cdr"])
         .listener(bridge.clone())
-        .parameter_handler(Arc::new(params::Params::new(&cfg.namespace)))
+        .parameter_handler(Arc::new(params::Params::new(
+            &cfg.namespace,
+            view_enclave(cfg.allow_publish),
+        )))
         .tokio_runtime(&tokio::runtime::Handle::current())
         .start()
         .await

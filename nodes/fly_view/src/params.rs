@@ -16,14 +16,16 @@ use ros2_client::ParameterValue as Ros;
 /// The handler; its DDS client is made on first use.
 pub struct Params {
     namespace: String,
+    enclave: String,
     client: Arc<Mutex<Option<ParamClient>>>,
 }
 
 impl Params {
-    /// Parameters of the nodes in `namespace`.
-    pub fn new(namespace: &str) -> Params {
+    /// Parameters of the nodes in `namespace`, asked (when secured) as `enclave`.
+    pub fn new(namespace: &str, enclave: &str) -> Params {
         Params {
             namespace: namespace.trim_end_matches('/').to_string(),
+            enclave: enclave.to_string(),
             client: Arc::new(Mutex::new(None)),
         }
     }
@@ -115,10 +117,11 @@ impl ParameterHandler for Params {
     ) {
         let shared = self.client.clone();
         let namespace = self.namespace.clone();
+        let enclave = self.enclave.clone();
         std::thread::spawn(move || {
             let mut guard = shared.lock().unwrap_or_else(PoisonError::into_inner);
             if guard.is_none() {
-                match ParamClient::new(Duration::from_secs(2)) {
+                match ParamClient::with_enclave(discovery_wait(), &enclave) {
                     Ok(c) => *guard = Some(c),
                     Err(e) => {
                         log::warn!("flystand view: parameters: {e}");
@@ -157,6 +160,16 @@ impl ParameterHandler for Params {
         log::warn!("{why}");
         client.send_error(why);
         responder.respond(Vec::new());
+    }
+}
+
+/// How long a parameter call waits for a node's services: a secured participant authenticates
+/// with every other one first (seconds on a full stand).
+fn discovery_wait() -> Duration {
+    if fly_node::security::requested(|k| std::env::var(k).ok()) {
+        Duration::from_secs(15)
+    } else {
+        Duration::from_secs(2)
     }
 }
 

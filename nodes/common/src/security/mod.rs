@@ -136,6 +136,11 @@ pub fn validate_enclave_name(name: &str) -> Result<(), SecurityError> {
     Ok(())
 }
 
+/// Whether security is asked for (`ROS_SECURITY_ENABLE=true` in `get`), as rcl decides it.
+pub fn requested(get: impl Fn(&str) -> Option<String>) -> bool {
+    get(ENV_ENABLE).as_deref().map(str::trim) == Some("true")
+}
+
 /// The folder of `enclave` in `keystore` (`/` is `enclaves/` itself, as rcl).
 pub fn enclave_dir(keystore: &Path, enclave: &str) -> PathBuf {
     let mut d = keystore.join("enclaves");
@@ -154,10 +159,10 @@ pub fn resolve(
     enclave_arg: Option<&str>,
     default_enclave: &str,
 ) -> Result<Security, SecurityError> {
-    let nonempty = |v: &str| get(v).filter(|s| !s.trim().is_empty());
-    if nonempty(ENV_ENABLE).as_deref() != Some("true") {
+    if !requested(&get) {
         return Ok(Security::Off);
     }
+    let nonempty = |v: &str| get(v).filter(|s| !s.trim().is_empty());
     let strategy = match nonempty(ENV_STRATEGY).as_deref() {
         Some("Enforce") => Strategy::Enforce,
         None | Some("Permissive") => Strategy::Permissive,
