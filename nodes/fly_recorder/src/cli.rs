@@ -129,8 +129,10 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
     };
     // Everything that needs no DDS is checked before the participant opens: the ROS arguments,
     // the topics (resolved in the node's namespace), the split options and the output folder.
+    // Secured, a recording is the recorder's enclave unless `--enclave` names another.
     let config = fly_node::NodeBuilder::new("fly_recorder")
         .args(ros_args)
+        .default_enclave(fly_node::security::RECORDER_ENCLAVE)
         .configure()?;
     crate::topics::select(&cfg.topics, &config.names.namespace)?;
     crate::writer::check_options(&crate::writer::WriterOptions {
@@ -192,8 +194,11 @@ pub fn run_play(a: PlayArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
         cfg.wait_timeout_s
     );
     // Checked before DDS opens: the ROS arguments, then the bag and the options against it.
+    // Secured, a player republishes the operator's topics too: the operator's enclave unless
+    // `--enclave` names another.
     let config = fly_node::NodeBuilder::new("fly_player")
         .args(ros_args)
+        .default_enclave(fly_node::security::OPERATOR_ENCLAVE)
         .configure()?;
     dds::check_play(&cfg)?;
     let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;

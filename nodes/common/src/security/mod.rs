@@ -35,6 +35,8 @@ pub const OPERATOR_ENCLAVE: &str = "/fly/operator";
 
 /// The enclave of a read-only `flystand view`.
 pub const VIEW_ENCLAVE: &str = "/fly/view";
+/// The enclave of `flystand bag record` (`flystand launch` gives the recorder `/NS/fly_recorder`).
+pub const RECORDER_ENCLAVE: &str = "/fly/fly_recorder";
 /// The enclave of `flystand experiment`'s own node.
 pub const EXPERIMENT_ENCLAVE: &str = "/fly/experiment";
 
