@@ -94,7 +94,7 @@ fn sigint_stops_every_node_and_exits_zero() {
     let log = p.log();
     assert!(
         log.contains(&format!(
-            "args=--ros-args -r __ns:=/fly2 --params-file {} -p x:=1",
+            "args=--ros-args -r __ns:=/fly2 --params-file {} --enclave /fly2/fly_plant -p x:=1",
             params.display()
         )),
         "{log}"

@@ -269,14 +269,16 @@ impl Topic {
         self.publishers.contains(&OPERATOR)
     }
 
-    /// The QoS a live reader asks for (a tool, `flystand view`): the table's, but volatile for
-    /// the topics that are transient-local only so that a lockstep reader matched late gets
-    /// what it missed ([`LATE_MATCH_LINKS`]): a live reader wants the stream from now on, not
-    /// a burst of the writer's last `depth` messages.
+    /// The QoS a live reader asks for (a tool, `flystand view`): the table's, but best-effort
+    /// volatile for the topics that are transient-local only so that a lockstep reader matched
+    /// late gets what it missed ([`LATE_MATCH_LINKS`]), as `ros2 topic hz` reads streams: a
+    /// live reader wants the stream from now on, and rustdds gives a reliable reader a
+    /// transient-local writer's last `depth` messages whatever durability it asks for.
     pub fn live_reader_qos(&self) -> Qos {
         if LATE_MATCH_LINKS.iter().any(|t| t.name == self.name) {
             Qos {
                 durability: Durability::Volatile,
+                reliability: Reliability::BestEffort,
                 ..self.qos
             }
         } else {
@@ -352,7 +354,7 @@ pub const ACTUATOR_SETPOINT: Topic = Topic {
 pub const DRIVE_SAMPLES: Topic = Topic {
     name: "drive/samples",
     type_name: "fly_msgs/msg/ActuatorSamples",
-    qos: Qos::latched(200),
+    qos: Qos::reliable(200),
     rate: Rate::Hz(100.0),
     rate_text: "100 Hz, blocks of 100 samples (10 kHz)",
     publishers: &["fly_drive"],
@@ -586,10 +588,11 @@ pub const ROSOUT: Topic = Topic {
 /// The topics transient-local only so that a lockstep reader matched late (a secured stand
 /// matches endpoints seconds after start) gets what it missed: the lockstep's data links and the
 /// other outputs the recorder holds the stand for (docs/stand-time.md). Late joiners that want
-/// history (`stroke`, `stand/progress`, `/tf_static`, ...) are not among them.
-pub const LATE_MATCH_LINKS: [&Topic; 8] = [
+/// history (`stroke`, `stand/progress`, `/tf_static`, ...) are not among them; nor is
+/// `drive/samples`: the drive holds block 0 until its readers have matched, and a restarted
+/// plant must resume at the drive's present block, not replay the last 200.
+pub const LATE_MATCH_LINKS: [&Topic; 7] = [
     &DRIVE_COMMAND,
-    &DRIVE_SAMPLES,
     &WING_ANGLE,
     &WING_FORCES,
     &BODY_TORQUE,

@@ -77,7 +77,6 @@ fn qos_follows_the_design() {
     // the first samples (a secured stand matches endpoints seconds after start, a restarted
     // node) gets them; `ros2 topic echo` (reliable, volatile) still matches.
     for t in [
-        &topics::DRIVE_SAMPLES,
         &topics::WING_ANGLE,
         &topics::WING_FORCES,
         &topics::BODY_TORQUE,
@@ -85,6 +84,9 @@ fn qos_follows_the_design() {
         assert_eq!(t.qos.reliability, Reliability::Reliable);
         assert_eq!(t.qos.durability, Durability::TransientLocal);
     }
+    // The drive holds block 0 until its readers match; a restarted plant resumes at the drive's
+    // present block.
+    assert_eq!(topics::DRIVE_SAMPLES.qos.durability, Durability::Volatile);
     // The lockstep nodes' other outputs the recorder holds the stand for: transient-local too;
     // a live reader (tool, view) reads all of these volatile.
     for t in topics::LATE_MATCH_LINKS {
@@ -93,6 +95,7 @@ fn qos_follows_the_design() {
             t.live_reader_qos(),
             Qos {
                 durability: Durability::Volatile,
+                reliability: Reliability::BestEffort,
                 ..t.qos
             },
             "{}",

@@ -612,7 +612,9 @@ pub fn publish(args: &PubArgs, out: &mut dyn Write) -> Result<u64, ToolError> {
         let shutdown = Shutdown::on_signals()?;
         let wait = args.wait_limit.unwrap_or(DEFAULT_PUB_WAIT);
         let r = resolve_topic(&p, &args.topic, Some(info.type_name), wait).await?;
-        let q = policies(&r.qos);
+        // A writer offers the table's QoS (a live reader's may be best effort, which a reliable
+        // reader never matches).
+        let q = policies(&table_entry(&r.name).map_or(r.qos, |t| t.qos));
         let t = raw::topic(&p, &r.name, r.info.dds_type_name, &q)?;
         let writer = RawWriter::new(&p, &t, &q)?;
         let wanted = args.wait_matching.unwrap_or(1);

@@ -119,10 +119,11 @@ async fn records_every_reliable_message_then_plays_them_back_with_clock() {
     // Player -> a raw subscriber in the same namespace, and /clock.
     let sub_node = node("listener", ns);
     let sp = sub_node.context().domain_participant();
-    // A live reader (volatile): the recording's publisher is still up, and a transient-local
-    // reader would first get its last samples.
-    let q: rustdds::QosPolicies =
-        (&fly_node::qos::to_profile(&topics::WING_ANGLE.live_reader_qos())).into();
+    // The recording's publisher goes first: a new reader would get its last samples
+    // (wing_angle is transient-local).
+    drop(publisher);
+    drop(pub_node);
+    let q: rustdds::QosPolicies = (&fly_node::qos::to_profile(&topics::WING_ANGLE.qos)).into();
     let t = raw::topic(&sp, &wing, "sensor_msgs::msg::dds_::JointState_", &q).unwrap();
     let reader = raw::RawReader::new(&sp, &t, &q).unwrap();
     let cq: rustdds::QosPolicies = (&fly_node::qos::to_profile(&topics::CLOCK.qos)).into();

@@ -1997,10 +1997,7 @@ impl Writer {
     match self.qos_policies.compliance_failure_wrt(requested_qos) {
       // matched QoS
       None => {
-        // flystand patch 18: a volatile reader is not sent the samples written before it
-        // matched, whatever the writer's durability (DDS 2.2.3.4: TRANSIENT_LOCAL history is
-        // for readers that request it).
-        let new_reader = self.matched_reader_update(reader_proxy, requested_qos.is_volatile());
+        let new_reader = self.matched_reader_update(reader_proxy);
         // A (possibly new) reliable reader changes the acknowledgement frontier
         // and thus the back-pressure window.
         self.refresh_acked_frontier();
@@ -2091,14 +2088,9 @@ impl Writer {
 
   // Update the given reader proxy. Preserve data we are tracking.
   // return value: true = reader was new, false = reader was previously known
-  fn matched_reader_update(
-    &mut self,
-    updated_reader_proxy: &RtpsReaderProxy,
-    reader_is_volatile: bool,
-  ) -> bool {
+  fn matched_reader_update(&mut self, updated_reader_proxy: &RtpsReaderProxy) -> bool {
     let mut is_new = false;
-    // flystand patch 18: the reader's durability counts too (was the writer's alone).
-    let is_volatile = self.qos().is_volatile() || reader_is_volatile; // Get this in advance to work with the borrow checker
+    let is_volatile = self.qos().is_volatile(); // Get this in advance to work with the borrow checker
                                                 // Capture the interface set once; resolution consults current observations.
     let multicast_ifaces = self.udp_sender.multicast_interfaces();
     let selector = DefaultRouteSelector::new(self.prefer_loopback_same_host);
