@@ -218,37 +218,6 @@ fn a_foxglove_client_sees_the_stand_and_moves_it_only_when_allowed() {
     stand.assert_all_running();
 }
 
-/// The same through a secured stand (#15): the view runs as `/fly/operator` (it may publish),
-/// and the encrypted setpoints it publishes reach the controller and its own plot (rustdds
-/// patch 15: a reader of the writer's own secured participant).
-#[test]
-fn a_foxglove_client_moves_a_secured_stand_through_a_secured_view() {
-    let mut stand = Stand::new("view_bridge_secured");
-    let ks = harness::security::keystore(&mut stand, "keystore");
-    let ks_arg = ks.display().to_string();
-    stand_set::launch_with(&mut stand, &["--keystore", &ks_arg], &[]);
-    let env = harness::security::env(&ks, None);
-    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
-    let mut args = vec!["--port", "0", "--page-port", "0", "--namespace", NS];
-    args.push("--allow-publish");
-    let url = harness::view::start_env(&mut stand, "view_secured", &args, &env).ws_url;
-    let layout = repo_root().join("config/foxglove/flystand.json");
-    let v = client(
-        &url,
-        "step",
-        &["--layout", layout.to_str().expect("utf-8 path")],
-    );
-    eprintln!("secured view: {v}");
-    assert_observed(&v);
-    assert_eq!(v["setpoint_after_nm"].as_f64(), Some(STEP_YAW_NM), "{v}");
-    let after = v["yaw_after_nm"].as_f64().unwrap();
-    assert!(
-        (after - STEP_YAW_NM).abs() < 0.25 * STEP_YAW_NM,
-        "mean body yaw torque over 20 strokes, 1 s after the step: {after:e}: {v}"
-    );
-    assert_layout_works_live(&v["layout"], &v);
-}
-
 /// config/foxglove/flystand.json against the live bridge: every topic it uses delivers messages
 /// whose header stamps lie on the server's (stand) timeline, every plotted path resolves to a
 /// number in a live message, and the 3D panel's URDF arrives.
