@@ -319,10 +319,11 @@ impl Log for Logger {
                 }
                 return;
             }
-        }
-        if middleware && is_startup_key_race(&record.args().to_string()) {
-            SUPPRESSED.fetch_add(1, Ordering::Relaxed);
-            return;
+            // Only a secured participant has the race; the message is formatted once.
+            if is_startup_key_race(&msg) {
+                SUPPRESSED.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
         }
         if !self.enabled(record.metadata()) {
             if middleware && record.level() <= log::Level::Warn {
