@@ -618,6 +618,15 @@ impl DomainParticipant {
     self.dpi.lock()?.assert_liveliness()
   }
 
+  /// Ignore the participant `guid_prefix` (DDS `ignore_participant`, flystand patch 18):
+  /// from now on neither it nor its readers and writers are discovered, so no endpoint of this
+  /// participant matches one of it (if it was known, it is removed as if it had left). A
+  /// component container's nodes ignore each other: they talk in process, and over DDS only
+  /// to other processes.
+  pub fn ignore_participant(&self, guid_prefix: GuidPrefix) -> WriteResult<(), ()> {
+    self.dpi.lock()?.ignore_participant(guid_prefix)
+  }
+
   /// Get a `DomainDomainParticipantStatusListener` that can be used
   /// to get `DomainParticipantStatusEvent`s for this DomainParticipant.
   pub fn status_listener(&self) -> DomainParticipantStatusListener {
@@ -1094,6 +1103,13 @@ impl DomainParticipantDisc {
   // pub(crate) fn discovery_db(&self) -> Arc<RwLock<DiscoveryDB>> {
   //   self.dpi.lock().unwrap().discovery_db.clone()
   // }
+
+  pub(crate) fn ignore_participant(&self, guid_prefix: GuidPrefix) -> WriteResult<(), ()> {
+    self
+      .discovery_command_sender
+      .send(DiscoveryCommand::IgnoreParticipant { guid_prefix })
+      .map_err(|_e| WriteError::WouldBlock { data: () })
+  }
 
   pub(crate) fn assert_liveliness(&self) -> WriteResult<(), ()> {
     // No point in checking for the LIVELINESS QoS of MANUAL_BY_PARTICIPANT,

@@ -95,6 +95,10 @@ pub enum DiscoveryCommand {
     guid: GUID,
   },
   ManualAssertLiveliness,
+  // flystand patch 18: DDS `ignore_participant`.
+  IgnoreParticipant {
+    guid_prefix: GuidPrefix,
+  },
   AssertTopicLiveliness {
     writer_guid: GUID,
     manual_assertion: bool,
@@ -793,6 +797,13 @@ impl Discovery {
                   self.send_endpoint_dispose_message(guid, protected);
                   discovery_db_write(&self.discovery_db).remove_local_topic_reader(guid);
                 }
+                DiscoveryCommand::IgnoreParticipant { guid_prefix } => {
+                  let known =
+                    discovery_db_write(&self.discovery_db).ignore_participant(guid_prefix);
+                  if known {
+                    self.process_participant_dispose(guid_prefix);
+                  }
+                }
                 DiscoveryCommand::ManualAssertLiveliness => {
                   self
                     .liveliness_state
@@ -1060,8 +1071,12 @@ impl Discovery {
     &mut self,
     participant_data: &SpdpDiscoveredParticipantData,
   ) {
-    let was_new = discovery_db_write(&self.discovery_db).update_participant(participant_data);
     let guid_prefix = participant_data.participant_guid.prefix;
+    // flystand patch 18: an ignored participant is not taken in, nor told about us.
+    if discovery_db_read(&self.discovery_db).is_ignored(guid_prefix) {
+      return;
+    }
+    let was_new = discovery_db_write(&self.discovery_db).update_participant(participant_data);
 
     // Send notification to dp_event_loop. It will update local reader/writer
     // proxies as the SpdpDiscoveredParticipantData contains a bitmap of the
@@ -1103,6 +1118,11 @@ impl Discovery {
       self.sedp_receive_publication(Some(guid_prefix));
       debug!("Participant rediscovery finished");
     }
+  }
+
+  /// flystand patch 18: whether `prefix` is an ignored participant.
+  fn ignores(&self, prefix: GuidPrefix) -> bool {
+    discovery_db_read(&self.discovery_db).is_ignored(prefix)
   }
 
   fn process_participant_dispose(&mut self, participant_guidp: GuidPrefix) {
@@ -1251,6 +1271,13 @@ impl Discovery {
       };
 
     for d in drds {
+      // flystand patch 18: nothing of an ignored participant is taken in.
+      if self.ignores(match &d {
+        Sample::Value(drd) => drd.reader_proxy.remote_reader_guid.prefix,
+        Sample::Dispose(guid) => guid.prefix,
+      }) {
+        continue;
+      }
       #[cfg(not(feature = "security"))]
       let permission = NormalDiscoveryPermission::Allow;
 
@@ -1330,6 +1357,13 @@ impl Discovery {
       };
 
     for d in dwds {
+      // flystand patch 18: nothing of an ignored participant is taken in.
+      if self.ignores(match &d {
+        Sample::Value(dwd) => dwd.writer_proxy.remote_writer_guid.prefix,
+        Sample::Dispose(guid) => guid.prefix,
+      }) {
+        continue;
+      }
       #[cfg(not(feature = "security"))]
       let permission = NormalDiscoveryPermission::Allow;
 
@@ -1725,6 +1759,12 @@ impl Discovery {
       };
 
     for sec_sub_sample in sec_subs {
+      // flystand patch 18: nothing of an ignored participant is taken in.
+      if let Sample::Value(v) = &sec_sub_sample {
+        if self.ignores(v.discovered_reader_data.reader_proxy.remote_reader_guid.prefix) {
+          continue;
+        }
+      }
       let permission = if let Some(security) = self.security_opt.as_mut() {
         security.check_secure_subscription_read(&sec_sub_sample, &self.discovery_db)
       } else {
@@ -1772,6 +1812,12 @@ impl Discovery {
       };
 
     for sec_pub_sample in sec_pubs {
+      // flystand patch 18: nothing of an ignored participant is taken in.
+      if let Sample::Value(v) = &sec_pub_sample {
+        if self.ignores(v.discovered_writer_data.writer_proxy.remote_writer_guid.prefix) {
+          continue;
+        }
+      }
       let permission = if let Some(security) = self.security_opt.as_mut() {
         security.check_secure_publication_read(&sec_pub_sample, &self.discovery_db)
       } else {

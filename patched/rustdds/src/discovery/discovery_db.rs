@@ -1,5 +1,5 @@
 use std::{
-  collections::BTreeMap,
+  collections::{BTreeMap, BTreeSet},
   sync::{Arc, RwLock, RwLockReadGuard, RwLockWriteGuard},
   time::Instant,
 };
@@ -70,6 +70,10 @@ pub(crate) struct DiscoveryDB {
   external_topic_readers_attic: BTreeMap<GUID, DiscoveredReaderData>,
   external_topic_writers_attic: BTreeMap<GUID, DiscoveredWriterData>,
 
+  // flystand patch 18: participants this one ignores (DDS `ignore_participant`): neither they
+  // nor their endpoints enter the database, so nothing of ours matches them.
+  ignored_participants: BTreeSet<GuidPrefix>,
+
   // Database of topic updates:
   // Outer level key is topic name
   // Inner key is topic data sender.
@@ -137,6 +141,7 @@ impl DiscoveryDB {
       external_topic_writers: BTreeMap::new(),
       external_topic_readers_attic: BTreeMap::new(),
       external_topic_writers_attic: BTreeMap::new(),
+      ignored_participants: BTreeSet::new(),
       topics: BTreeMap::new(),
       topic_updated_sender,
       participant_status_sender,
@@ -150,10 +155,25 @@ impl DiscoveryDB {
       .unwrap_or_else(|e| error!("Cannot report participant status: {e:?}"));
   }
 
+  /// flystand patch 18: from now on `prefix` and its endpoints are not taken in. Returns whether
+  /// it was known (the caller then removes it as disposed).
+  pub fn ignore_participant(&mut self, prefix: GuidPrefix) -> bool {
+    self.ignored_participants.insert(prefix);
+    self.participant_proxies.contains_key(&prefix)
+  }
+
+  /// flystand patch 18: whether `prefix` is ignored ([`Self::ignore_participant`]).
+  pub fn is_ignored(&self, prefix: GuidPrefix) -> bool {
+    self.ignored_participants.contains(&prefix)
+  }
+
   // Returns if participant was previously unknown
   pub fn update_participant(&mut self, data: &SpdpDiscoveredParticipantData) -> bool {
     debug!("update_participant: {:?}", data);
     let guid = data.participant_guid;
+    if self.is_ignored(guid.prefix) {
+      return false;
+    }
 
     // sanity check
     if guid.entity_id != EntityId::PARTICIPANT {
