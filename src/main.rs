@@ -2,10 +2,7 @@
 //! experiment). Each subcommand lives in `src/cli/<name>.rs`; the logic lives in the crates.
 
 use clap::{Parser, Subcommand};
-
-mod cli;
-mod experiment;
-mod supervisor;
+use flystand::cli;
 
 #[derive(Parser)]
 #[command(

@@ -88,6 +88,11 @@ pub struct Args {
     /// always gets `--enclave NAMESPACE/NODE`.
     #[arg(long, value_name = "DIR")]
     pub keystore: Option<PathBuf>,
+    /// Compose the nodes (and the recorder) into one process, `fly_container`, as ROS 2
+    /// components with intra-process communication (docs/composition.md): the same nodes and
+    /// topics, their messages handed over in process; other processes still reach them over DDS.
+    #[arg(long)]
+    pub composed: bool,
     /// Extra ROS arguments for every node, after `--`. A parameter for one node takes its name,
     /// as in ROS 2: `-- -p fly_drive:real_time_factor:=2.0` (a bare `-p` must be declared by all).
     #[arg(last = true)]
@@ -125,9 +130,82 @@ pub enum Outcome {
 /// One started node.
 struct Running {
     name: String,
-    process: Process,
+    process: Host,
     /// Exited and already handled (the recorder under a policy other than stop).
     ended: bool,
+}
+
+/// Where a node runs: its own process, or composed into the run's `fly_container`.
+enum Host {
+    Process(Process),
+    Composed {
+        container: std::sync::Arc<dyn crate::container::Components>,
+        name: String,
+        status: Option<ExitStatus>,
+    },
+}
+
+impl Host {
+    fn try_status(&mut self) -> Option<ExitStatus> {
+        match self {
+            Host::Process(p) => p.try_status(),
+            Host::Composed {
+                container,
+                name,
+                status,
+            } => {
+                if status.is_none() {
+                    *status = container.exited(name);
+                }
+                *status
+            }
+        }
+    }
+
+    /// Stops it (SIGINT to a process; a composed node is unloaded, which waits for it).
+    fn stop(&mut self) {
+        match self {
+            Host::Process(p) => p.signal(libc::SIGINT),
+            Host::Composed {
+                container,
+                name,
+                status,
+            } => {
+                if status.is_none() {
+                    *status = Some(container.unload(name));
+                }
+            }
+        }
+    }
+
+    fn wait_exit(&mut self, left: Duration) -> bool {
+        match self {
+            Host::Process(p) => p.wait_exit(left).is_ok(),
+            Host::Composed { .. } => {
+                self.stop();
+                true
+            }
+        }
+    }
+
+    fn kill(&mut self) {
+        if let Host::Process(p) = self {
+            p.kill();
+        }
+    }
+
+    fn drain_output(&mut self) {
+        if let Host::Process(p) = self {
+            p.drain_output();
+        }
+    }
+
+    fn pid(&self) -> Option<u32> {
+        match self {
+            Host::Process(p) => Some(p.pid()),
+            Host::Composed { .. } => None,
+        }
+    }
 }
 
 /// The started node processes.
@@ -246,9 +324,18 @@ impl NodeSet {
             log_dir: args.log_dir.clone(),
             recorder_failure: None,
         };
+        let container = if args.composed {
+            Some(crate::container::Container::shared(
+                &exe_dir,
+                args.log_dir.as_deref(),
+                &secure,
+            )?)
+        } else {
+            None
+        };
         for name in &names {
             let exe = exe_dir.join(name);
-            if !exe.is_file() {
+            if container.is_none() && !exe.is_file() {
                 set.stop_all();
                 bail!(
                     "executable {} not found (build with `cargo build --release --workspace --bins`, or give --exe-dir)",
@@ -269,6 +356,22 @@ impl NodeSet {
                 &args.params_file,
                 &args.ros_args,
             );
+            if let Some(c) = &container {
+                if let Err(e) = c.load(name, &cl[1..], args.log_dir.as_deref()) {
+                    set.stop_all();
+                    return Err(e);
+                }
+                set.nodes.push(Running {
+                    name: name.clone(),
+                    process: Host::Composed {
+                        container: std::sync::Arc::clone(c),
+                        name: name.clone(),
+                        status: None,
+                    },
+                    ended: false,
+                });
+                continue;
+            }
             let mut cmd = Command::new(&cl[0]);
             cmd.args(&cl[1..]);
             cmd.envs(secure.iter().map(|(k, v)| (*k, v)));
@@ -298,7 +401,7 @@ impl NodeSet {
             };
             set.nodes.push(Running {
                 name: name.clone(),
-                process,
+                process: Host::Process(process),
                 ended: false,
             });
         }
@@ -317,7 +420,7 @@ impl NodeSet {
             match Process::spawn("view", cmd, output, libc::SIGTERM) {
                 Ok(process) => set.nodes.push(Running {
                     name: "view".into(),
-                    process,
+                    process: Host::Process(process),
                     ended: false,
                 }),
                 Err(e) => {
@@ -409,7 +512,7 @@ impl NodeSet {
             .iter_mut()
             .filter(|n| n.name == name && !n.ended)
             .find_map(|n| match n.process.try_status() {
-                None => Some(n.process.pid()),
+                None => n.process.pid(),
                 Some(_) => None,
             })
     }
@@ -418,12 +521,12 @@ impl NodeSet {
     /// 5 s; waits for all and for their log pipes to drain.
     pub fn stop_all(&mut self) {
         for n in self.nodes.iter_mut().rev() {
-            n.process.signal(libc::SIGINT);
+            n.process.stop();
         }
         let deadline = Instant::now() + Duration::from_secs(5);
         for n in self.nodes.iter_mut() {
             let left = deadline.saturating_duration_since(Instant::now());
-            if n.process.wait_exit(left).is_err() {
+            if !n.process.wait_exit(left) {
                 eprintln!("[launch] {} did not stop within 5 s; killing it", n.name);
                 n.process.kill();
             }

@@ -1,12 +1,12 @@
 //! `flystand bag`: record, info, play, reindex, check and bless rosbag2 MCAP bags (logic: the
-//! `fly_recorder` crate; the replay through the cores: `flystand::replay`).
+//! `fly_recorder` crate; the replay through the cores: `crate::replay`).
 
 use std::path::{Path, PathBuf};
 
+use crate::replay::{self, Manifest, Overrides, Setup};
 use anyhow::{bail, Context};
 use clap::Subcommand;
 use fly_recorder::{cli as rec, reindex::ReindexOptions, BagInfo, BagReader};
-use flystand::replay::{self, Manifest, Overrides, Setup};
 
 /// Recordings tried per golden bag, for one whose nodes joined their inputs with the recorder.
 const BLESS_ATTEMPTS: u32 = 5;

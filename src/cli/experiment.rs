@@ -60,12 +60,20 @@ pub struct Args {
     /// every node authenticated, only the permitted enclaves may command the actuators.
     #[arg(long)]
     pub secure: bool,
+    /// Compose the stand's nodes and the recorder into one process (`fly_container`, ROS 2
+    /// components with intra-process communication, docs/composition.md): the same nodes,
+    /// topics and record, several times faster.
+    #[arg(long)]
+    pub composed: bool,
 }
 
 /// fly_drive's loop delay when the parameter file sets none (its default).
 const DRIVE_LOOP_DELAY_S: f64 = 0.02;
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.composed && !crate::container::in_process() {
+        return exec_composed(&args);
+    }
     let limits = DriveLimits::from_params_file(&args.params_file, &args.namespace)?;
     let text = std::fs::read_to_string(&args.plan)
         .with_context(|| format!("reading plan {}", args.plan.display()))?;
@@ -158,6 +166,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         verbose: args.verbose,
         view: args.view.clone(),
         keystore,
+        composed: args.composed,
     };
     let outcome = runner::run(&plan, &text, &opts)?;
     // Wall time and the achieved factor vary from run to run: timing.json, not the report.
@@ -219,4 +228,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             outcome.bag.display()
         ),
     }
+}
+
+/// `--composed`: the run goes on in `fly_container experiment` (this command line), which
+/// hosts the experiment and every node in one process (docs/composition.md).
+fn exec_composed(args: &Args) -> anyhow::Result<()> {
+    use std::os::unix::process::CommandExt as _;
+    let exe_dir = match &args.exe_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("executable has no folder")?
+            .to_path_buf(),
+    };
+    let exe = exe_dir.join("fly_container");
+    if !exe.is_file() {
+        bail!(
+            "executable {} not found (build with `cargo build --release --workspace --bins`, or give --exe-dir)",
+            exe.display()
+        );
+    }
+    let err = std::process::Command::new(&exe)
+        .args(std::env::args().skip(1))
+        .exec();
+    Err(anyhow::anyhow!("cannot run {}: {err}", exe.display()))
 }

@@ -24,6 +24,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let outcome = set.supervise(&stop, args.on_recorder_failure);
     set.stop_all();
+    crate::container::Container::end_shared();
     match outcome {
         Outcome::Interrupted => match set.recorder_failure() {
             Some(what) => bail!("{what}; all nodes stopped on request"),

@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use crate::plots::{self, Look, Series};
 use anyhow::{Context, Result};
 use fly_model::calibrate::{self, Preset};
 use fly_model::kinematics;
@@ -15,7 +16,6 @@ use fly_model::reproduce::{
     self as rep, linspace, Predictions, Target, CONTROL_EXTREME_M, DRIVE_AMPLITUDE_M,
 };
 use fly_model::{FlyParams, SteadyOptions};
-use flystand::plots::{self, Look, Series};
 use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(clap::Args)]

@@ -454,7 +454,7 @@ pub fn analyse(bag_dir: &Path, with_model: bool) -> Result<Run> {
                 run.plan_yaml = e.detail.clone();
                 // A plan text that names no preset runs the default fly; an unreadable one or
                 // an unknown preset is an error, never a silent fallback.
-                let preset = flystand::replay::plant_preset_of(&e.detail)
+                let preset = crate::replay::plant_preset_of(&e.detail)
                     .map_err(|err| anyhow::anyhow!("the bag's plan (PLAN_START mark): {err}"))?;
                 run.plant_preset = preset.name().to_string();
                 fly = Some(preset.params());

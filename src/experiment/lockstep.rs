@@ -128,11 +128,11 @@ impl Lock {
 
     /// The next input at or before the watermark (the anchor moves to its stamp); when none is
     /// held, the anchor moves to the watermark and `None` is returned.
-    pub fn next(&mut self) -> Option<Input> {
+    pub fn next_input(&mut self) -> Option<Input> {
         self.next_until(i64::MAX)
     }
 
-    /// As [`Lock::next`], taking nothing stamped after `cap` and moving the anchor no further.
+    /// As [`Lock::next_input`], taking nothing stamped after `cap` and moving the anchor no further.
     pub fn next_until(&mut self, cap: i64) -> Option<Input> {
         let limit = self.limit_ns()?.min(cap);
         if let Some((s, m)) = self.inbox.pop_until(limit) {

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use fly_node::torque_map::MapFile as _;
 
 use super::analysis::{self, PointResult, Run, SectionRole};
-use flystand::plots::{self, Look, Series};
+use crate::plots::{self, Look, Series};
 
 const DEG: f64 = 180.0 / std::f64::consts::PI;
 

@@ -54,6 +54,8 @@ pub struct Options {
     pub view: Option<String>,
     /// Run secured (SROS2) with this keystore's enclaves (docs/security.md).
     pub keystore: Option<PathBuf>,
+    /// Compose the nodes and the recorder into one `fly_container` (docs/composition.md).
+    pub composed: bool,
 }
 
 /// fly_drive's `clock_mode` (docs/stand-time.md).
@@ -174,10 +176,16 @@ const OPEN_LOOP: CtlConfig = CtlConfig {
     map_file: None,
 };
 
-/// fly_recorder, started here with its own command line (`-o BAG -a --ros-args ...`).
+/// fly_recorder, started here with its own command line (`-o BAG -a --ros-args ...`), as a
+/// process or loaded into the run's container (`--composed`).
 struct Recorder {
-    child: std::process::Child,
+    child: RecorderHost,
     log: PathBuf,
+}
+
+enum RecorderHost {
+    Process(std::process::Child),
+    Composed(std::sync::Arc<dyn crate::container::Components>),
 }
 
 impl Recorder {
@@ -188,7 +196,7 @@ impl Recorder {
         custom: &[(String, String)],
     ) -> Result<Recorder> {
         let exe = exe_dir.join("fly_recorder");
-        if !exe.is_file() {
+        if !a.composed && !exe.is_file() {
             bail!(
                 "executable {} not found (build with `cargo build --release --workspace --bins`, or give --exe-dir)",
                 exe.display()
@@ -197,6 +205,33 @@ impl Recorder {
         let log_dir = a.log_dir.clone().unwrap_or_else(|| PathBuf::from("."));
         std::fs::create_dir_all(&log_dir)?;
         let log_path = log_dir.join("fly_recorder.log");
+        if a.composed {
+            let secure = match &a.keystore {
+                Some(k) => crate::supervisor::security_env(k)?,
+                None => Vec::new(),
+            };
+            let c = crate::container::Container::shared(exe_dir, Some(&log_dir), &secure)?;
+            let mut args: Vec<String> = vec!["-o".into(), bag.display().to_string(), "-a".into()];
+            for (k, v) in custom {
+                args.extend(["--custom-data".into(), format!("{k}={v}")]);
+            }
+            args.extend([
+                "--ros-args".into(),
+                "-r".into(),
+                format!("__ns:={}", a.namespace),
+                "--params-file".into(),
+                a.params_file.display().to_string(),
+                "--enclave".into(),
+                crate::supervisor::enclave_of(&a.namespace, "fly_recorder"),
+                "--log-level".into(),
+                "warn".into(),
+            ]);
+            c.load("fly_recorder", &args, Some(&log_dir))?;
+            return Ok(Recorder {
+                child: RecorderHost::Composed(c),
+                log: log_path,
+            });
+        }
         let log = std::fs::File::create(&log_path)?;
         let mut cmd = std::process::Command::new(&exe);
         cmd.arg("-o").arg(bag).arg("-a");
@@ -225,15 +260,19 @@ impl Recorder {
             .spawn()
             .with_context(|| format!("starting {}", exe.display()))?;
         Ok(Recorder {
-            child,
+            child: RecorderHost::Process(child),
             log: log_path,
         })
     }
 
     /// How it ended, with its error line (a full disk, ...) if it logged one.
     fn poll(&mut self) -> Option<String> {
-        match self.child.try_wait() {
-            Ok(Some(st)) => {
+        let status = match &mut self.child {
+            RecorderHost::Process(c) => c.try_wait().ok().flatten(),
+            RecorderHost::Composed(c) => c.exited("fly_recorder"),
+        };
+        match status {
+            Some(st) => {
                 let text = std::fs::read_to_string(&self.log).unwrap_or_default();
                 Some(match text.lines().rev().find(|l| l.contains("error:")) {
                     Some(e) => format!("fly_recorder {} ({})", describe(st), e.trim()),
@@ -246,19 +285,26 @@ impl Recorder {
 
     /// SIGINT (the recorder closes the bag), SIGKILL after 10 s.
     fn stop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = fly_node::process::send_signal(self.child.id(), libc::SIGINT);
+        let child = match &mut self.child {
+            RecorderHost::Process(c) => c,
+            RecorderHost::Composed(c) => {
+                c.unload("fly_recorder");
+                return;
+            }
+        };
+        if let Ok(None) = child.try_wait() {
+            let _ = fly_node::process::send_signal(child.id(), libc::SIGINT);
         }
         let deadline = Instant::now() + Duration::from_secs(10);
-        while let Ok(None) = self.child.try_wait() {
+        while let Ok(None) = child.try_wait() {
             if Instant::now() > deadline {
                 eprintln!("fly_recorder did not stop within 10 s; killing it");
-                let _ = self.child.kill();
+                let _ = child.kill();
                 break;
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        let _ = self.child.wait();
+        let _ = child.wait();
     }
 }
 
@@ -360,6 +406,7 @@ impl Stand {
         if let Some(mut r) = self.recorder.take() {
             r.stop();
         }
+        crate::container::Container::end_shared();
     }
 }
 
@@ -762,7 +809,7 @@ impl Runner<'_> {
                 }
                 let next = match cap {
                     Some(c) => lock.next_until(c),
-                    None => lock.next(),
+                    None => lock.next_input(),
                 };
                 match next {
                     Some(Input::Drive(d)) => {
@@ -1180,7 +1227,9 @@ impl Runner<'_> {
                 self.io.torque.topic().to_string(),
             );
             let ros = self.io.node.ros_node();
-            let (a, t) = (ros.subscription_count(&at), ros.subscription_count(&tt));
+            let count =
+                |t: &str| ros.subscription_count(t) + fly_node::intra::readers_in_process(t);
+            let (a, t) = (count(&at), count(&tt));
             if a > 0 && t > 0 {
                 break;
             }
@@ -1283,8 +1332,8 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         ]);
     }
     if lockstep {
-        // The tare (flystand::replay::LOCKSTEP_SENSOR_PARAMS).
-        for p in flystand::replay::LOCKSTEP_SENSOR_PARAMS {
+        // The tare (crate::replay::LOCKSTEP_SENSOR_PARAMS).
+        for p in crate::replay::LOCKSTEP_SENSOR_PARAMS {
             ros_args.extend(["-p".into(), format!("fly_torque_sensor:{p}")]);
         }
         ros_args.extend([
@@ -1321,6 +1370,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         view: opts.view.clone(),
         view_allow_publish: false,
         keystore: opts.keystore.clone(),
+        composed: opts.composed,
         ros_args,
     };
     let exe_dir = match &opts.exe_dir {
@@ -1333,7 +1383,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
     // The recorder first, so it hears the other nodes from their first message.
     let custom = [
         (
-            flystand::replay::CLOCK_MODE_KEY.to_string(),
+            crate::replay::CLOCK_MODE_KEY.to_string(),
             opts.clock_mode.name().to_string(),
         ),
         ("loop_delay_s".to_string(), format!("{}", opts.loop_delay_s)),
@@ -1506,7 +1556,8 @@ async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
                 .node
                 .ros_node()
                 .subscription_count(&topic)
-                .min(fly_node::raw::discovered_readers(&participant, &topic));
+                .min(fly_node::raw::discovered_readers(&participant, &topic))
+                + fly_node::intra::readers_in_process(&topic);
             if n > 0 || Instant::now() > deadline {
                 break n > 0;
             }

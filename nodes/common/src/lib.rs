@@ -6,6 +6,7 @@ pub mod clock;
 pub mod dds_health;
 pub mod diagnostics;
 pub mod graph;
+pub mod intra;
 pub mod lockstep;
 pub mod logging;
 pub mod names;

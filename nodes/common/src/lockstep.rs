@@ -753,6 +753,13 @@ impl Link {
                 Some((ros.to_string(), s))
             })
             .collect();
+        let mut discovered = discovered;
+        // Composed: the process's nodes read in process (crate::intra).
+        if let Some(intra) = crate::intra::Intra::get() {
+            for t in outputs {
+                discovered.extend(intra.topic(t).readers().into_iter().map(|s| (t.clone(), s)));
+            }
+        }
         self.tracker.unmatched_readers(nodes, outputs, &discovered)
     }
 

@@ -16,11 +16,11 @@
 //! in each node's `/diagnostics`) once [`watch_security`] is on (a secured participant).
 
 use std::{
-    cell::Cell,
+    cell::{Cell, RefCell},
     io::Write as _,
     sync::{
         atomic::{AtomicU64, Ordering},
-        Mutex, OnceLock,
+        Arc, Mutex, OnceLock,
     },
 };
 
@@ -86,6 +86,59 @@ const SECURITY_SHOWN_MAX: usize = 64;
 
 thread_local! {
     static IN_ROSOUT: Cell<bool> = const { Cell::new(false) };
+    /// The composed node whose thread this is ([`Component::enter`]).
+    static COMPONENT: RefCell<Option<Arc<Component>>> = const { RefCell::new(None) };
+}
+
+/// The logging of one node composed into a process with others (`fly_container`): its name,
+/// levels, `/rosout` and output, for every record made on its thread. A node process of its
+/// own has none and uses the process's.
+pub struct Component {
+    node: Mutex<String>,
+    levels: Mutex<Levels>,
+    rosout: Mutex<Option<NodeLoggingHandle>>,
+    out: Mutex<Box<dyn std::io::Write + Send>>,
+}
+
+impl Component {
+    /// Node `name`'s logging: its records go to `out` (its log file) in its name.
+    pub fn new(name: &str, out: Box<dyn std::io::Write + Send>) -> Arc<Component> {
+        Arc::new(Component {
+            node: Mutex::new(name.to_string()),
+            levels: Mutex::new(Levels {
+                default: LevelFilter::Info,
+                per_logger: Vec::new(),
+            }),
+            rosout: Mutex::new(None),
+            out: Mutex::new(out),
+        })
+    }
+
+    /// Makes this thread the node's (each thread of its runtime).
+    pub fn enter(self: &Arc<Self>) {
+        let c = Arc::clone(self);
+        COMPONENT.with(|x| *x.borrow_mut() = Some(c));
+    }
+}
+
+fn component() -> Option<Arc<Component>> {
+    // A record made while the thread ends (its locals going) is the process's.
+    COMPONENT.try_with(|x| x.borrow().clone()).ok().flatten()
+}
+
+/// Writes `line` to the thread's node's output (composed) or stderr.
+fn write_line(line: &str) {
+    match component() {
+        Some(c) => {
+            if let Ok(mut o) = c.out.lock() {
+                let _ = writeln!(o, "{line}");
+                let _ = o.flush();
+            }
+        }
+        None => {
+            let _ = writeln!(std::io::stderr().lock(), "{line}");
+        }
+    }
 }
 
 /// The DDS stack's logger of a record's target (`rustdds`, `ros2_client`); `None` for flystand
@@ -206,6 +259,15 @@ pub fn init(name: &str, level: Option<LevelFilter>) {
         node: Mutex::new(name.to_string()),
         rosout: Mutex::new(None),
     });
+    if let Some(c) = component() {
+        if let (Ok(mut n), Ok(mut l)) = (c.node.lock(), c.levels.lock()) {
+            *n = name.to_string();
+            l.default = level;
+        }
+        let _ = log::set_logger(logger);
+        log::set_max_level(log::max_level().max(level).max(min_level()));
+        return;
+    }
     let max = match logger.levels.lock() {
         Ok(mut l) => {
             l.default = level;
@@ -231,6 +293,13 @@ fn min_level() -> LevelFilter {
 
 /// Sets loggers' own levels (`--log-level NAME:=LEVEL`), after [`init`].
 pub fn set_logger_levels(levels: &[(String, LevelFilter)]) {
+    if let Some(c) = component() {
+        if let Ok(mut l) = c.levels.lock() {
+            l.per_logger = levels.to_vec();
+            log::set_max_level(log::max_level().max(l.max()));
+        }
+        return;
+    }
     let Some(logger) = LOGGER.get() else {
         return;
     };
@@ -242,6 +311,13 @@ pub fn set_logger_levels(levels: &[(String, LevelFilter)]) {
 
 /// Tag lines with `node` and forward flystand records to `/rosout` through `handle`.
 pub(crate) fn attach(node: &str, handle: NodeLoggingHandle) {
+    if let Some(c) = component() {
+        if let (Ok(mut n), Ok(mut r)) = (c.node.lock(), c.rosout.lock()) {
+            *n = node.to_string();
+            *r = Some(handle);
+        }
+        return;
+    }
     if let Some(l) = LOGGER.get() {
         if let Ok(mut n) = l.node.lock() {
             *n = node.to_string();
@@ -273,22 +349,37 @@ pub fn format_line(level: log::Level, unix_ns: i128, node: &str, msg: &str) -> S
     format!("[{tag}] [{secs}.{nanos:09}] [{node}]: {msg}")
 }
 
+impl Logger {
+    /// The name records of this thread are logged under.
+    fn node_name(&self, c: Option<&Component>) -> String {
+        let n = match c {
+            Some(c) => &c.node,
+            None => &self.node,
+        };
+        n.lock().map(|n| n.clone()).unwrap_or_else(|_| "?".into())
+    }
+}
+
 impl Log for Logger {
     fn enabled(&self, m: &Metadata) -> bool {
         if is_tracing_span(m.target()) {
             return false;
         }
         let middleware = middleware_logger(m.target());
+        let c = component();
         let node;
         let name = match middleware {
             Some(n) => n,
             None => {
-                node = self.node.lock().map(|n| n.clone()).unwrap_or_default();
+                node = self.node_name(c.as_deref());
                 node.as_str()
             }
         };
-        let level = self
-            .levels
+        let levels = match &c {
+            Some(c) => &c.levels,
+            None => &self.levels,
+        };
+        let level = levels
             .lock()
             .map(|l| l.of(name, middleware.is_some()))
             .unwrap_or(LevelFilter::Info);
@@ -304,18 +395,14 @@ impl Log for Logger {
             let msg = record.args().to_string();
             if is_security_event(record.target(), &msg) {
                 if let Some(shown) = note_security_event(&msg) {
-                    let node = self
-                        .node
-                        .lock()
-                        .map(|n| n.clone())
-                        .unwrap_or_else(|_| "?".into());
+                    let node = self.node_name(component().as_deref());
                     let line = format_line(
                         log::Level::Warn,
                         unix_now_ns(),
                         &node,
                         &format!("SECURITY: ({}) {shown}", record.target()),
                     );
-                    let _ = writeln!(std::io::stderr().lock(), "{line}");
+                    write_line(&line);
                 }
                 return;
             }
@@ -332,11 +419,8 @@ impl Log for Logger {
             return;
         }
         let now = unix_now_ns();
-        let node = self
-            .node
-            .lock()
-            .map(|n| n.clone())
-            .unwrap_or_else(|_| "?".into());
+        let c = component();
+        let node = self.node_name(c.as_deref());
         let msg = record.args().to_string();
         if middleware && is_known_noise(&msg) {
             return;
@@ -347,11 +431,15 @@ impl Log for Logger {
             msg.clone()
         };
         let line = format_line(record.level(), now, &node, &shown);
-        let _ = writeln!(std::io::stderr().lock(), "{line}");
+        write_line(&line);
         if middleware || IN_ROSOUT.with(Cell::get) {
             return;
         }
-        let Ok(guard) = self.rosout.lock() else {
+        let rosout = match &c {
+            Some(c) => &c.rosout,
+            None => &self.rosout,
+        };
+        let Ok(guard) = rosout.lock() else {
             return;
         };
         if let Some(handle) = guard.as_ref() {

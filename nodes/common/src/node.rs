@@ -211,6 +211,9 @@ pub struct NodeConfig {
     pub discovery: Discovery,
     /// DDS Security (SROS2 enclave), as rcl resolves it.
     pub security: Security,
+    /// Composed (`fly_container`): the node's own shutdown flag, set by its container; `None`:
+    /// SIGINT/SIGTERM of the process ([`NodeConfig::composed`]).
+    pub shutdown: Option<Shutdown>,
 }
 
 /// Builds a [`FlyNode`].
@@ -335,6 +338,7 @@ impl NodeBuilder {
         let security =
             crate::security::resolve(&get, args.enclave.as_deref(), &self.default_enclave)?;
         Ok(NodeConfig {
+            shutdown: None,
             original_name: self.name,
             names,
             args,
@@ -413,6 +417,13 @@ pub fn help_text(node: &str, specs: &[ParamSpec]) -> String {
 }
 
 impl NodeConfig {
+    /// The node composed into a process with others (`fly_container`): it stops when `shutdown`
+    /// is set, not on the process's signals.
+    pub fn composed(mut self, shutdown: Shutdown) -> NodeConfig {
+        self.shutdown = Some(shutdown);
+        self
+    }
+
     /// Open the participant, create the node (rosout, parameter services), spawn its spinner,
     /// install the logger and the SIGINT/SIGTERM handler. Needs a tokio runtime.
     pub fn start(self) -> Result<FlyNode, NodeError> {
@@ -421,6 +432,11 @@ impl NodeConfig {
         crate::logging::set_logger_levels(&self.args.logger_levels);
         let dds = |e: &dyn std::fmt::Display| NodeError::Dds(e.to_string());
         let participant = self.discovery.participant(&self.security)?;
+        // Composed (fly_container): this node's participant and the process's others ignore
+        // each other; their messages go in process (crate::intra).
+        if let Some(intra) = crate::intra::Intra::get() {
+            intra.join(&participant);
+        }
         let context = Context::from_domain_participant(participant).map_err(|e| dds(&e))?;
 
         let shared = Arc::new(ParamShared {
@@ -447,7 +463,10 @@ impl NodeConfig {
             }
         });
         crate::logging::attach(&self.names.node, node.logging_handle());
-        let shutdown = Shutdown::on_signals().map_err(|e| dds(&e))?;
+        let shutdown = match &self.shutdown {
+            Some(s) => s.clone(),
+            None => Shutdown::on_signals().map_err(|e| dds(&e))?,
+        };
         log::info!(
             "node {} up (domain {}, discovery {:?})",
             self.names.fully_qualified(),
@@ -575,6 +594,14 @@ impl FlyNode {
         }
     }
 
+    /// The GUID prefix of the node's participant (its [`crate::lockstep::Source`]).
+    pub fn source(&self) -> [u8; 12] {
+        use rustdds::RTPSEntity;
+        let mut s = [0u8; 12];
+        s.copy_from_slice(&self.context.domain_participant().guid().to_bytes()[..12]);
+        s
+    }
+
     /// Publisher for a topic of the table (QoS from the table, name resolved and remapped).
     pub fn publisher<T: RosMessage>(&mut self, topic: &Topic) -> Result<Pub<T>, NodeError> {
         Self::check_type::<T>(topic)?;
@@ -592,7 +619,16 @@ impl FlyNode {
             .node
             .create_publisher::<T>(&t, None)
             .map_err(|e| NodeError::Dds(e.to_string()))?;
-        Ok(Pub::new(p, self.register(&resolved, true)))
+        let intra = crate::intra::Intra::get().map(|intra| crate::intra::IntraPub {
+            bus: intra.topic(&resolved),
+            gid: p.gid(),
+            writer: p.guid(),
+            sequence: std::sync::atomic::AtomicI64::new(0),
+            matched: self.node.matched_readers(),
+            keep: crate::intra::kept(q),
+            intra,
+        });
+        Ok(Pub::new(p, self.register(&resolved, true), intra))
     }
 
     /// Subscription to a topic of the table; invalid messages are dropped and counted.
@@ -615,7 +651,20 @@ impl FlyNode {
             .node
             .create_subscription::<T>(&t, None)
             .map_err(|e| NodeError::Dds(e.to_string()))?;
-        Ok(Sub::new(s, self.register(&resolved, false)))
+        let name = self.name().to_string();
+        let source = self.source();
+        let intra = crate::intra::Intra::get().map(|intra| {
+            let (rx, guard) =
+                intra
+                    .topic(&resolved)
+                    .subscribe::<T>(&name, source, crate::intra::kept(q) > 0);
+            crate::intra::IntraSub {
+                rx: std::sync::Mutex::new(rx),
+                intra,
+                _guard: guard,
+            }
+        });
+        Ok(Sub::new(s, self.register(&resolved, false), intra))
     }
 }
 

@@ -159,6 +159,8 @@ pub const BATCH_MAX: usize = 256;
 pub struct Pub<T: RosMessage> {
     inner: ros2_client::Publisher<T>,
     stats: Arc<TopicStats>,
+    /// In a composed process: the other nodes' subscriptions get it in process.
+    intra: Option<crate::intra::IntraPub>,
 }
 
 /// Publishing failed (reliable send window full for too long, or DDS error).
@@ -172,8 +174,33 @@ pub struct PublishError {
 }
 
 impl<T: RosMessage> Pub<T> {
-    pub(crate) fn new(inner: ros2_client::Publisher<T>, stats: Arc<TopicStats>) -> Self {
-        Pub { inner, stats }
+    pub(crate) fn new(
+        inner: ros2_client::Publisher<T>,
+        stats: Arc<TopicStats>,
+        intra: Option<crate::intra::IntraPub>,
+    ) -> Self {
+        Pub {
+            inner,
+            stats,
+            intra,
+        }
+    }
+
+    /// In a composed process: hands `msg` to the process's subscribers; `Some(msg)` if it must
+    /// also go over DDS (a reader in another process is matched), `None` when it is done.
+    fn hand_over(&self, msg: T) -> Option<T> {
+        let Some(ip) = &self.intra else {
+            return Some(msg);
+        };
+        let info = ip.next_info();
+        ip.bus
+            .deliver(&msg, &info, ip.keep, |m| fly_msgs::cdr::encode(m).ok());
+        if ip.external_readers() {
+            Some(msg)
+        } else {
+            self.stats.count.fetch_add(1, Ordering::Relaxed);
+            None
+        }
     }
 
     /// Count the outcome of one publish call.
@@ -195,11 +222,17 @@ impl<T: RosMessage> Pub<T> {
 
     /// Publish one message (a reliable keep-all writer waits up to 100 ms for send-window room).
     pub fn publish(&self, msg: T) -> Result<(), PublishError> {
-        self.account(self.inner.publish(msg))
+        match self.hand_over(msg) {
+            Some(msg) => self.account(self.inner.publish(msg)),
+            None => Ok(()),
+        }
     }
 
     /// Publish, waiting asynchronously for room in the send window.
     pub async fn publish_async(&self, msg: T) -> Result<(), PublishError> {
+        let Some(msg) = self.hand_over(msg) else {
+            return Ok(());
+        };
         let r = self.inner.async_publish(msg).await;
         self.account(r)
     }
@@ -312,6 +345,8 @@ pub fn published_line(stats: &TopicStats) -> String {
 pub struct Sub<T: RosMessage + Validate> {
     inner: ros2_client::Subscription<T>,
     stats: Arc<TopicStats>,
+    /// In a composed process: what the process's publishers hand over.
+    intra: Option<crate::intra::IntraSub<T>>,
 }
 
 /// The subscription cannot deliver any more (the reader was closed).
@@ -325,8 +360,34 @@ pub struct ReceiveError {
 }
 
 impl<T: RosMessage + Validate> Sub<T> {
-    pub(crate) fn new(inner: ros2_client::Subscription<T>, stats: Arc<TopicStats>) -> Self {
-        Sub { inner, stats }
+    pub(crate) fn new(
+        inner: ros2_client::Subscription<T>,
+        stats: Arc<TopicStats>,
+        intra: Option<crate::intra::IntraSub<T>>,
+    ) -> Self {
+        Sub {
+            inner,
+            stats,
+            intra,
+        }
+    }
+
+    /// The next message, from the process (composed) or over DDS; a DDS one from this
+    /// process's own publishers is dropped (the bus had it).
+    async fn next(&self) -> Result<(T, MessageInfo), ReadError> {
+        let Some(is) = &self.intra else {
+            return self.inner.async_take().await;
+        };
+        loop {
+            tokio::select! {
+                biased;
+                Some(d) = is.recv() => return Ok(d),
+                r = self.inner.async_take() => match &r {
+                    Ok((_, info)) if is.is_from_here(info) => continue,
+                    _ => return r,
+                },
+            }
+        }
     }
 
     /// Sort one read result: `Ok(Some)` a good message, `Ok(None)` rejected, `Err` fatal.
@@ -372,7 +433,7 @@ impl<T: RosMessage + Validate> Sub<T> {
     /// Wait for the next valid message.
     pub async fn recv(&self) -> Result<(T, MessageInfo), ReceiveError> {
         loop {
-            let r = self.inner.async_take().await;
+            let r = self.next().await;
             if let Some(good) = self.screen(r)? {
                 return Ok(good);
             }
@@ -395,8 +456,20 @@ impl<T: RosMessage + Validate> Sub<T> {
 
     /// The next valid message already received, if any (never waits).
     pub fn try_recv(&self) -> Result<Option<(T, MessageInfo)>, ReceiveError> {
+        if let Some(is) = &self.intra {
+            while let Some(d) = is.try_recv() {
+                if let Some(good) = self.screen(Ok(d))? {
+                    return Ok(Some(good));
+                }
+            }
+        }
         loop {
             match self.inner.take() {
+                Ok(Some((_, info)))
+                    if self.intra.as_ref().is_some_and(|is| is.is_from_here(&info)) =>
+                {
+                    continue
+                }
                 Ok(None) => return Ok(None),
                 Ok(Some(m)) => {
                     if let Some(good) = self.screen(Ok(m))? {

@@ -89,7 +89,9 @@ fn participants_that_ignore_each_other_never_match_and_others_match_both() {
     let w_b = RawWriter::new(&b, &topic(&b, probe), &qos()).unwrap();
     let _r_c_probe = RawReader::new(&c, &topic(&c, probe), &qos()).unwrap();
     let w_c = RawWriter::new(&c, &topic(&c, name), &qos()).unwrap();
-    eventually("a's writer to match c's reader", || w_a.matched_readers() >= 1);
+    eventually("a's writer to match c's reader", || {
+        w_a.matched_readers() >= 1
+    });
     eventually("b's probe writer to match c's reader", || {
         w_b.matched_readers() == 1
     });
@@ -100,7 +102,10 @@ fn participants_that_ignore_each_other_never_match_and_others_match_both() {
     for k in 0..20 {
         w_a.write(sample(k)).unwrap();
     }
-    assert!(w_a.wait_acknowledged(TIMEOUT), "c never acknowledged a's samples");
+    assert!(
+        w_a.wait_acknowledged(TIMEOUT),
+        "c never acknowledged a's samples"
+    );
     let mut got_c = 0;
     eventually("c's reader to get a's 20 samples", || {
         got_c += drain(&r_c);
@@ -111,7 +116,11 @@ fn participants_that_ignore_each_other_never_match_and_others_match_both() {
         1,
         "a's writer matched a reader of b, which a ignores"
     );
-    assert_eq!(drain(&r_b), 0, "b's reader got samples of a, which b ignores");
+    assert_eq!(
+        drain(&r_b),
+        0,
+        "b's reader got samples of a, which b ignores"
+    );
 }
 
 #[test]
@@ -121,7 +130,9 @@ fn a_participant_ignored_after_matching_is_dropped() {
     let name = "/ignore_participant/late";
     let w_a = RawWriter::new(&a, &topic(&a, name), &qos()).unwrap();
     let _r_b = RawReader::new(&b, &topic(&b, name), &qos()).unwrap();
-    eventually("a's writer to match b's reader", || w_a.matched_readers() == 1);
+    eventually("a's writer to match b's reader", || {
+        w_a.matched_readers() == 1
+    });
     a.ignore_participant(b.guid().prefix).unwrap();
     eventually("a's writer to drop b's reader once a ignores b", || {
         w_a.matched_readers() == 0

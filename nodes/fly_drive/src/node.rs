@@ -166,6 +166,17 @@ pub fn progress(
     }
 }
 
+/// Resolves when the next block is due: at once when it is due now (not through the timer,
+/// whose millisecond ticks would pace an unpaced stand at one block per tick), after `d`, or
+/// after 200 ms when no block may be generated (the loop looks again).
+async fn block_due(ready: Option<Duration>) {
+    match ready {
+        Some(d) if d.is_zero() => tokio::task::yield_now().await,
+        Some(d) => tokio::time::sleep(d).await,
+        None => tokio::time::sleep(Duration::from_millis(200)).await,
+    }
+}
+
 /// Parse, resolve and check everything; no DDS yet.
 pub fn configure(args: Option<Vec<String>>) -> Result<(NodeConfig, Settings), NodeError> {
     fly_node::NodeBuilder::new(NODE_NAME)
@@ -477,7 +488,7 @@ pub async fn run(mut node: FlyNode, settings: Settings) -> anyhow::Result<()> {
                 }
                 params = new;
             }
-            _ = tokio::time::sleep(ready.unwrap_or(Duration::from_millis(200))) => {
+            _ = block_due(ready) => {
                 if ready.is_none() {
                     continue;
                 }

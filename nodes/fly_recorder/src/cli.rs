@@ -111,6 +111,30 @@ fn check_split(a: &RecordArgs) -> anyhow::Result<()> {
 
 /// Runs the recorder node until SIGINT/SIGTERM; prints the per-topic counts.
 pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
+    let outcome = record(a, ros_args, None)?;
+    println!("bag {}", outcome.dir.display());
+    // dropped: sequence gaps (lost on the way); before match: published before the recorder
+    // was matched with the writer (volatile late join).
+    println!(
+        "{:40} {:>10} {:>10} {:>8} {:>12}",
+        "topic", "received", "written", "dropped", "before match"
+    );
+    for t in &outcome.topics {
+        println!(
+            "{:40} {:>10} {:>10} {:>8} {:>12}",
+            t.topic, t.received, t.written, t.dropped, t.before_match
+        );
+    }
+    Ok(())
+}
+
+/// Runs the recorder node until SIGINT/SIGTERM, or until `composed` is set (the node composed
+/// into `fly_container`); what it recorded.
+pub fn record(
+    a: RecordArgs,
+    ros_args: Vec<String>,
+    composed: Option<fly_node::Shutdown>,
+) -> anyhow::Result<dds::RecordOutcome> {
     check_split(&a)?;
     let mut params = BTreeMap::new();
     params.insert(
@@ -151,26 +175,17 @@ pub fn run_record(a: RecordArgs, ros_args: Vec<String>) -> anyhow::Result<()> {
             crate::writer::check_replaceable(o)?;
         }
     }
+    let config = match composed {
+        Some(s) => config.composed(s),
+        None => config,
+    };
     let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
     let outcome = rt.block_on(async {
         let mut node = config.start()?;
         let shutdown = node.shutdown();
         dds::record(&mut node, cfg, shutdown).await
     })?;
-    println!("bag {}", outcome.dir.display());
-    // dropped: sequence gaps (lost on the way); before match: published before the recorder
-    // was matched with the writer (volatile late join).
-    println!(
-        "{:40} {:>10} {:>10} {:>8} {:>12}",
-        "topic", "received", "written", "dropped", "before match"
-    );
-    for t in &outcome.topics {
-        println!(
-            "{:40} {:>10} {:>10} {:>8} {:>12}",
-            t.topic, t.received, t.written, t.dropped, t.before_match
-        );
-    }
-    Ok(())
+    Ok(outcome)
 }
 
 /// Plays a bag; prints the per-topic counts.

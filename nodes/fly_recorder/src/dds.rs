@@ -380,7 +380,15 @@ pub async fn record(
             before_stand,
             notes: notes_tx.clone(),
         };
-        tasks.push(tokio::spawn(pump(reader, sink, stamps, stop_rx.clone())));
+        // Composed (fly_container): the process's own publishers hand their messages over.
+        let tap = fly_node::intra::Intra::get().map(|i| i.topic(&spec.name).tap(node.source()));
+        tasks.push(tokio::spawn(pump(
+            reader,
+            tap,
+            sink,
+            stamps,
+            stop_rx.clone(),
+        )));
     }
     drop(notes_tx);
     let recorded: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
@@ -559,15 +567,70 @@ fn write_all(sink: &TopicSink, ms: Vec<Held>) -> Result<(), crate::session::Stop
     Ok(())
 }
 
+/// One message as a pump takes it, from DDS or handed over in process.
+struct Incoming {
+    writer: rustdds::GUID,
+    sequence: i64,
+    receive_ns: u64,
+    publish_ns: u64,
+    bytes: Vec<u8>,
+}
+
 async fn pump(
     reader: rustdds::no_key::SimpleDataReader<RawSample, RawAdapter>,
+    tap: Option<tokio::sync::mpsc::UnboundedReceiver<fly_node::intra::RawDelivery>>,
     sink: TopicSink,
     stamps: Stamps,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) {
     let mut gaps = GapCounter::default();
     let mut read_log = LogLimiter::new(Duration::from_secs(1));
-    let mut stream = std::pin::pin!(reader.as_async_stream());
+    let intra = fly_node::intra::Intra::get();
+    let dds = reader.as_async_stream().filter_map(|r| {
+        let r = match r {
+            Ok(dcc) => {
+                let receive_ns = rtps_ticks_to_ns(dcc.receive_instant.to_ticks());
+                // Composed: what the process's own writers sent, the tap has.
+                let local = intra
+                    .as_ref()
+                    .is_some_and(|i| i.is_local(&dcc.writer_guid.to_bytes()));
+                (!local).then(|| {
+                    Ok(Incoming {
+                        writer: dcc.writer_guid,
+                        sequence: i64::from(dcc.sequence_number),
+                        receive_ns,
+                        publish_ns: dcc
+                            .write_options
+                            .source_timestamp()
+                            .map_or(receive_ns, |t| rtps_ticks_to_ns(t.to_ticks())),
+                        bytes: dcc.sample.bytes,
+                    })
+                })
+            }
+            Err(e) => Some(Err(e.to_string())),
+        };
+        std::future::ready(r)
+    });
+    let handed = futures::stream::unfold(tap, |tap| async move {
+        let mut tap = tap?;
+        let d = tap.recv().await?;
+        let receive_ns = now_ns();
+        Some((
+            Ok(Incoming {
+                writer: rustdds::GUID::from_bytes(d.writer),
+                sequence: d.sequence,
+                receive_ns,
+                publish_ns: if d.publish_ns == 0 {
+                    receive_ns
+                } else {
+                    d.publish_ns
+                },
+                bytes: d.bytes,
+            }),
+            Some(tap),
+        ))
+    });
+    let mut stream = std::pin::pin!(futures::stream::select(dds, handed));
     let topic: Arc<str> = Arc::from(sink.name());
     let mut last_of: HashMap<rustdds::GUID, Vec<u8>> = HashMap::new();
     let mut ties = Ties::default();
@@ -595,12 +658,9 @@ async fn pump(
         };
         match item {
             Ok(dcc) => {
-                let receive_ns = rtps_ticks_to_ns(dcc.receive_instant.to_ticks());
-                let publish_ns = dcc
-                    .write_options
-                    .source_timestamp()
-                    .map_or(receive_ns, |t| rtps_ticks_to_ns(t.to_ticks()));
-                let stamp = stand::stamp_ns(stamps.field, &dcc.sample.bytes);
+                let receive_ns = dcc.receive_ns;
+                let publish_ns = dcc.publish_ns;
+                let stamp = stand::stamp_ns(stamps.field, &dcc.bytes);
                 if let (true, Some(s)) = (stamps.is_clock, stamp) {
                     stamps.present.reached(s);
                 }
@@ -608,26 +668,26 @@ async fn pump(
                 let log_ns = stand::log_time_ns(stamps.field, stamp, present, receive_ns);
                 if let Some(s) = stamp {
                     let mut source = [0u8; 12];
-                    source.copy_from_slice(&dcc.writer_guid.to_bytes()[..12]);
+                    source.copy_from_slice(&dcc.writer.to_bytes()[..12]);
                     let _ = stamps.notes.send((source, topic.clone(), s));
                 }
-                let news = gaps.observe_sample(dcc.writer_guid, i64::from(dcc.sequence_number));
+                let news = gaps.observe_sample(dcc.writer, dcc.sequence);
                 sink.adjust_missing(news.gap, news.before_first);
                 // A stamped message repeated unchanged by its writer (the experiment's resent
                 // setpoint) is one message: recorded once.
                 if stamp.is_some_and(|s| s > 0) {
-                    let repeat = last_of.get(&dcc.writer_guid) == Some(&dcc.sample.bytes);
+                    let repeat = last_of.get(&dcc.writer) == Some(&dcc.bytes);
                     if repeat {
                         continue;
                     }
-                    last_of.insert(dcc.writer_guid, dcc.sample.bytes.clone());
+                    last_of.insert(dcc.writer, dcc.bytes.clone());
                 }
                 let held = Held {
                     log_ns,
                     publish_ns,
-                    writer: dcc.writer_guid.to_bytes(),
-                    sequence: i64::from(dcc.sequence_number),
-                    data: dcc.sample.bytes,
+                    writer: dcc.writer.to_bytes(),
+                    sequence: dcc.sequence,
+                    data: dcc.bytes,
                 };
                 if write_all(&sink, ties.push(held)).is_err() {
                     return;

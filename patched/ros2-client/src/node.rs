@@ -950,6 +950,12 @@ impl Node {
       })
   }
 
+  /// flystand patch 4: the readers matched to this node's writers, as a handle that does not
+  /// borrow the node (a publisher asks it on every write: does anyone outside the process read?).
+  pub fn matched_readers(&self) -> MatchedReaders {
+    MatchedReaders(Arc::clone(&self.writers_to_remote_readers))
+  }
+
   pub(crate) fn get_subscription_count(&self, publisher_guid: GUID) -> usize {
     self
       .writers_to_remote_readers
@@ -1765,5 +1771,20 @@ mod tests {
 
     fn requires_send_sync<T: Send + Sync>(_t: T) {}
     requires_send_sync(node);
+  }
+}
+
+/// flystand patch 4: the readers matched to a node's writers ([`Node::matched_readers`]).
+#[derive(Clone)]
+pub struct MatchedReaders(Arc<Mutex<BTreeMap<GUID, BTreeSet<GUID>>>>);
+
+impl MatchedReaders {
+  /// Whether a reader matched to `writer` satisfies `pred`.
+  pub fn any(&self, writer: GUID, pred: impl Fn(&GUID) -> bool) -> bool {
+    self
+      .0
+      .lock()
+      .map(|m| m.get(&writer).is_some_and(|rs| rs.iter().any(pred)))
+      .unwrap_or(true)
   }
 }
