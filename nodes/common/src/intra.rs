@@ -46,6 +46,48 @@ pub struct Intra {
 
 static INTRA: OnceLock<Arc<Intra>> = OnceLock::new();
 
+thread_local! {
+    /// Hand-overs held while a node's step runs on this thread ([`hold`]).
+    static HELD: std::cell::RefCell<Option<Vec<Box<dyn FnOnce()>>>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Holds this thread's hand-overs until [`release`] (a node's step: [`crate::Batcher::hold`]),
+/// so each subscriber wakes once per step, not once per message; `false` if already held.
+pub fn hold() -> bool {
+    HELD.with(|h| {
+        let mut h = h.borrow_mut();
+        if h.is_some() {
+            return false;
+        }
+        *h = Some(Vec::new());
+        true
+    })
+}
+
+/// Hands over what [`hold`] held, in publication order.
+pub fn release() {
+    let held = HELD.with(|h| h.borrow_mut().take()).unwrap_or_default();
+    for f in held {
+        f();
+    }
+}
+
+/// Runs `f` (a hand-over) now, or at [`release`] while held.
+pub(crate) fn hand_over(f: impl FnOnce() + 'static) {
+    let f: Box<dyn FnOnce()> = Box::new(f);
+    let rest = HELD.with(|h| match h.borrow_mut().as_mut() {
+        Some(v) => {
+            v.push(f);
+            None
+        }
+        None => Some(f),
+    });
+    if let Some(f) = rest {
+        f();
+    }
+}
+
 /// Readers of `topic` (fully qualified) in this process: its nodes' subscriptions and taps (0
 /// unless composed). A reader here gets a publisher's messages from its first on.
 pub fn readers_in_process(topic: &str) -> usize {

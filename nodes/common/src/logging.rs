@@ -114,6 +114,11 @@ impl Component {
         })
     }
 
+    /// The composed node whose thread this is, if any.
+    pub fn current() -> Option<Arc<Component>> {
+        component()
+    }
+
     /// Makes this thread the node's (each thread of its runtime).
     pub fn enter(self: &Arc<Self>) {
         let c = Arc::clone(self);

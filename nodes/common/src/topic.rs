@@ -136,17 +136,25 @@ impl Batcher {
     /// Holds the node's writes until the guard is dropped.
     pub fn hold(&self) -> BatchGuard<'_> {
         self.context.suspend_publications();
-        BatchGuard { batcher: self }
+        BatchGuard {
+            batcher: self,
+            intra: crate::intra::hold(),
+        }
     }
 }
 
 /// Sends what was written meanwhile when dropped ([`Batcher::hold`]).
 pub struct BatchGuard<'a> {
     batcher: &'a Batcher,
+    /// It holds the in-process hand-overs too (composed, crate::intra).
+    intra: bool,
 }
 
 impl Drop for BatchGuard<'_> {
     fn drop(&mut self) {
+        if self.intra {
+            crate::intra::release();
+        }
         self.batcher.context.resume_publications();
     }
 }
@@ -193,14 +201,17 @@ impl<T: RosMessage> Pub<T> {
             return Some(msg);
         };
         let info = ip.next_info();
-        ip.bus
-            .deliver(&msg, &info, ip.keep, |m| fly_msgs::cdr::encode(m).ok());
-        if ip.external_readers() {
-            Some(msg)
+        let (bus, keep) = (Arc::clone(&ip.bus), ip.keep);
+        let (local, rest) = if ip.external_readers() {
+            (msg.clone(), Some(msg))
         } else {
             self.stats.count.fetch_add(1, Ordering::Relaxed);
-            None
-        }
+            (msg, None)
+        };
+        crate::intra::hand_over(move || {
+            bus.deliver(&local, &info, keep, |m| fly_msgs::cdr::encode(m).ok());
+        });
+        rest
     }
 
     /// Count the outcome of one publish call.

@@ -248,19 +248,19 @@ fn load(
         .spawn(move || {
             log.enter();
             let worker_log = Arc::clone(&log);
-            let result = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(1)
-                .thread_name(n.clone())
-                .on_thread_start(move || worker_log.enter())
-                .enable_all()
-                .build()
-                .context("tokio runtime")
-                .and_then(|rt| {
-                    if n == "fly_recorder" {
-                        return record(args, s.clone());
-                    }
-                    rt.block_on(run_node(&n, args, s.clone()))
-                });
+            // Each node its own runtime (one worker beside this thread), as its process has.
+            let result = if n == "fly_recorder" {
+                record(args, s.clone())
+            } else {
+                tokio::runtime::Builder::new_multi_thread()
+                    .worker_threads(1)
+                    .thread_name(n.clone())
+                    .on_thread_start(move || worker_log.enter())
+                    .enable_all()
+                    .build()
+                    .context("tokio runtime")
+                    .and_then(|rt| rt.block_on(run_node(&n, args, s.clone())))
+            };
             let status = match &result {
                 Ok(()) => "ok".to_string(),
                 Err(e) => {

@@ -175,11 +175,16 @@ pub fn record(
             crate::writer::check_replaceable(o)?;
         }
     }
+    // Composed: its workers log as the recorder.
+    let mut builder = tokio::runtime::Builder::new_multi_thread();
+    if let Some(c) = fly_node::logging::Component::current() {
+        builder.on_thread_start(move || c.enter());
+    }
+    let rt = builder.enable_all().build().context("tokio runtime")?;
     let config = match composed {
         Some(s) => config.composed(s),
         None => config,
     };
-    let rt = tokio::runtime::Runtime::new().context("tokio runtime")?;
     let outcome = rt.block_on(async {
         let mut node = config.start()?;
         let shutdown = node.shutdown();

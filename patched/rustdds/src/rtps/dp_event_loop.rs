@@ -718,6 +718,9 @@ impl DPEventLoop {
     let discovered_participant =
       if let Some(dpd) = db.find_participant_proxy(participant_guid_prefix) {
         dpd
+      } else if db.is_ignored(participant_guid_prefix) {
+        // flystand patch 18: ignored after it was announced; nothing to update.
+        return;
       } else {
         error!("Participant was updated, but DB does not have it. Strange.");
         return;
