@@ -46,10 +46,12 @@ pub struct Intra {
 
 static INTRA: OnceLock<Arc<Intra>> = OnceLock::new();
 
+/// Hand-overs waiting for their step's end.
+type Held = Vec<Box<dyn FnOnce()>>;
+
 thread_local! {
     /// Hand-overs held while a node's step runs on this thread ([`hold`]).
-    static HELD: std::cell::RefCell<Option<Vec<Box<dyn FnOnce()>>>> =
-        const { std::cell::RefCell::new(None) };
+    static HELD: std::cell::RefCell<Option<Held>> = const { std::cell::RefCell::new(None) };
 }
 
 /// Holds this thread's hand-overs until [`release`] (a node's step: [`crate::Batcher::hold`]),
