@@ -217,6 +217,17 @@ pub struct NodeSet {
     recorder_failure: Option<String>,
 }
 
+/// The folder of the node executables: `given`, else the one beside this executable.
+pub fn exe_dir(given: Option<&Path>) -> anyhow::Result<PathBuf> {
+    Ok(match given {
+        Some(d) => d.to_path_buf(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("executable has no folder")?
+            .to_path_buf(),
+    })
+}
+
 /// The command line of one node:
 /// `<exe> [own...] --ros-args -r __ns:=NS --params-file FILE -e NS/NODE [extra...]`.
 pub fn node_command_line(
@@ -298,13 +309,7 @@ impl NodeSet {
                 args.namespace
             );
         }
-        let exe_dir = match &args.exe_dir {
-            Some(d) => d.clone(),
-            None => std::env::current_exe()?
-                .parent()
-                .context("executable has no folder")?
-                .to_path_buf(),
-        };
+        let exe_dir = exe_dir(args.exe_dir.as_deref())?;
         if let Some(d) = &args.log_dir {
             std::fs::create_dir_all(d).with_context(|| format!("create {}", d.display()))?;
         }

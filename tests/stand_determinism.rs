@@ -1,7 +1,9 @@
 //! One stand time (docs/stand-time.md): `flystand experiment` in lockstep (the default) run twice
 //! on the real node set, the second time with both cores kept busy by two other processes,
 //! records the same messages on every stand topic, byte for byte and at the same log times, and
-//! writes the same report. Run inside a private network namespace:
+//! writes the same report. So does the stand composed into one process (`--composed`,
+//! docs/composition.md) against the stand as separate processes. Run inside a private network
+//! namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test stand_determinism'`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
@@ -60,10 +62,10 @@ impl Drop for Busy {
     }
 }
 
-/// Runs `plan` with `flystand experiment` into `out` (each run well under 3 min).
-fn run(plan: &str, out: &Path, name: &str) {
+/// Runs `plan` with `flystand experiment [extra]` into `out` (each run well under 3 min).
+fn run(plan: &str, out: &Path, name: &str, extra: &[&str]) {
     let params = stand_set::params_file();
-    stand_set::run_experiment(name, plan, out, &params, &[], Duration::from_secs(170));
+    stand_set::run_experiment(name, plan, out, &params, extra, Duration::from_secs(170));
 }
 
 /// Per topic: the (log time, CDR bytes) of every message, in bag order.
@@ -137,6 +139,12 @@ fn assert_same_file(a: &Path, b: &Path) {
 }
 
 fn twice_alike(plan: &str, name: &str) {
+    alike(plan, name, &[], &[]);
+}
+
+/// Runs `plan` with `one` (idle machine), then with `two` (both cores kept busy): the same
+/// record and report.
+fn alike(plan: &str, name: &str, one_args: &[&str], two_args: &[&str]) {
     // Kept after a failure (target/tmp/NAME) for `flystand bag info`/`echo`; removed after a pass.
     let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&tmp);
@@ -144,11 +152,11 @@ fn twice_alike(plan: &str, name: &str) {
     // Both runs write to the same folder (the controller names its torque map file by path in
     // controller/status), moved aside after each.
     let (out, one, two) = (tmp.join("run"), tmp.join("one"), tmp.join("two"));
-    run(plan, &out, &format!("{name}_idle"));
+    run(plan, &out, &format!("{name}_idle"), one_args);
     std::fs::rename(&out, &one).unwrap();
     {
         let _busy = Busy::start(2);
-        run(plan, &out, &format!("{name}_busy"));
+        run(plan, &out, &format!("{name}_busy"), two_args);
     }
     std::fs::rename(&out, &two).unwrap();
     assert_same_record(&record(&one.join("bag")), &record(&two.join("bag")));
@@ -175,5 +183,17 @@ fn a_closed_loop_plan_records_alike_on_an_idle_and_a_busy_machine() {
     twice_alike(
         "config/experiments/closed_loop_short.yaml",
         "determinism_closed_loop",
+    );
+}
+
+#[test]
+fn a_composed_stand_records_what_separate_processes_record() {
+    // The nodes, the recorder and the experiment in one process (fly_container), on a busy
+    // machine, against the node processes on an idle one.
+    alike(
+        "config/experiments/closed_loop_short.yaml",
+        "determinism_composed",
+        &[],
+        &["--composed"],
     );
 }

@@ -234,13 +234,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// hosts the experiment and every node in one process (docs/composition.md).
 fn exec_composed(args: &Args) -> anyhow::Result<()> {
     use std::os::unix::process::CommandExt as _;
-    let exe_dir = match &args.exe_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .context("executable has no folder")?
-            .to_path_buf(),
-    };
+    let exe_dir = crate::supervisor::exe_dir(args.exe_dir.as_deref())?;
     let exe = exe_dir.join("fly_container");
     if !exe.is_file() {
         bail!(

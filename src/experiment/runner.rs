@@ -1373,13 +1373,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         composed: opts.composed,
         ros_args,
     };
-    let exe_dir = match &opts.exe_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .context("executable has no folder")?
-            .to_path_buf(),
-    };
+    let exe_dir = launch::exe_dir(opts.exe_dir.as_deref())?;
     // The recorder first, so it hears the other nodes from their first message.
     let custom = [
         (

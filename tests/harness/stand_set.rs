@@ -30,7 +30,7 @@ pub const NODES: [&str; 6] = [
 
 /// Panics unless every executable `flystand experiment` starts (the set and the recorder) is built.
 pub fn assert_experiment_nodes_built() {
-    for n in NODES.iter().chain(&["fly_recorder"]) {
+    for n in NODES.iter().chain(&["fly_recorder", "fly_container"]) {
         bin_path(n);
     }
 }

@@ -345,6 +345,15 @@ impl Drop for SubscriptionGuard {
     }
 }
 
+/// A serialized message as a DDS writer sends it: rustdds pads the payload with zeros to a
+/// multiple of 4 bytes, so a recorder gets the same bytes from a tap as from DDS.
+pub fn as_sent(mut cdr: Vec<u8>) -> Vec<u8> {
+    while !cdr.len().is_multiple_of(4) {
+        cdr.push(0);
+    }
+    cdr
+}
+
 /// How many messages a publisher with QoS `q` keeps for late durable subscribers (0:
 /// volatile), and whether a subscriber with it is durable (> 0).
 pub fn kept(q: &fly_msgs::topics::Qos) -> usize {
@@ -461,6 +470,12 @@ mod tests {
         assert_eq!(got_b, [0, 1, 2]);
         assert_eq!(bus.subscribers(), ["a", "late", "vol", "gone"]);
         drop(ga);
+    }
+
+    #[test]
+    fn serialized_messages_are_padded_to_four_bytes_as_dds_sends_them() {
+        assert_eq!(as_sent(vec![0, 1, 0, 0, 9]), [0, 1, 0, 0, 9, 0, 0, 0]);
+        assert_eq!(as_sent(vec![0, 1, 0, 0]), [0, 1, 0, 0]);
     }
 
     #[test]

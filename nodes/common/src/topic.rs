@@ -209,7 +209,9 @@ impl<T: RosMessage> Pub<T> {
             (msg, None)
         };
         crate::intra::hand_over(move || {
-            bus.deliver(&local, &info, keep, |m| fly_msgs::cdr::encode(m).ok());
+            bus.deliver(&local, &info, keep, |m| {
+                fly_msgs::cdr::encode(m).ok().map(crate::intra::as_sent)
+            });
         });
         rest
     }

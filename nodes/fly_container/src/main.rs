@@ -31,16 +31,8 @@ use anyhow::Context as _;
 use clap::Parser;
 use fly_node::{intra::Intra, logging::Component, Shutdown};
 
-/// The nodes a container can run.
-pub const NODES: [&str; 7] = [
-    "fly_drive",
-    "fly_plant",
-    "fly_torque_sensor",
-    "fly_estimator",
-    "fly_controller",
-    "fly_state_publisher",
-    "fly_recorder",
-];
+/// The nodes a container can run: every executable `flystand launch` knows.
+pub const NODES: [&str; 7] = flystand::supervisor::ALL_NODES;
 
 #[derive(Parser)]
 #[command(
@@ -249,18 +241,22 @@ fn load(
             log.enter();
             let worker_log = Arc::clone(&log);
             // Each node its own runtime (one worker beside this thread), as its process has.
-            let result = if n == "fly_recorder" {
-                record(args, s.clone())
-            } else {
-                tokio::runtime::Builder::new_multi_thread()
-                    .worker_threads(1)
-                    .thread_name(n.clone())
-                    .on_thread_start(move || worker_log.enter())
-                    .enable_all()
-                    .build()
-                    .context("tokio runtime")
-                    .and_then(|rt| rt.block_on(run_node(&n, args, s.clone())))
-            };
+            // A node that panics ends with an error; the container and its other nodes live on.
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                if n == "fly_recorder" {
+                    record(args, s.clone())
+                } else {
+                    tokio::runtime::Builder::new_multi_thread()
+                        .worker_threads(1)
+                        .thread_name(n.clone())
+                        .on_thread_start(move || worker_log.enter())
+                        .enable_all()
+                        .build()
+                        .context("tokio runtime")
+                        .and_then(|rt| rt.block_on(run_node(&n, args, s.clone())))
+                }
+            }))
+            .unwrap_or_else(|_| Err(anyhow::anyhow!("{n} panicked")));
             let status = match &result {
                 Ok(()) => "ok".to_string(),
                 Err(e) => {
