@@ -110,6 +110,26 @@ fn no_node_crate_depends_on_another() {
 }
 
 #[test]
+fn only_the_container_links_node_crates_and_nothing_links_the_container() {
+    // fly_container runs each node crate's library (its shell), as a ROS 2 container loads
+    // component libraries; it is the top of the graph: no node crate, nor flystand, uses it.
+    let deps = tree("fly_container", "normal,build");
+    for node in NODES {
+        assert!(
+            deps.iter().any(|d| d == node),
+            "fly_container lacks {node}: {deps:?}"
+        );
+    }
+    for user in NODES.iter().chain(&["flystand", "fly_node", "fly_cores"]) {
+        let deps = tree(user, "normal,build,dev");
+        assert!(
+            !deps.iter().any(|d| d == "fly_container"),
+            "{user} depends on fly_container: {deps:?}"
+        );
+    }
+}
+
+#[test]
 fn flystand_builds_on_the_cores_and_the_bag_library_not_on_node_crates() {
     let deps = tree("flystand", "normal,build");
     assert!(deps.iter().any(|d| d == "fly_cores"), "{deps:?}");

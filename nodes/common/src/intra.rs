@@ -162,19 +162,18 @@ pub type Source = [u8; 12];
 
 struct Subscriber {
     id: u64,
-    /// The node (for [`TopicBus::subscribers`]) and its participant.
-    node: String,
+    /// The subscribing node's participant.
     source: Source,
     /// An `mpsc::UnboundedSender<Delivery<T>>`.
     tx: Box<dyn Any + Send + Sync>,
 }
 
 impl TopicBus {
-    /// Subscribes `node`; the receiver gets every message published in process from now on.
+    /// Subscribes the node of participant `source`; the receiver gets every message published
+    /// in process from now on.
     /// A `durable` (transient-local) subscriber first gets each live publisher's kept history.
     pub fn subscribe<T: Clone + Send + Sync + 'static>(
         self: &Arc<Self>,
-        node: &str,
         source: Source,
         durable: bool,
     ) -> (mpsc::UnboundedReceiver<Delivery<T>>, SubscriptionGuard) {
@@ -199,7 +198,6 @@ impl TopicBus {
         if let Ok(mut s) = self.subs.write() {
             s.push(Subscriber {
                 id,
-                node: node.to_string(),
                 source,
                 tx: Box::new(tx),
             });
@@ -238,21 +236,6 @@ impl TopicBus {
         v
     }
 
-    /// The nodes subscribed in process.
-    pub fn subscribers(&self) -> Vec<String> {
-        self.subs
-            .read()
-            .map(|s| s.iter().map(|x| x.node.clone()).collect())
-            .unwrap_or_default()
-    }
-
-    /// Whether a raw tap is open.
-    pub fn tapped(&self) -> bool {
-        self.taps
-            .read()
-            .is_ok_and(|t| t.iter().any(|(_, x)| !x.is_closed()))
-    }
-
     /// Hands `msg` to every in-process subscriber (a clone each) and, serialized by `encode`,
     /// to every raw tap; keeps the publisher's last `keep` messages for late durable
     /// subscribers (0: a volatile publisher).
@@ -263,11 +246,14 @@ impl TopicBus {
         keep: usize,
         encode: impl FnOnce(&T) -> Option<Vec<u8>>,
     ) {
-        let mut history = self
-            .history
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if keep > 0 {
+        // A volatile publisher keeps nothing, so no subscriber can get one of its messages
+        // both replayed and delivered: only a keeping one takes the history lock.
+        let mut history = (keep > 0).then(|| {
+            self.history
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+        });
+        if let Some(history) = history.as_mut() {
             let gid = info.publisher_gid();
             let i = match history.iter().position(|(g, _)| *g == gid) {
                 Some(i) => i,
@@ -443,23 +429,22 @@ mod tests {
     #[test]
     fn every_subscriber_gets_every_message_in_order_and_a_dropped_one_none() {
         let bus = Arc::new(TopicBus::default());
-        let (mut a, ga) = bus.subscribe::<u32>("a", [1; 12], true);
-        let (mut b, gb) = bus.subscribe::<u32>("b", [2; 12], true);
+        let (mut a, ga) = bus.subscribe::<u32>([1; 12], true);
+        let (mut b, gb) = bus.subscribe::<u32>([2; 12], true);
         assert_eq!(bus.readers(), [[1; 12], [2; 12]]);
-        assert_eq!(bus.subscribers(), ["a", "b"]);
         for k in 0..3u32 {
             bus.deliver(&k, &info(i64::from(k) + 1), 2, |_| None);
         }
         drop(gb);
         bus.deliver(&3u32, &info(4), 2, |_| None);
         // Joining late: a durable subscriber gets the last 2, a volatile one nothing.
-        let (mut late, _gl) = bus.subscribe::<u32>("late", [4; 12], true);
-        let (mut vol, _gv) = bus.subscribe::<u32>("vol", [5; 12], false);
+        let (mut late, _gl) = bus.subscribe::<u32>([4; 12], true);
+        let (mut vol, _gv) = bus.subscribe::<u32>([5; 12], false);
         let got_late: Vec<u32> = std::iter::from_fn(|| late.try_recv().ok().map(|d| d.0)).collect();
         assert_eq!(got_late, [2, 3]);
         assert!(vol.try_recv().is_err());
         bus.forget(Gid::from([7u8; 16]));
-        let (mut gone, _gg) = bus.subscribe::<u32>("gone", [6; 12], true);
+        let (mut gone, _gg) = bus.subscribe::<u32>([6; 12], true);
         assert!(
             gone.try_recv().is_err(),
             "a publisher's history outlived it"
@@ -468,7 +453,7 @@ mod tests {
         let got_b: Vec<u32> = std::iter::from_fn(|| b.try_recv().ok().map(|d| d.0)).collect();
         assert_eq!(got_a, [0, 1, 2, 3]);
         assert_eq!(got_b, [0, 1, 2]);
-        assert_eq!(bus.subscribers(), ["a", "late", "vol", "gone"]);
+        assert_eq!(bus.readers(), [[1; 12], [4; 12], [5; 12], [6; 12]]);
         drop(ga);
     }
 
@@ -486,7 +471,6 @@ mod tests {
         });
         let mut tap = bus.tap([3; 12]);
         assert_eq!(bus.readers(), [[3; 12]]);
-        assert!(bus.tapped());
         bus.deliver(&5u32, &info(2), 0, |v| Some(vec![0, 1, 0, 0, *v as u8]));
         let d = tap.try_recv().unwrap();
         assert_eq!(

@@ -651,13 +651,11 @@ impl FlyNode {
             .node
             .create_subscription::<T>(&t, None)
             .map_err(|e| NodeError::Dds(e.to_string()))?;
-        let name = self.name().to_string();
         let source = self.source();
         let intra = crate::intra::Intra::get().map(|intra| {
-            let (rx, guard) =
-                intra
-                    .topic(&resolved)
-                    .subscribe::<T>(&name, source, crate::intra::kept(q) > 0);
+            let (rx, guard) = intra
+                .topic(&resolved)
+                .subscribe::<T>(source, crate::intra::kept(q) > 0);
             crate::intra::IntraSub {
                 rx: std::sync::Mutex::new(rx),
                 intra,

@@ -10,7 +10,7 @@
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --test ignore_participant'`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use fly_msgs::topics;
 use fly_node::{
@@ -38,16 +38,9 @@ fn topic(dp: &DomainParticipant, name: &str) -> Topic {
     raw::topic(dp, name, type_name, &qos()).unwrap()
 }
 
-/// Poll `cond` until it holds, or fail naming `what` after `TIMEOUT`.
-fn eventually(what: &str, mut cond: impl FnMut() -> bool) {
-    let t0 = Instant::now();
-    while !cond() {
-        assert!(
-            t0.elapsed() < TIMEOUT,
-            "timed out after {TIMEOUT:?} waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+/// Waits for `cond` (fly_node's condition wait), failing the test after `TIMEOUT`.
+fn eventually(what: &str, cond: impl FnMut() -> bool) {
+    fly_node::process::wait_until(TIMEOUT, what, cond).unwrap_or_else(|e| panic!("{e}"));
 }
 
 fn sample(k: u32) -> Vec<u8> {
