@@ -170,6 +170,11 @@ fn alike(plan: &str, name: &str, one_args: &[&str], two_args: &[&str]) {
     for k in ["wall_s", "stand_s", "real_time_factor_achieved"] {
         assert!(timing[k].as_f64().is_some_and(|v| v > 0.0), "{k}: {timing}");
     }
+    if two_args.contains(&"--composed") {
+        // In process nothing can be lost: no setpoint needed sending again (the experiment
+        // sends the first once the controller's own readers are there, not just any reader).
+        assert_eq!(timing["setpoints_resent"], 0, "{timing}");
+    }
     let _ = std::fs::remove_dir_all(&tmp);
 }
 

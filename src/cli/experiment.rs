@@ -179,6 +179,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "wall_s": outcome.wall_s,
         "stand_s": outcome.stand_s,
         "real_time_factor_achieved": achieved,
+        "setpoints_resent": outcome.setpoints_resent,
     });
     std::fs::write(
         out.join("timing.json"),

@@ -128,6 +128,9 @@ pub struct Outcome {
     /// Wall time of the run [s] and the stand time it reached [s since the first sample].
     pub wall_s: f64,
     pub stand_s: f64,
+    /// Lockstep: how often the setpoints were sent again because the controller had not taken
+    /// them ([`Io::resend_setpoints`]); 0 when nothing was lost.
+    pub setpoints_resent: u64,
 }
 
 enum Stop {
@@ -428,6 +431,8 @@ struct Io {
     /// never received them; see [`Io::resend_setpoints`]).
     last_actuator: Option<DriveCommand>,
     last_torque: Option<Vector3Stamped>,
+    /// Times the setpoints went out again ([`Io::resend_setpoints`]).
+    resent: u64,
     /// The plan's power drive frequency [Hz], at which the runner starts fly_drive: the lead's
     /// frequency until the drive reports its own.
     start_hz: f64,
@@ -562,6 +567,7 @@ impl Io {
     /// our progress): the last setpoints go out again, identical (same stamp and values), so
     /// the controller takes the same inputs as when nothing was lost.
     fn resend_setpoints(&mut self) -> Result<(), Stop> {
+        self.resent += 1;
         if let Some(c) = self.last_actuator.clone() {
             self.actuator
                 .publish(c)
@@ -1226,12 +1232,25 @@ impl Runner<'_> {
                 self.io.actuator.topic().to_string(),
                 self.io.torque.topic().to_string(),
             );
-            let ros = self.io.node.ros_node();
-            let count =
-                |t: &str| ros.subscription_count(t) + fly_node::intra::readers_in_process(t);
-            let (a, t) = (count(&at), count(&tt));
-            if a > 0 && t > 0 {
-                break;
+            if let Some(l) = self.io.lock.as_mut() {
+                // Lockstep: this controller's own readers (its progress names its inputs), not
+                // just any (the recorder's): a setpoint sent before it reads would be lost.
+                let participant = self.io.node.context().domain_participant();
+                let missing = l.link.unmatched_readers(
+                    &participant,
+                    &[ls::CONTROLLER.to_string()],
+                    &[at.clone(), tt.clone()],
+                );
+                if missing.is_empty() {
+                    break;
+                }
+            } else {
+                let ros = self.io.node.ros_node();
+                let count =
+                    |t: &str| ros.subscription_count(t) + fly_node::intra::readers_in_process(t);
+                if count(&at) > 0 && count(&tt) > 0 {
+                    break;
+                }
             }
             if let Some(d) = self.stand.poll() {
                 return Err(Stop::Died(d));
@@ -1241,7 +1260,16 @@ impl Runner<'_> {
                     "fly_controller did not subscribe to actuator_setpoint and torque_setpoint in time".into(),
                 ));
             }
-            tokio::time::sleep(Duration::from_millis(50)).await;
+            match self.io.lock.as_mut() {
+                Some(l) => tokio::select! {
+                    r = l.link.recv() => {
+                        r.map_err(|e| Stop::Failed(format!("stand/progress: {e}")))?;
+                        l.link.drain();
+                    }
+                    _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+                },
+                None => tokio::time::sleep(Duration::from_millis(50)).await,
+            }
         }
         if let Some(l) = self.io.lock.as_mut() {
             // The new controller cannot have the setpoints sent to the old one: nothing of
@@ -1462,6 +1490,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         lock,
         last_actuator: None,
         last_torque: None,
+        resent: 0,
         start_hz: plan.drive.frequency_hz.0,
     };
     let bar = ProgressBar::new(plan.point_count() as u64);
@@ -1529,6 +1558,7 @@ async fn run_async(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outco
         points_done: r.live.len(),
         wall_s: wall_start.elapsed().as_secs_f64(),
         stand_s,
+        setpoints_resent: r.io.resent,
     })
 }
 
