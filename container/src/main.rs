@@ -157,7 +157,7 @@ impl flystand::container::Components for Local {
     fn unload(&self, name: &str) -> std::process::ExitStatus {
         if let Some(s) = self.exited(name) {
             if let Some(l) = self.take(name) {
-                let _ = l.thread.join();
+                let _ = fly_node::exec::blocking(|| l.thread.join());
             }
             return s;
         }
@@ -238,22 +238,19 @@ fn load(
     let thread = std::thread::Builder::new()
         .name(name.chars().take(15).collect())
         .spawn(move || {
+            // This thread waits for the node (and logs as it); the node runs on the
+            // container's runtime, as rclcpp_components' container runs its components on one
+            // executor.
             log.enter();
-            let worker_log = Arc::clone(&log);
-            // Each node its own runtime (one worker beside this thread), as its process has.
             // A node that panics ends with an error; the container and its other nodes live on.
             let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 if n == "fly_recorder" {
                     record(args, s.clone())
                 } else {
-                    tokio::runtime::Builder::new_multi_thread()
-                        .worker_threads(1)
-                        .thread_name(n.clone())
-                        .on_thread_start(move || worker_log.enter())
-                        .enable_all()
-                        .build()
-                        .context("tokio runtime")
-                        .and_then(|rt| rt.block_on(run_node(&n, args, s.clone())))
+                    // On the container's runtime (fly_node::exec), logging as the node.
+                    let (n2, s2) = (n.clone(), s.clone());
+                    fly_node::exec::run_shared(async move { run_node(&n2, args, s2).await })
+                        .unwrap_or_else(|| Err(anyhow::anyhow!("fly_container has no runtime")))
                 }
             }))
             .unwrap_or_else(|_| Err(anyhow::anyhow!("{n} panicked")));
@@ -295,8 +292,8 @@ fn record(args: Vec<String>, shutdown: Shutdown) -> anyhow::Result<()> {
 
 fn unload(name: &str, l: Loaded) -> String {
     l.shutdown.trigger();
-    l.thread
-        .join()
+    // Called from the experiment's task too: the node's task must not wait behind it.
+    fly_node::exec::blocking(|| l.thread.join())
         .unwrap_or_else(|_| format!("error: {name} panicked"))
 }
 
@@ -308,6 +305,19 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     Intra::enable();
+    // One runtime for every node (its workers: one per core), kept for the process's life.
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .thread_name("fly_container")
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => Box::leak(Box::new(rt)),
+        Err(e) => {
+            eprintln!("fly_container: error: tokio runtime: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    fly_node::exec::share(rt.handle().clone());
     if let Some(Sub::Experiment(mut args)) = cli.command {
         args.composed = true;
         flystand::container::host_in_process(Arc::new(Local::new(None)));

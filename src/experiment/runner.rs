@@ -1298,6 +1298,11 @@ fn inputs_of(p: &Point) -> Inputs {
 
 /// Runs `plan` (its text goes into the plan-start mark) and records it into `<out>/bag`.
 pub fn run(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outcome> {
+    // Composed (`fly_container experiment`): on the nodes' runtime (fly_node::exec).
+    let (p, t, o) = (plan.clone(), plan_text.to_string(), opts.clone());
+    if let Some(r) = fly_node::exec::run_shared(async move { run_async(&p, &t, &o).await }) {
+        return r;
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

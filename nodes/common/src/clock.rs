@@ -47,7 +47,7 @@ impl NodeClock {
             changed: tokio::sync::Notify::new(),
         });
         let s = Arc::clone(&sim);
-        tokio::spawn(async move {
+        crate::exec::spawn(async move {
             while let Ok((c, _)) = sub.recv().await {
                 s.ns.store(c.clock.to_nanos(), Ordering::SeqCst);
                 s.received.store(true, Ordering::SeqCst);

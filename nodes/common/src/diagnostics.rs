@@ -147,7 +147,7 @@ impl Diagnostics {
             node.config().security,
             crate::security::Security::Unsecured { .. }
         );
-        tokio::spawn(async move {
+        crate::exec::spawn(async move {
             let mut before: BTreeMap<String, Counts> = BTreeMap::new();
             let mut security_before = 0;
             let mut last = Instant::now();

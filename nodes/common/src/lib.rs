@@ -5,6 +5,7 @@ pub mod args;
 pub mod clock;
 pub mod dds_health;
 pub mod diagnostics;
+pub mod exec;
 pub mod graph;
 pub mod intra;
 pub mod lockstep;

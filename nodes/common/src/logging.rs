@@ -90,6 +90,11 @@ thread_local! {
     static COMPONENT: RefCell<Option<Arc<Component>>> = const { RefCell::new(None) };
 }
 
+tokio::task_local! {
+    /// The composed node whose task this is ([`Component::scope`]; nodes sharing a runtime).
+    static TASK_COMPONENT: Arc<Component>;
+}
+
 /// The logging of one node composed into a process with others (`fly_container`): its name,
 /// levels, `/rosout` and output, for every record made on its thread. A node process of its
 /// own has none and uses the process's.
@@ -114,9 +119,18 @@ impl Component {
         })
     }
 
-    /// The composed node whose thread this is, if any.
+    /// The composed node whose task or thread this is, if any.
     pub fn current() -> Option<Arc<Component>> {
         component()
+    }
+
+    /// `fut`, logging as this node wherever it runs (a task on a shared runtime,
+    /// [`crate::exec`]).
+    pub fn scope<F: std::future::Future>(
+        self: &Arc<Self>,
+        fut: F,
+    ) -> impl std::future::Future<Output = F::Output> {
+        TASK_COMPONENT.scope(Arc::clone(self), fut)
     }
 
     /// Makes this thread the node's (each thread of its runtime).
@@ -127,6 +141,9 @@ impl Component {
 }
 
 fn component() -> Option<Arc<Component>> {
+    if let Ok(c) = TASK_COMPONENT.try_with(Arc::clone) {
+        return Some(c);
+    }
     // A record made while the thread ends (its locals going) is the process's.
     COMPONENT.try_with(|x| x.borrow().clone()).ok().flatten()
 }
@@ -586,5 +603,69 @@ mod tests {
         assert_eq!(l.of("rustdds", true), LevelFilter::Warn);
         assert_eq!(l.of("ros2_client", true), LevelFilter::Error);
         assert_eq!(l.max(), LevelFilter::Warn);
+    }
+
+    /// A log file of a test: what was written, shared.
+    #[derive(Clone, Default)]
+    struct Kept(Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Kept {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::ErrorKind::Other)?
+                .extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn nodes_sharing_one_worker_each_log_to_their_own_file_from_every_task() {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .unwrap();
+        let files = [Kept::default(), Kept::default()];
+        let tasks: Vec<_> = ["fly_plant", "fly_drive"]
+            .iter()
+            .zip(&files)
+            .map(|(name, f)| {
+                let c = Component::new(name, Box::new(f.clone()));
+                let name = name.to_string();
+                let _in = rt.enter();
+                tokio::spawn(c.scope(async move {
+                    for i in 0..20 {
+                        // Interleaved with the other node's task on the one worker.
+                        tokio::task::yield_now().await;
+                        write_line(&format!("{name} {i}"));
+                    }
+                    // A task the node spawns logs as the node too.
+                    let n = name.clone();
+                    crate::exec::spawn(async move { write_line(&format!("{n} spawned")) })
+                        .await
+                        .unwrap();
+                }))
+            })
+            .collect();
+        rt.block_on(async {
+            for t in tasks {
+                t.await.unwrap();
+            }
+        });
+        for (f, name) in files.iter().zip(["fly_plant", "fly_drive"]) {
+            let text = String::from_utf8(f.0.lock().unwrap().clone()).unwrap();
+            let lines: Vec<&str> = text.lines().collect();
+            assert_eq!(lines.len(), 21, "{name}: {text}");
+            assert!(lines.iter().all(|l| l.starts_with(name)), "{name}: {text}");
+            assert_eq!(lines[20], format!("{name} spawned"));
+        }
+        assert!(
+            Component::current().is_none(),
+            "the test thread is no node's"
+        );
     }
 }

@@ -457,7 +457,7 @@ impl NodeConfig {
         let mut node = context.new_node(node_name, options).map_err(|e| dds(&e))?;
         shared.started.store(true, Ordering::SeqCst);
         let spinner = node.spinner().map_err(|e| dds(&e))?;
-        tokio::spawn(async move {
+        crate::exec::spawn(async move {
             if let Err(e) = spinner.spin().await {
                 log::error!("ros2-client spinner stopped: {e}");
             }

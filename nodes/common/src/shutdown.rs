@@ -33,7 +33,7 @@ impl Shutdown {
         let mut int = signal(SignalKind::interrupt())?;
         let mut term = signal(SignalKind::terminate())?;
         let flag = s.clone();
-        tokio::spawn(async move {
+        crate::exec::spawn(async move {
             let name = tokio::select! {
                 _ = int.recv() => "SIGINT",
                 _ = term.recv() => "SIGTERM",
@@ -71,7 +71,7 @@ mod tests {
         let s = Shutdown::new();
         assert!(!s.is_triggered());
         let c = s.clone();
-        let h = tokio::spawn(async move { c.wait().await });
+        let h = crate::exec::spawn(async move { c.wait().await });
         s.trigger();
         tokio::time::timeout(std::time::Duration::from_secs(5), h)
             .await

@@ -139,6 +139,7 @@ impl Batcher {
         BatchGuard {
             batcher: self,
             intra: crate::intra::hold(),
+            _one_thread: std::marker::PhantomData,
         }
     }
 }
@@ -148,6 +149,9 @@ pub struct BatchGuard<'a> {
     batcher: &'a Batcher,
     /// It holds the in-process hand-overs too (composed, crate::intra).
     intra: bool,
+    /// The hand-overs are held per thread: a guard may not be kept across an `.await` (a
+    /// task may resume on another thread), so it is not `Send`.
+    _one_thread: std::marker::PhantomData<*const ()>,
 }
 
 impl Drop for BatchGuard<'_> {
@@ -325,11 +329,7 @@ pub fn deliver_before_exit(pubs: &[&dyn Acknowledged], max: Duration) -> Vec<Str
             .filter(|p| !p.wait_acknowledged(deadline.saturating_duration_since(Instant::now())))
             .collect::<Vec<&dyn Acknowledged>>()
     };
-    // Blocking a worker is fine at exit; a current-thread runtime (or none) is simply blocked.
-    let late = match tokio::runtime::Handle::try_current().map(|h| h.runtime_flavor()) {
-        Ok(tokio::runtime::RuntimeFlavor::MultiThread) => tokio::task::block_in_place(wait),
-        _ => wait(),
-    };
+    let late = crate::exec::blocking(wait);
     if !late.is_empty() {
         log::warn!(
             "not every reader acknowledged the last messages before exit: {}",

@@ -175,22 +175,27 @@ pub fn record(
             crate::writer::check_replaceable(o)?;
         }
     }
-    // Composed: its workers log as the recorder.
-    let mut builder = tokio::runtime::Builder::new_multi_thread();
-    if let Some(c) = fly_node::logging::Component::current() {
-        builder.on_thread_start(move || c.enter());
-    }
-    let rt = builder.enable_all().build().context("tokio runtime")?;
     let config = match composed {
         Some(s) => config.composed(s),
         None => config,
     };
-    let outcome = rt.block_on(async {
+    let recording = async move {
         let mut node = config.start()?;
         let shutdown = node.shutdown();
         dds::record(&mut node, cfg, shutdown).await
-    })?;
-    Ok(outcome)
+    };
+    // Composed: on the container's runtime (fly_node::exec), else a runtime of its own.
+    if fly_node::exec::shared().is_some() {
+        return match fly_node::exec::run_shared(recording) {
+            Some(r) => Ok(r?),
+            None => anyhow::bail!("the process's runtime is gone"),
+        };
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("tokio runtime")?;
+    Ok(rt.block_on(recording)?)
 }
 
 /// Plays a bag; prints the per-topic counts.

@@ -382,7 +382,7 @@ pub async fn record(
         };
         // Composed (fly_container): the process's own publishers hand their messages over.
         let tap = fly_node::intra::Intra::get().map(|i| i.topic(&spec.name).tap(node.source()));
-        tasks.push(tokio::spawn(pump(
+        tasks.push(fly_node::exec::spawn(pump(
             reader,
             tap,
             sink,
