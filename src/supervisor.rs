@@ -256,6 +256,32 @@ pub fn node_command_line(
     v
 }
 
+const DRIVE: &str = fly_cores::drive::params::NODE_NAME;
+
+/// The `clock_mode` fly_drive runs in with command line `args` (without the program name) in
+/// `namespace`: its parameter files and `-p` overrides resolved as the node resolves them.
+pub fn drive_clock_mode(args: &[String], namespace: &str) -> anyhow::Result<String> {
+    let ros = fly_node::args::RosArgs::parse(args.iter().cloned())?;
+    let files = ros
+        .params_files
+        .iter()
+        .map(|p| fly_node::params::ParamFile::read(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let fqn = enclave_of(namespace, DRIVE);
+    let values = fly_node::params::resolve(
+        &fly_cores::drive::params::Params::param_specs(),
+        &files,
+        &ros.params,
+        &fqn,
+        DRIVE,
+        DRIVE,
+    )
+    .with_context(|| format!("{DRIVE}'s parameters"))?;
+    let p = fly_cores::drive::params::Params::from_params(&values)
+        .with_context(|| format!("{DRIVE}'s parameters"))?;
+    Ok(p.clock_mode.name().to_string())
+}
+
 /// A node's enclave: its fully qualified name (`/fly/fly_drive`).
 pub fn enclave_of(namespace: &str, node: &str) -> String {
     format!("{}/{node}", namespace.trim_end_matches('/'))
@@ -347,10 +373,32 @@ impl NodeSet {
                     exe.display()
                 );
             }
-            // The recorder takes `flystand bag record`'s flags before its ROS arguments.
+            // The recorder takes `flystand bag record`'s flags before its ROS arguments. With the
+            // drive in the set, the bag says the drive's clock mode (as the experiment's does):
+            // a lockstep recording logs what comes before the stand's first time at the stand
+            // epoch, so every log time is stand time; a real-time one is flagged as such.
             let own: Vec<String> = match (&args.record, name.as_str()) {
                 (Some(bag), "fly_recorder") => {
-                    vec!["-o".into(), bag.display().to_string(), "-a".into()]
+                    let mut v = vec!["-o".into(), bag.display().to_string(), "-a".into()];
+                    if names.iter().any(|n| n == DRIVE) {
+                        let drive = node_command_line(
+                            &exe_dir.join(DRIVE),
+                            &[],
+                            &args.namespace,
+                            &args.params_file,
+                            &args.ros_args,
+                        );
+                        let mode = match drive_clock_mode(&drive[1..], &args.namespace) {
+                            Ok(m) => m,
+                            Err(e) => {
+                                set.stop_all();
+                                return Err(e);
+                            }
+                        };
+                        v.push("--custom-data".into());
+                        v.push(format!("{}={mode}", fly_recorder::dds::CLOCK_MODE));
+                    }
+                    v
                 }
                 _ => Vec::new(),
             };
@@ -551,6 +599,34 @@ impl Drop for NodeSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_drives_clock_mode_is_its_parameter_file_and_overrides_resolved() {
+        let cl = |extra: &[&str]| {
+            let extra: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+            let cl = node_command_line(
+                Path::new("/x/fly_drive"),
+                &[],
+                "/fly",
+                Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/config/stand.yaml")),
+                &extra,
+            );
+            drive_clock_mode(&cl[1..], "/fly").unwrap()
+        };
+        assert_eq!(cl(&[]), "lockstep", "the stand's parameter file");
+        assert_eq!(cl(&["-p", "clock_mode:=real_time"]), "real_time");
+        assert_eq!(
+            cl(&["-p", "fly_plant:clock_mode:=real_time"]),
+            "lockstep",
+            "another node's"
+        );
+        let bad: Vec<String> = ["--ros-args", "-p", "clock_mode:=sideways"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let e = drive_clock_mode(&bad, "/fly").unwrap_err();
+        assert!(format!("{e:#}").contains("clock_mode"), "{e:#}");
+    }
 
     #[test]
     fn command_line_carries_namespace_params_and_extras() {

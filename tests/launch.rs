@@ -217,8 +217,9 @@ fn record_starts_the_recorder_first_with_its_own_flags() {
         "[launch] started fly_recorder, fly_plant",
     )
     .unwrap();
+    // The bag says the drive's clock mode (the stand's parameter file: lockstep).
     let want = format!(
-        "args=-o {} -a --ros-args -r __ns:=/fly --params-file {}",
+        "args=-o {} -a --custom-data clock_mode=lockstep --ros-args -r __ns:=/fly --params-file {}",
         bag.display(),
         params.display()
     );
