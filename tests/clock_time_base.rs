@@ -1,7 +1,8 @@
 //! The bag's time base (docs/stand-time.md, "Time base"): a lockstep experiment's bag has every
 //! stamp within one drive block (0.01 s) of its log time, stamps in stand time (from the stand
 //! epoch, 2000-01-01), `/clock` of one type, and `clock_mode` and `loop_delay_s` in its
-//! metadata. Run inside a private network namespace:
+//! metadata; a `flystand launch --record` bag has every log time in stand time too. Run inside a
+//! private network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test clock_time_base'`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
@@ -98,6 +99,48 @@ fn every_stamp_lies_within_a_block_of_its_log_time() {
         far.len(),
         &far[..far.len().min(10)]
     );
+}
+
+#[test]
+fn a_launch_recording_logs_every_message_in_stand_time() {
+    // `flystand launch --record`: the recorder starts before the stand has a time, so what comes
+    // first (the latched description, the nodes' first log lines) is logged at the stand epoch,
+    // never at the wall clock, and the bag says the drive's clock mode.
+    let mut stand = harness::Stand::new("clock_time_base_launch");
+    let bag = stand.dir.path().join("bag");
+    let strokes =
+        stand_set::probe::<fly_msgs::fly::StrokeEstimate>(&stand, &fly_msgs::topics::STROKE);
+    stand_set::launch_with(&mut stand, &["--record", bag.to_str().unwrap()], &[]);
+    strokes
+        .wait_for(Duration::from_secs(60), "10 strokes", |m| m.len() >= 10)
+        .unwrap();
+    drop(strokes);
+    let p = stand.proc("launch");
+    p.signal(libc::SIGINT);
+    assert!(
+        p.wait_exit(Duration::from_secs(30)).unwrap().success(),
+        "{}",
+        p.log()
+    );
+    let bag = fly_recorder::BagReader::open(&bag).expect("open bag");
+    assert_eq!(
+        bag.run_parameters().get("clock_mode").map(String::as_str),
+        Some("lockstep")
+    );
+    let (mut n, mut wall) = (0usize, Vec::new());
+    for m in bag
+        .messages(&fly_recorder::MessageFilter::default())
+        .expect("messages")
+    {
+        let m = m.expect("message");
+        n += 1;
+        // Stand time is 2000-01-01 plus seconds; the wall clock is decades later.
+        if (m.log_time_ns as i64) > EPOCH_NS + 86_400 * 1_000_000_000 {
+            wall.push(format!("{} at {}", m.topic, m.log_time_ns));
+        }
+    }
+    assert!(n > 1000, "only {n} messages");
+    assert!(wall.is_empty(), "logged at wall time: {wall:?}");
 }
 
 fn leading_time(cdr: &[u8]) -> Option<i64> {
