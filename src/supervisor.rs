@@ -258,26 +258,17 @@ pub fn node_command_line(
 
 const DRIVE: &str = fly_cores::drive::params::NODE_NAME;
 
-/// The `clock_mode` fly_drive runs in with command line `args` (without the program name) in
-/// `namespace`: its parameter files and `-p` overrides resolved as the node resolves them.
-pub fn drive_clock_mode(args: &[String], namespace: &str) -> anyhow::Result<String> {
-    let ros = fly_node::args::RosArgs::parse(args.iter().cloned())?;
-    let files = ros
-        .params_files
-        .iter()
-        .map(|p| fly_node::params::ParamFile::read(p))
-        .collect::<Result<Vec<_>, _>>()?;
-    let fqn = enclave_of(namespace, DRIVE);
-    let values = fly_node::params::resolve(
-        &fly_cores::drive::params::Params::param_specs(),
-        &files,
-        &ros.params,
-        &fqn,
-        DRIVE,
-        DRIVE,
-    )
-    .with_context(|| format!("{DRIVE}'s parameters"))?;
-    let p = fly_cores::drive::params::Params::from_params(&values)
+/// The `clock_mode` fly_drive runs in with command line `args` (without the program name):
+/// configured as the node configures itself (its names, parameter files and `-p` overrides; no
+/// DDS, none of this process's environment).
+pub fn drive_clock_mode(args: &[String]) -> anyhow::Result<String> {
+    let config = fly_node::NodeBuilder::new(DRIVE)
+        .params(fly_cores::drive::params::Params::param_specs())
+        .args(args.iter().cloned())
+        .env(std::iter::empty::<(String, String)>())
+        .configure()
+        .with_context(|| format!("{DRIVE}'s parameters"))?;
+    let p = fly_cores::drive::params::Params::from_params(&config.params)
         .with_context(|| format!("{DRIVE}'s parameters"))?;
     Ok(p.clock_mode.name().to_string())
 }
@@ -388,7 +379,7 @@ impl NodeSet {
                             &args.params_file,
                             &args.ros_args,
                         );
-                        let mode = match drive_clock_mode(&drive[1..], &args.namespace) {
+                        let mode = match drive_clock_mode(&drive[1..]) {
                             Ok(m) => m,
                             Err(e) => {
                                 set.stop_all();
@@ -611,7 +602,7 @@ mod tests {
                 Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/config/stand.yaml")),
                 &extra,
             );
-            drive_clock_mode(&cl[1..], "/fly").unwrap()
+            drive_clock_mode(&cl[1..]).unwrap()
         };
         assert_eq!(cl(&[]), "lockstep", "the stand's parameter file");
         assert_eq!(cl(&["-p", "clock_mode:=real_time"]), "real_time");
@@ -624,7 +615,7 @@ mod tests {
             .iter()
             .map(|s| s.to_string())
             .collect();
-        let e = drive_clock_mode(&bad, "/fly").unwrap_err();
+        let e = drive_clock_mode(&bad).unwrap_err();
         assert!(format!("{e:#}").contains("clock_mode"), "{e:#}");
     }
 

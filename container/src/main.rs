@@ -250,7 +250,7 @@ fn load(
                     // On the container's runtime (fly_node::exec), logging as the node.
                     let (n2, s2) = (n.clone(), s.clone());
                     fly_node::exec::run_shared(async move { run_node(&n2, args, s2).await })
-                        .unwrap_or_else(|| Err(anyhow::anyhow!("fly_container has no runtime")))
+                        .unwrap_or_else(|_| Err(anyhow::anyhow!("fly_container has no runtime")))
                 }
             }))
             .unwrap_or_else(|_| Err(anyhow::anyhow!("{n} panicked")));

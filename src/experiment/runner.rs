@@ -1300,7 +1300,7 @@ fn inputs_of(p: &Point) -> Inputs {
 pub fn run(plan: &Plan, plan_text: &str, opts: &Options) -> Result<Outcome> {
     // Composed (`fly_container experiment`): on the nodes' runtime (fly_node::exec).
     let (p, t, o) = (plan.clone(), plan_text.to_string(), opts.clone());
-    if let Some(r) = fly_node::exec::run_shared(async move { run_async(&p, &t, &o).await }) {
+    if let Ok(r) = fly_node::exec::run_shared(async move { run_async(&p, &t, &o).await }) {
         return r;
     }
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -1618,7 +1618,7 @@ async fn body(r: &mut Runner<'_>, plan_text: &str) -> Result<(), Stop> {
         // The plan's first mark delivered before any other: a first sample repaired late would
         // be recorded after the next mark of the same stamp on a busy machine.
         let events = &r.io.events;
-        if !tokio::task::block_in_place(|| events.wait_acknowledged(up)) {
+        if !fly_node::exec::blocking(|| events.wait_acknowledged(up)) {
             return Err(Stop::Failed(format!(
                 "fly_recorder did not acknowledge the plan's start on {ns_events} within {:.0} s",
                 up.as_secs_f64()

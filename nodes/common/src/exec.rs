@@ -36,19 +36,21 @@ where
 }
 
 /// Runs `fut` to its end on the shared runtime (logging as this thread's node, if any) and
-/// waits for it on this thread; `None` when the process has no shared runtime. A panic in `fut`
-/// is resumed here.
-pub fn run_shared<F>(fut: F) -> Option<F::Output>
+/// waits for it on this thread; `Err(fut)` back when the process has no shared runtime. A panic
+/// in `fut` is resumed here.
+pub fn run_shared<F>(fut: F) -> Result<F::Output, F>
 where
     F: Future + Send + 'static,
     F::Output: Send + 'static,
 {
-    let rt = shared()?;
+    let Some(rt) = shared() else {
+        return Err(fut);
+    };
     let task = {
         let _in = rt.enter();
         spawn(fut)
     };
-    Some(match rt.block_on(task) {
+    Ok(match rt.block_on(task) {
         Ok(v) => v,
         Err(e) if e.is_panic() => std::panic::resume_unwind(e.into_panic()),
         // Cancelled: only when the runtime shuts down, i.e. the process ends.
@@ -106,6 +108,6 @@ mod tests {
     #[test]
     fn without_a_shared_runtime_run_shared_leaves_it_to_the_caller() {
         assert!(super::shared().is_none());
-        assert!(super::run_shared(async { 1 }).is_none());
+        assert!(super::run_shared(async { 1 }).is_err());
     }
 }

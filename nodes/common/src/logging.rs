@@ -96,7 +96,8 @@ tokio::task_local! {
 }
 
 /// The logging of one node composed into a process with others (`fly_container`): its name,
-/// levels, `/rosout` and output, for every record made on its thread. A node process of its
+/// levels, `/rosout` and output, for every record made in its tasks ([`Component::scope`]) or on
+/// a thread of its ([`Component::enter`]). A node process of its
 /// own has none and uses the process's.
 pub struct Component {
     node: Mutex<String>,
@@ -133,7 +134,7 @@ impl Component {
         TASK_COMPONENT.scope(Arc::clone(self), fut)
     }
 
-    /// Makes this thread the node's (each thread of its runtime).
+    /// Makes this thread the node's (the container's thread that waits for it).
     pub fn enter(self: &Arc<Self>) {
         let c = Arc::clone(self);
         COMPONENT.with(|x| *x.borrow_mut() = Some(c));

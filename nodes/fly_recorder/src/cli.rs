@@ -185,12 +185,10 @@ pub fn record(
         dds::record(&mut node, cfg, shutdown).await
     };
     // Composed: on the container's runtime (fly_node::exec), else a runtime of its own.
-    if fly_node::exec::shared().is_some() {
-        return match fly_node::exec::run_shared(recording) {
-            Some(r) => Ok(r?),
-            None => anyhow::bail!("the process's runtime is gone"),
-        };
-    }
+    let recording = match fly_node::exec::run_shared(recording) {
+        Ok(r) => return Ok(r?),
+        Err(recording) => recording,
+    };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -124,7 +124,7 @@ pub async fn run(mut node: FlyNode, settings: Settings, prepared: Prepared) -> a
     if !settings.readers.is_empty() {
         // Delivered before the announcement, so before the drive's first sample.
         let wait = Duration::from_secs(5);
-        let delivered = tokio::task::block_in_place(|| {
+        let delivered = fly_node::exec::blocking(|| {
             description_pub.wait_acknowledged(wait) && static_pub.wait_acknowledged(wait)
         });
         if !delivered {
