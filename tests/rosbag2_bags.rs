@@ -1,8 +1,9 @@
-//! Bags nobody here wrote: rosbag2's own MCAP test bags, metadata versions 4 to 9
-//! (nodes/fly_recorder/tests/fixtures/rosbag2/README.md), open in `flystand bag info` and
-//! `bag reindex` with the topics, types and counts the independent readers (`rosbags`, `mcap`)
-//! report; so do their `.mcap` files without metadata.yaml, as a directory or a bare file.
-//! No DDS: nothing is started.
+//! Bags nobody here wrote: rosbag2's own test bags, MCAP (metadata versions 4 to 9) and sqlite3
+//! (versions 4, 5, 7, 8) (nodes/fly_recorder/tests/fixtures/rosbag2/README.md), open in
+//! `flystand bag info` and `bag reindex` with the topics, types and counts the independent
+//! readers report (`rosbags`; `mcap` or Python's `sqlite3` on the storage files); so do their
+//! storage files without metadata.yaml, as a directory or a bare file. No DDS: nothing is
+//! started (`bag play` of these bags: tests/rosbag2_play.rs).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::collections::BTreeMap;
@@ -11,13 +12,17 @@ use std::process::Command;
 
 mod harness;
 
-const FIXTURES: [&str; 6] = [
+const FIXTURES: [&str; 10] = [
     "v4_talker",
     "v5_convert_a",
     "v6_test_bag_for_seek",
     "v7_cdr_test",
     "v8_bag_with_topics_and_service_events",
     "v9_cdr_test",
+    "v4_talker_sqlite3",
+    "v5_convert_a_sqlite3",
+    "v7_cdr_test_sqlite3",
+    "v8_bag_with_topics_and_service_events_sqlite3",
 ];
 
 fn fixture(name: &str) -> PathBuf {
@@ -65,19 +70,9 @@ fn info_topics(bag: &Path) -> BTreeMap<String, (String, u64)> {
 }
 
 /// topic -> (type, count) for each bag, from tests/python/rosbag2_topics.py; asserts that
-/// rosbags (metadata.yaml) and mcap (the files' messages) agree.
+/// rosbags (metadata.yaml) and the storage files' own reader (mcap, sqlite3) agree.
 fn python_topics(bags: &[PathBuf]) -> Vec<BTreeMap<String, (String, u64)>> {
-    let out = Command::new(harness::python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/rosbag2_topics.py"))
-        .args(bags)
-        .output()
-        .expect("run rosbag2_topics.py");
-    assert!(
-        out.status.success(),
-        "rosbag2_topics.py failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = harness::python_json("rosbag2_topics.py", bags);
     bags.iter()
         .map(|b| {
             let bag = &v[b.to_str().unwrap()];
@@ -90,11 +85,11 @@ fn python_topics(bags: &[PathBuf]) -> Vec<BTreeMap<String, (String, u64)>> {
                     let n = t["count"].as_u64().unwrap();
                     assert_eq!(
                         (
-                            t["mcap_type"].as_str().unwrap(),
-                            t["mcap_count"].as_u64().unwrap()
+                            t["file_type"].as_str().unwrap(),
+                            t["file_count"].as_u64().unwrap()
                         ),
                         (ty.as_str(), n),
-                        "{}: rosbags and mcap disagree on {name}",
+                        "{}: rosbags and the storage files disagree on {name}",
                         b.display()
                     );
                     (name.clone(), (ty, n))
@@ -120,7 +115,8 @@ fn rosbag2_test_bags_of_every_version_open_as_the_independent_readers_see_them()
     for (bag, want) in bags.iter().zip(&expected) {
         assert!(!want.is_empty(), "{}", bag.display());
         assert_eq!(&info_topics(bag), want, "bag info {}", bag.display());
-        // reindex rebuilds it (version 9) with the same topics, readable by the others too.
+        // reindex rebuilds it (version 9, MCAP: a sqlite3 bag comes out converted) with the
+        // same topics, readable by the others too.
         let out = tmp.path().join(bag.file_name().unwrap());
         flystand(&[
             "bag".as_ref(),
@@ -140,16 +136,21 @@ fn rosbag2_test_bags_of_every_version_open_as_the_independent_readers_see_them()
 }
 
 #[test]
-fn mcap_files_without_metadata_open_as_a_directory_or_a_bare_file() {
+fn storage_files_without_metadata_open_as_a_directory_or_a_bare_file() {
     let tmp = tempfile::tempdir().unwrap();
-    for name in ["v4_talker", "v8_bag_with_topics_and_service_events"] {
+    for name in [
+        "v4_talker",
+        "v8_bag_with_topics_and_service_events",
+        "v4_talker_sqlite3",
+        "v8_bag_with_topics_and_service_events_sqlite3",
+    ] {
         let bag = fixture(name);
         let want = python_topics(std::slice::from_ref(&bag)).remove(0);
         let dir = tmp.path().join(name);
         std::fs::create_dir(&dir).unwrap();
         for e in std::fs::read_dir(&bag).unwrap() {
             let p = e.unwrap().path();
-            if p.extension().is_some_and(|x| x == "mcap") {
+            if p.extension().is_some_and(|x| x == "mcap" || x == "db3") {
                 std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
                 assert_eq!(info_topics(&p), want, "bare {}", p.display());
             }

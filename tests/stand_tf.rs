@@ -15,7 +15,7 @@ use std::time::Duration;
 use fly_msgs::fly::StrokeEstimate;
 use fly_msgs::topics;
 use harness::stand_set::{self, listed_counts, NODES};
-use harness::{python, repo_root, wait_until, Stand};
+use harness::{repo_root, wait_until, Stand};
 
 #[test]
 fn a_recorded_bag_holds_transforms_that_match_the_wing_angles() {
@@ -48,18 +48,7 @@ fn a_recorded_bag_holds_transforms_that_match_the_wing_angles() {
     assert!(rec.wait_exit(Duration::from_secs(30)).unwrap().success());
 
     let urdf = repo_root().join("config/urdf/fly.urdf");
-    let out = std::process::Command::new(python())
-        .arg(repo_root().join("tests/python/check_tf.py"))
-        .arg(&bag)
-        .arg(&urdf)
-        .output()
-        .expect("run check_tf.py");
-    assert!(
-        out.status.success(),
-        "check_tf.py: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = harness::python_json("check_tf.py", &[&bag, &urdf]);
     assert!(v["tf_messages"].as_u64().unwrap() >= 200, "{v}");
     assert_eq!(
         v["transforms"], v["matched"],

@@ -80,6 +80,23 @@ pub fn python() -> PathBuf {
     PathBuf::from(String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
+/// Runs `tests/python/SCRIPT ARGS` (an independent reader) to its end and parses its stdout as
+/// one JSON value; panics with its stderr if it fails.
+pub fn python_json<S: AsRef<std::ffi::OsStr>>(script: &str, args: &[S]) -> serde_json::Value {
+    let out = Command::new(python())
+        .arg(repo_root().join("tests/python").join(script))
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("run {script}: {e}"));
+    assert!(
+        out.status.success(),
+        "{script} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{script}: stdout is not JSON ({e})"))
+}
+
 /// Polls `cond` every few milliseconds until it holds or `timeout` passes.
 /// Returns how long it took, or an error naming `what` and the timeout.
 pub fn wait_until(

@@ -97,9 +97,15 @@ class StrokeEstimate(IdlStruct, typename="fly_msgs::msg::dds_::StrokeEstimate_")
     last_command_stamp: Time
 
 
+@dataclass
+@final
+class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+    data: str
+
+
 TYPES = {
     c.__name__: c
-    for c in (JointState, Vector3Stamped, WrenchStamped, StrokeEstimate, Header, Time)
+    for c in (JointState, Vector3Stamped, WrenchStamped, StrokeEstimate, Header, Time, String)
 }
 
 

@@ -2,10 +2,11 @@
 """Topics of rosbag2 bags as independent readers see them (software nobody here wrote).
 
 For every bag directory given: rosbags' rosbag2 Reader gives each topic's type and message count
-(from metadata.yaml, as rosbags parses it), and the mcap library counts the messages it decodes
-from the bag's .mcap files (channel topic, schema name). Prints one JSON object:
+(from metadata.yaml, as rosbags parses it), and the storage files are counted by a second reader:
+the mcap library decodes the .mcap files' messages (channel topic, schema name), Python's sqlite3
+queries the .db3 files' `topics` and `messages` tables. Prints one JSON object:
   {"<dir>": {"message_count": n,
-             "topics": {name: {"type": t, "count": n, "mcap_type": t, "mcap_count": n}}}}
+             "topics": {name: {"type": t, "count": n, "file_type": t, "file_count": n}}}}
 """
 
 import json
@@ -30,13 +31,31 @@ def mcap_topics(bag: Path) -> dict:
     return {t: (types[t], counts.get(t, 0)) for t in types}
 
 
+def sqlite3_topics(bag: Path) -> dict:
+    import sqlite3
+
+    types, counts = {}, Counter()
+    for path in sorted(bag.glob("*.db3")):
+        db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        try:
+            names = {}
+            for tid, name, ty in db.execute("SELECT id, name, type FROM topics"):
+                names[tid] = name
+                types[name] = ty
+            for tid, n in db.execute("SELECT topic_id, count(*) FROM messages GROUP BY topic_id"):
+                counts[names[tid]] += n
+        finally:
+            db.close()
+    return {t: (types[t], counts.get(t, 0)) for t in types}
+
+
 def main() -> None:
     from rosbags.rosbag2 import Reader
 
     out = {}
     for arg in sys.argv[1:]:
         bag = Path(arg)
-        seen = mcap_topics(bag)
+        seen = mcap_topics(bag) if any(bag.glob("*.mcap")) else sqlite3_topics(bag)
         with Reader(bag) as reader:
             out[arg] = {
                 "message_count": reader.message_count,
@@ -44,8 +63,8 @@ def main() -> None:
                     c.topic: {
                         "type": c.msgtype,
                         "count": c.msgcount,
-                        "mcap_type": seen.get(c.topic, ("", 0))[0],
-                        "mcap_count": seen.get(c.topic, ("", 0))[1],
+                        "file_type": seen.get(c.topic, ("", 0))[0],
+                        "file_count": seen.get(c.topic, ("", 0))[1],
                     }
                     for c in reader.connections
                 },

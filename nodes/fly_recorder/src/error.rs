@@ -21,7 +21,7 @@ pub enum BagError {
     /// The bag directory has no metadata.yaml.
     #[error(
         "{dir} has no metadata.yaml (not a rosbag2 bag, or the recorder died before its first \
-         chunk); found {mcap_files} .mcap file(s): run `flystand bag reindex {dir}` to rebuild it"
+         chunk); found {mcap_files} storage file(s) (.mcap, .db3): run `flystand bag reindex {dir}` to rebuild it"
     )]
     MissingMetadata { dir: PathBuf, mcap_files: usize },
     /// metadata.yaml is not valid YAML or lacks a field rosbag2 version 9 requires.

@@ -86,7 +86,7 @@ impl BagInfo {
             dir: reader.dir().to_owned(),
             size_bytes: files.iter().map(|f| f.1).sum(),
             files,
-            storage_id: "mcap".into(),
+            storage_id: reader.storage_id().into(),
             ros_distro: reader
                 .metadata()
                 .map(|m| m.ros_distro.clone())

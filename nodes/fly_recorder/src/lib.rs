@@ -17,6 +17,7 @@ pub mod qos;
 pub mod reader;
 pub mod reindex;
 pub mod session;
+mod sqlite;
 pub mod stand;
 pub mod topics;
 pub mod writer;

@@ -134,12 +134,12 @@ impl BagMetadata {
         }
         let file: MetadataFile = serde_norway::from_value(value).map_err(|e| bad(e.to_string()))?;
         let m = file.rosbag2_bagfile_information;
-        if m.storage_identifier != "mcap" {
+        if m.storage_identifier != "mcap" && m.storage_identifier != "sqlite3" {
             return Err(BagError::Unsupported {
                 path: path.to_owned(),
                 field: "storage_identifier",
                 value: m.storage_identifier.clone(),
-                expected: "mcap",
+                expected: "mcap or sqlite3",
             });
         }
         let mode = m.compression_mode.to_ascii_lowercase();
@@ -248,17 +248,18 @@ fn missing_field(info: &serde_norway::Value, version: u32) -> Option<&'static st
 
 /// Number of `.mcap` files directly inside `dir` (0 if unreadable).
 pub(crate) fn count_mcap_files(dir: &Path) -> usize {
-    mcap_files(dir).len()
+    bag_files(dir).len()
 }
 
-/// `.mcap` files directly inside `dir`, sorted by their split index (`<stem>_<i>.mcap`), then name.
-pub(crate) fn mcap_files(dir: &Path) -> Vec<std::path::PathBuf> {
+/// Storage files (`.mcap`, or sqlite3's `.db3`) directly inside `dir`, sorted by their split
+/// index (`<stem>_<i>.mcap`), then name.
+pub(crate) fn bag_files(dir: &Path) -> Vec<std::path::PathBuf> {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
     let mut files: Vec<_> = rd
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap") && p.is_file())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap" || x == "db3") && p.is_file())
         .collect();
     files.sort_by_key(|p| {
         let stem = p
@@ -397,9 +398,12 @@ mod tests {
     fn wrong_storage_and_count_mismatch_are_rejected() {
         let text = sample()
             .to_yaml()
-            .replace("storage_identifier: mcap", "storage_identifier: sqlite3");
+            .replace("storage_identifier: mcap", "storage_identifier: rocksdb");
         let e = BagMetadata::from_yaml(&text, Path::new("m")).unwrap_err();
-        assert!(e.to_string().contains("sqlite3"), "{e}");
+        assert!(
+            e.to_string().contains("rocksdb") && e.to_string().contains("mcap or sqlite3"),
+            "{e}"
+        );
         let text = sample()
             .to_yaml()
             .replace("message_count: 3\n  topics", "message_count: 4\n  topics");

@@ -15,7 +15,8 @@ use mcap::sans_io::indexed_reader::{
 };
 
 use crate::error::{BagError, BagResult};
-use crate::metadata::{mcap_files, BagMetadata};
+use crate::metadata::{bag_files, BagMetadata};
+use crate::sqlite::{SqliteCursor, SqliteFile};
 use crate::writer::{MESSAGE_ENCODING, PROFILE, ROSBAG2_RECORD, SCHEMA_ENCODING};
 
 /// One message of a bag.
@@ -82,12 +83,44 @@ impl std::fmt::Display for Damage {
     }
 }
 
-struct BagFile {
+/// One storage file of a bag: MCAP, or rosbag2's sqlite3 (`.db3`).
+enum BagFile {
+    Mcap(McapFile),
+    Sqlite(SqliteFile),
+}
+
+struct McapFile {
     path: PathBuf,
     bytes: Vec<u8>,
     summary: Option<mcap::Summary>,
     /// Streamed messages of an unindexed file (already in log-time order).
     streamed: Option<Vec<BagMessage>>,
+}
+
+impl BagFile {
+    fn path(&self) -> &Path {
+        match self {
+            BagFile::Mcap(f) => &f.path,
+            BagFile::Sqlite(f) => &f.path,
+        }
+    }
+    fn len(&self) -> u64 {
+        match self {
+            BagFile::Mcap(f) => f.bytes.len() as u64,
+            BagFile::Sqlite(f) => f.file_bytes,
+        }
+    }
+}
+
+/// Whether `path` names a sqlite3 file (`.db3`, or SQLite's magic).
+fn is_sqlite(path: &Path) -> bool {
+    if path.extension().is_some_and(|x| x == "db3") {
+        return true;
+    }
+    let mut head = [0u8; 16];
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+        .is_ok_and(|()| &head == crate::sqlite::MAGIC)
 }
 
 /// An open bag.
@@ -119,7 +152,7 @@ impl MessageFilter {
             ..Default::default()
         }
     }
-    fn accepts(&self, topic: &str, log_time: u64) -> bool {
+    pub(crate) fn accepts(&self, topic: &str, log_time: u64) -> bool {
         (self.topics.is_empty() || self.topics.iter().any(|t| t == topic))
             && self.start_ns.is_none_or(|s| log_time >= s)
             && self.end_ns.is_none_or(|e| log_time < e)
@@ -266,10 +299,11 @@ impl BagReader {
             return Err(BagError::NotFound { path: dir });
         }
         if dir.is_file() {
-            if dir.extension().is_none_or(|x| x != "mcap") {
+            if dir.extension().is_none_or(|x| x != "mcap" && x != "db3") {
                 return Err(BagError::BadMetadata {
                     path: dir,
-                    reason: "a bag is a directory (holding metadata.yaml) or a .mcap file".into(),
+                    reason: "a bag is a directory (holding metadata.yaml), a .mcap or a .db3 file"
+                        .into(),
                 });
             }
             let parent = match dir.parent() {
@@ -288,7 +322,7 @@ impl BagReader {
                 (Some(m), paths)
             }
             Err(BagError::MissingMetadata { .. }) => {
-                let paths = mcap_files(&dir);
+                let paths = bag_files(&dir);
                 if paths.is_empty() {
                     return Err(BagError::MissingMetadata { dir, mcap_files: 0 });
                 }
@@ -321,6 +355,14 @@ impl BagReader {
     }
 
     fn load_file(&mut self, path: PathBuf, opts: OpenOptions) -> BagResult<()> {
+        if is_sqlite(&path) {
+            let file = SqliteFile::open(path)?;
+            for t in &file.topics {
+                self.merge_topic(t.clone());
+            }
+            self.files.push(BagFile::Sqlite(file));
+            return Ok(());
+        }
         let bytes = match std::fs::read(&path) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -356,21 +398,21 @@ impl BagReader {
                         }
                     }
                 }
-                self.files.push(BagFile {
+                self.files.push(BagFile::Mcap(McapFile {
                     path,
                     bytes,
                     summary: Some(summary),
                     streamed: None,
-                });
+                }));
             }
             None if opts.allow_unindexed => {
                 let streamed = self.stream_file(&path, &bytes)?;
-                self.files.push(BagFile {
+                self.files.push(BagFile::Mcap(McapFile {
                     path,
                     bytes,
                     summary: None,
                     streamed: Some(streamed),
-                });
+                }));
             }
             None => return Err(BagError::Unindexed { path }),
         }
@@ -528,9 +570,15 @@ impl BagReader {
 
     /// The MCAP files, in bag order.
     pub fn files(&self) -> impl Iterator<Item = (&Path, u64)> {
-        self.files
-            .iter()
-            .map(|f| (f.path.as_path(), f.bytes.len() as u64))
+        self.files.iter().map(|f| (f.path(), f.len()))
+    }
+
+    /// rosbag2's storage identifier of the bag's files: `mcap` or `sqlite3`.
+    pub fn storage_id(&self) -> &'static str {
+        match self.files.first() {
+            Some(BagFile::Sqlite(_)) => "sqlite3",
+            _ => "mcap",
+        }
     }
 
     /// Damage found in unindexed files (empty for a complete bag).
@@ -561,6 +609,15 @@ impl BagReader {
             add(t, t);
         }
         for f in &self.files {
+            let f = match f {
+                BagFile::Mcap(f) => f,
+                BagFile::Sqlite(f) => {
+                    if let Some((a, b)) = f.range {
+                        add(a, b);
+                    }
+                    continue;
+                }
+            };
             if let Some(s) = f.summary.as_ref().and_then(|s| s.stats.as_ref()) {
                 if s.message_count > 0 {
                     add(s.message_start_time, s.message_end_time);
@@ -593,7 +650,7 @@ impl BagReader {
 /// Iterator over one file's messages in log-time order.
 enum FileCursor<'a> {
     Indexed {
-        file: &'a BagFile,
+        file: &'a McapFile,
         reader: Box<IndexedReader>,
         types: BTreeMap<u16, (Arc<str>, Arc<str>)>,
         filter: MessageFilter,
@@ -602,10 +659,15 @@ enum FileCursor<'a> {
         iter: std::slice::Iter<'a, BagMessage>,
         filter: MessageFilter,
     },
+    Sqlite(SqliteCursor<'a>),
 }
 
 impl<'a> FileCursor<'a> {
     fn new(file: &'a BagFile, filter: &MessageFilter) -> BagResult<Self> {
+        let file = match file {
+            BagFile::Mcap(f) => f,
+            BagFile::Sqlite(f) => return Ok(FileCursor::Sqlite(f.cursor(filter))),
+        };
         if let Some(ms) = &file.streamed {
             return Ok(FileCursor::Streamed {
                 iter: ms.iter(),
@@ -645,6 +707,7 @@ impl<'a> FileCursor<'a> {
 
     fn next_message(&mut self) -> Option<BagResult<BagMessage>> {
         match self {
+            FileCursor::Sqlite(c) => c.next_message(),
             FileCursor::Streamed { iter, filter } => iter
                 .find(|m| filter.accepts(&m.topic, m.log_time_ns))
                 .map(|m| Ok(m.clone())),

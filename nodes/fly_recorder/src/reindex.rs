@@ -1,6 +1,7 @@
 //! `flystand bag reindex`: rebuilds a complete bag (summary, indexes, footer, metadata.yaml)
 //! from whatever complete chunks a killed recording left. The original is replaced only when
-//! asked (`in_place`).
+//! asked (`in_place`). The rebuilt bag is MCAP: a sqlite3 bag comes out converted (never in
+//! place, so the original stays as it was).
 
 use std::path::{Path, PathBuf};
 
@@ -82,6 +83,18 @@ pub fn reindex(bag: impl AsRef<Path>, opts: &ReindexOptions) -> BagResult<Reinde
             allow_unindexed: true,
         },
     )?;
+    if opts.in_place && reader.storage_id() != "mcap" {
+        return Err(BagError::Io {
+            path: bag.to_owned(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                format!(
+                    "--in-place would replace a {} bag by its MCAP rebuild; give --output DIR",
+                    reader.storage_id()
+                ),
+            ),
+        });
+    }
     let name = bag
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())

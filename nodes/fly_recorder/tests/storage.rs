@@ -493,7 +493,8 @@ fn foreign_bags_are_named_as_such() {
     std::fs::create_dir(&empty).unwrap();
     let e = BagReader::open(&empty).err().unwrap();
     assert!(
-        e.to_string().contains("has no metadata.yaml") && e.to_string().contains("0 .mcap"),
+        e.to_string().contains("has no metadata.yaml")
+            && e.to_string().contains("0 storage file(s) (.mcap, .db3)"),
         "{e}"
     );
     let report = reindex(&dir, &ReindexOptions::default()).unwrap();
