@@ -3,7 +3,8 @@
 //! `flystand bag info` and `bag reindex` with the topics, types and counts the independent
 //! readers report (`rosbags`; `mcap` or Python's `sqlite3` on the storage files); so do their
 //! storage files without metadata.yaml, as a directory or a bare file. No DDS: nothing is
-//! started (`bag play` of these bags: tests/rosbag2_play.rs).
+//! started (`bag play` of these bags: tests/rosbag2_play.rs). Compressed bags (zstd, file and
+//! message modes) come from the `rosbags` writer.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
 use std::collections::BTreeMap;
@@ -44,6 +45,17 @@ fn flystand(args: &[&std::ffi::OsStr]) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     text
+}
+
+/// `flystand bag reindex BAG -o OUT`.
+fn reindex(bag: &Path, out: &Path) {
+    flystand(&[
+        "bag".as_ref(),
+        "reindex".as_ref(),
+        bag.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ]);
 }
 
 /// topic -> (type, count) from `flystand bag info BAG`.
@@ -118,13 +130,7 @@ fn rosbag2_test_bags_of_every_version_open_as_the_independent_readers_see_them()
         // reindex rebuilds it (version 9, MCAP: a sqlite3 bag comes out converted) with the
         // same topics, readable by the others too.
         let out = tmp.path().join(bag.file_name().unwrap());
-        flystand(&[
-            "bag".as_ref(),
-            "reindex".as_ref(),
-            bag.as_os_str(),
-            "-o".as_ref(),
-            out.as_os_str(),
-        ]);
+        reindex(bag, &out);
         assert_eq!(&info_topics(&out), want, "reindexed {}", bag.display());
         assert_eq!(
             &python_topics(&[out])[0],
@@ -157,13 +163,47 @@ fn storage_files_without_metadata_open_as_a_directory_or_a_bare_file() {
         }
         assert_eq!(info_topics(&dir), want, "no metadata.yaml: {name}");
         let out = tmp.path().join(format!("{name}_rebuilt"));
-        flystand(&[
-            "bag".as_ref(),
-            "reindex".as_ref(),
-            dir.as_os_str(),
-            "-o".as_ref(),
-            out.as_os_str(),
-        ]);
+        reindex(&dir, &out);
         assert_eq!(python_topics(&[out]).remove(0), want, "reindexed {name}");
+    }
+}
+
+/// rosbag2's compression (zstd, `compression_mode` file or message) in both storages, as the
+/// `rosbags` writer makes it: `bag info` lists the topics rosbags reads, and `bag reindex`
+/// rebuilds an uncompressed MCAP bag holding the very messages rosbags decodes from the
+/// compressed one.
+#[test]
+fn compressed_bags_open_and_reindex_to_the_messages_rosbags_reads() {
+    let tmp = tempfile::tempdir().unwrap();
+    let made = harness::python_json("rosbags_write_compressed.py", &[tmp.path()]);
+    let bags: Vec<PathBuf> = made
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| PathBuf::from(b.as_str().unwrap()))
+        .collect();
+    assert_eq!(bags.len(), 4, "{made}");
+    let messages = |bag: &Path, topic: &str| {
+        harness::python_json("rosbag2_messages.py", &[bag.as_os_str(), topic.as_ref()])
+    };
+    for bag in &bags {
+        let info = info_topics(bag);
+        let out = tmp.path().join(format!(
+            "{}_reindexed",
+            bag.file_name().unwrap().to_string_lossy()
+        ));
+        reindex(bag, &out);
+        for topic in ["/chatter", "/vector"] {
+            let want = messages(bag, topic);
+            let n = want["messages"].as_array().unwrap().len() as u64;
+            assert!(n > 0, "{}: {want}", bag.display());
+            assert_eq!(
+                info.get(topic),
+                Some(&(want["type"].as_str().unwrap().to_string(), n)),
+                "bag info {}",
+                bag.display()
+            );
+            assert_eq!(messages(&out, topic), want, "reindexed {}", bag.display());
+        }
     }
 }

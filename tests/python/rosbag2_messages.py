@@ -6,7 +6,8 @@ prints one JSON object {"topic": ..., "type": ..., "messages": [{field: value, .
 bag's order. Types the bag carries no definition of (sqlite3 bags before Iron) come from rosbags'
 own ROS 2 Humble type store. The storage files are read themselves (rosbags matches a directory's
 files to metadata.yaml's topics by their QoS text, which rosbag2's hand-edited test bags do not
-repeat exactly: through the directory it yields no message of them).
+repeat exactly: through the directory it yields no message of them), except for a compressed bag
+(metadata.yaml's ``compression_mode``), which rosbags decompresses only through its directory.
 """
 
 import json
@@ -31,6 +32,9 @@ def main() -> None:
 
     bag, topic = Path(sys.argv[1]), sys.argv[2]
     files = sorted(p for p in bag.iterdir() if p.suffix in (".mcap", ".db3")) if bag.is_dir() else [bag]
+    meta = bag / "metadata.yaml"
+    if meta.is_file() and any(f"compression_mode: {m}" in meta.read_text() for m in ("file", "message")):
+        files = [bag]
     out = {"topic": topic, "type": "", "messages": []}
     store = get_typestore(Stores.ROS2_HUMBLE)
     for path in files:

@@ -90,7 +90,32 @@ pub struct FileInformation {
     pub message_count: u64,
 }
 
+/// How rosbag2 compressed a bag (`compression_mode`, with `compression_format` zstd).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compression {
+    /// Not compressed (MCAP's own chunk compression is inside the file).
+    None,
+    /// Each storage file compressed whole (`<file>.zstd`).
+    File,
+    /// Each message's serialized data compressed.
+    Message,
+}
+
 impl BagMetadata {
+    /// The bag's compression, or the (field, value) that is not rosbag2's zstd.
+    pub fn compression(&self) -> Result<Compression, (&'static str, String)> {
+        let mode = match self.compression_mode.to_ascii_lowercase().as_str() {
+            "" | "none" => return Ok(Compression::None),
+            "file" => Compression::File,
+            "message" => Compression::Message,
+            _ => return Err(("compression_mode", self.compression_mode.clone())),
+        };
+        if !self.compression_format.eq_ignore_ascii_case("zstd") {
+            return Err(("compression_format", self.compression_format.clone()));
+        }
+        Ok(mode)
+    }
+
     /// Renders the metadata as the `serialized_metadata` text of the MCAP `rosbag2` record
     /// (the map without the top-level key, as rosbag2 stores it).
     pub fn to_serialized(&self) -> String {
@@ -142,15 +167,13 @@ impl BagMetadata {
                 expected: "mcap or sqlite3",
             });
         }
-        let mode = m.compression_mode.to_ascii_lowercase();
-        if !(mode.is_empty() || mode == "none") {
-            return Err(BagError::Unsupported {
+        m.compression()
+            .map_err(|(field, value)| BagError::Unsupported {
                 path: path.to_owned(),
-                field: "compression_mode",
-                value: m.compression_mode.clone(),
-                expected: "\"\" (MCAP chunk compression only)",
-            });
-        }
+                field,
+                value,
+                expected: "compression_mode \"\", file or message, with compression_format zstd",
+            })?;
         for t in &m.topics_with_message_count {
             if t.topic_metadata.serialization_format != "cdr" {
                 return Err(BagError::Unsupported {

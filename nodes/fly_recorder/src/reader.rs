@@ -15,7 +15,7 @@ use mcap::sans_io::indexed_reader::{
 };
 
 use crate::error::{BagError, BagResult};
-use crate::metadata::{bag_files, BagMetadata};
+use crate::metadata::{bag_files, BagMetadata, Compression};
 use crate::sqlite::{SqliteCursor, SqliteFile};
 use crate::writer::{MESSAGE_ENCODING, PROFILE, ROSBAG2_RECORD, SCHEMA_ENCODING};
 
@@ -131,6 +131,8 @@ pub struct BagReader {
     topics: Vec<TopicInfo>,
     damage: Vec<Damage>,
     custom: BTreeMap<String, String>,
+    /// rosbag2's compression of the bag (metadata.yaml's `compression_mode`).
+    compression: Compression,
 }
 
 /// Which messages to yield.
@@ -339,6 +341,10 @@ impl BagReader {
         paths: Vec<PathBuf>,
         opts: OpenOptions,
     ) -> BagResult<Self> {
+        let compression = metadata
+            .as_ref()
+            .and_then(|m| m.compression().ok())
+            .unwrap_or(Compression::None);
         let mut reader = BagReader {
             dir,
             metadata,
@@ -346,6 +352,7 @@ impl BagReader {
             topics: Vec::new(),
             damage: Vec::new(),
             custom: BTreeMap::new(),
+            compression,
         };
         for path in paths {
             reader.load_file(path, opts)?;
@@ -355,21 +362,28 @@ impl BagReader {
     }
 
     fn load_file(&mut self, path: PathBuf, opts: OpenOptions) -> BagResult<()> {
-        if is_sqlite(&path) {
-            let file = SqliteFile::open(path)?;
-            for t in &file.topics {
-                self.merge_topic(t.clone());
-            }
-            self.files.push(BagFile::Sqlite(file));
-            return Ok(());
+        if self.compression != Compression::File && is_sqlite(&path) {
+            return self.add_sqlite(SqliteFile::open(path)?);
         }
-        let bytes = match std::fs::read(&path) {
+        let mut bytes = match std::fs::read(&path) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(BagError::MissingFile { path })
             }
             Err(e) => return Err(BagError::io(path, e)),
         };
+        if self.compression == Compression::File {
+            bytes = zstd::decode_all(bytes.as_slice()).map_err(|e| BagError::Damaged {
+                path: path.clone(),
+                reason: format!("zstd (compression_mode file): {e}"),
+                messages_read: 0,
+                bytes_read: 0,
+                file_bytes: bytes.len() as u64,
+            })?;
+            if bytes.starts_with(crate::sqlite::MAGIC) {
+                return self.add_sqlite(SqliteFile::open_decompressed(path, &bytes)?);
+            }
+        }
         check_ros2(&path, &bytes)?;
         let summary = match mcap::Summary::read(&bytes) {
             Ok(Some(s)) => Some(s),
@@ -521,6 +535,14 @@ impl BagReader {
         Ok(out)
     }
 
+    fn add_sqlite(&mut self, file: SqliteFile) -> BagResult<()> {
+        for t in &file.topics {
+            self.merge_topic(t.clone());
+        }
+        self.files.push(BagFile::Sqlite(file));
+        Ok(())
+    }
+
     fn merge_topic(&mut self, info: TopicInfo) {
         match self.topics.iter_mut().find(|t| t.name == info.name) {
             Some(t) => t.message_count += info.message_count,
@@ -643,6 +665,7 @@ impl BagReader {
             cursors,
             heads,
             primed: false,
+            decompress: self.compression == Compression::Message,
         })
     }
 }
@@ -763,6 +786,8 @@ pub struct Messages<'a> {
     cursors: Vec<FileCursor<'a>>,
     heads: Vec<Option<BagMessage>>,
     primed: bool,
+    /// rosbag2's `compression_mode: message`: each message's data is zstd-compressed.
+    decompress: bool,
 }
 
 impl Iterator for Messages<'_> {
@@ -785,12 +810,26 @@ impl Iterator for Messages<'_> {
             .enumerate()
             .filter_map(|(i, h)| h.as_ref().map(|m| (i, m.log_time_ns)))
             .min_by_key(|&(i, t)| (t, i))?;
-        let out = self.heads[i].take();
+        let mut out = self.heads[i].take()?;
         match self.cursors[i].next_message() {
             Some(Ok(m)) => self.heads[i] = Some(m),
             Some(Err(e)) => return Some(Err(e)),
             None => {}
         }
-        out.map(Ok)
+        if self.decompress {
+            match zstd::decode_all(out.data.as_slice()) {
+                Ok(data) => out.data = data,
+                Err(e) => {
+                    return Some(Err(BagError::Topic {
+                        topic: out.topic.to_string(),
+                        reason: format!(
+                            "message at log time {} ns is not zstd (compression_mode message): {e}",
+                            out.log_time_ns
+                        ),
+                    }))
+                }
+            }
+        }
+        Some(Ok(out))
     }
 }

@@ -22,8 +22,11 @@ const PAGE: i64 = 1024;
 
 /// One open `.db3` file.
 pub(crate) struct SqliteFile {
+    /// The bag's file (for a file-compressed bag, the `.zstd` one).
     pub path: PathBuf,
     pub file_bytes: u64,
+    /// The decompressed database of a file-compressed bag, removed when the bag is closed.
+    _decompressed: Option<tempfile::TempPath>,
     /// Behind a lock so that an open bag can be shared between threads (the player's).
     conn: Mutex<Connection>,
     /// `topics.id` -> (name, type).
@@ -67,6 +70,22 @@ fn has_table(conn: &Connection, table: &str) -> rusqlite::Result<bool> {
 impl SqliteFile {
     /// Opens `path` read-only and reads its topics, message counts and time range.
     pub fn open(path: PathBuf) -> BagResult<Self> {
+        Self::open_at(path, None)
+    }
+
+    /// Opens the database rosbag2 compressed whole into `path` (`<file>.db3.zstd`), given its
+    /// decompressed bytes: they go to a temporary file (SQLite reads files).
+    pub fn open_decompressed(path: PathBuf, db: &[u8]) -> BagResult<Self> {
+        let mut tmp = tempfile::Builder::new()
+            .prefix("flystand-bag-")
+            .suffix(".db3")
+            .tempfile()
+            .map_err(|e| BagError::io(std::env::temp_dir(), e))?;
+        std::io::Write::write_all(&mut tmp, db).map_err(|e| BagError::io(tmp.path(), e))?;
+        Self::open_at(path, Some(tmp.into_temp_path()))
+    }
+
+    fn open_at(path: PathBuf, decompressed: Option<tempfile::TempPath>) -> BagResult<Self> {
         let file_bytes = match std::fs::metadata(&path) {
             Ok(m) => m.len(),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -74,14 +93,16 @@ impl SqliteFile {
             }
             Err(e) => return Err(BagError::io(path, e)),
         };
+        let db_path = decompressed.as_ref().map_or(path.as_path(), |t| t.as_ref());
         let conn = Connection::open_with_flags(
-            &path,
+            db_path,
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )
         .map_err(|e| damaged(&path, e))?;
         let mut file = SqliteFile {
             path,
             file_bytes,
+            _decompressed: decompressed,
             conn: Mutex::new(conn),
             topic_of: BTreeMap::new(),
             topics: Vec::new(),
