@@ -15,25 +15,30 @@ use crate::reproduce::{one_wing, resonance_hz, CONTROL_EXTREME_M};
 use crate::steady::SteadyOptions;
 
 /// The model's parameter presets (which set to calibrate, which fly a node or plan runs).
-/// Parameters and plans name them `paper` and `fig9` ([`Preset::name`]); any other name is an
-/// error naming it and the allowed ones, never a silent fallback.
+/// Parameters and plans name them `paper`, `fig9` and `test_device` ([`Preset::name`]); any other
+/// name is an error naming it and the allowed ones, never a silent fallback.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Preset {
     /// The defended set (`FlyParams::paper()`).
     Paper,
     /// The alternative `fig9` preset.
     Fig9,
+    /// The Section IV test device: the `paper` wings driven through the coupled transmission
+    /// (one power actuator on a rigid central link of finite lateral stiffness), one control
+    /// actuator on the left, the right pivot grounded (docs/model.md, "Presets").
+    TestDevice,
 }
 
 impl Preset {
     /// Every preset, in the order the names are listed.
-    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Fig9];
+    pub const ALL: [Preset; 3] = [Preset::Paper, Preset::Fig9, Preset::TestDevice];
 
     /// Its name in parameters and plans.
     pub const fn name(self) -> &'static str {
         match self {
             Preset::Paper => "paper",
             Preset::Fig9 => "fig9",
+            Preset::TestDevice => "test_device",
         }
     }
 
@@ -53,6 +58,10 @@ impl Preset {
         match self {
             Preset::Paper => FlyParams::paper(),
             Preset::Fig9 => crate::params::CALIBRATED_FIG9.apply(FlyParams::paper()),
+            Preset::TestDevice => FlyParams {
+                coupling: crate::params::TEST_DEVICE_COUPLING,
+                ..FlyParams::paper()
+            },
         }
     }
 }
@@ -180,12 +189,12 @@ pub fn physical_estimate() -> CalibratedSet {
     }
 }
 
-/// Where each preset's calibration starts: `Paper` from the physical estimate; `Fig9` from a
-/// lighter wing damped mostly by the air (half J_yy, b_act / 5), since from the physical estimate
-/// Nelder-Mead stays in the `paper` basin.
+/// Where each preset's calibration starts: `Paper` (and `TestDevice`, whose wings are `paper`'s)
+/// from the physical estimate; `Fig9` from a lighter wing damped mostly by the air (half J_yy,
+/// b_act / 5), since from the physical estimate Nelder-Mead stays in the `paper` basin.
 pub fn start_point(preset: Preset) -> CalibratedSet {
     match preset {
-        Preset::Paper => physical_estimate(),
+        Preset::Paper | Preset::TestDevice => physical_estimate(),
         Preset::Fig9 => CalibratedSet {
             j_yy: 3.0e-11,
             j_ratio: 3.0,
@@ -223,7 +232,8 @@ pub fn calibrate(
     opts: &SteadyOptions,
     progress: &mut dyn FnMut(u32, f64),
 ) -> Calibration {
-    let base = FlyParams::paper();
+    // The preset's other parameters (`apply` sets all four calibrated values).
+    let base = preset.params();
     let eval = |v: &[f64]| {
         let set = from_vec(v, &start);
         let p = set.apply(base);
@@ -313,6 +323,9 @@ mod preset_names {
         }
         assert_eq!(Preset::Fig9.params(), FlyParams::preset("fig9").unwrap());
         let e = Preset::from_name("Paper").unwrap_err().to_string();
-        assert!(e.contains("`Paper`") && e.contains("paper, fig9"), "{e}");
+        assert!(
+            e.contains("`Paper`") && e.contains("paper, fig9, test_device"),
+            "{e}"
+        );
     }
 }

@@ -9,6 +9,13 @@
 //!                - (J_zz - J_yy) sin(psi) cos(psi) dpsi/dtheta theta'^2   (from eq. 10)
 //!
 //! with I = J_yy cos^2 psi + J_zz sin^2 psi, psi = pi/2 - alpha from eq. (11).
+//!
+//! The two wings share the power actuator through the central link (docs/model.md, "One power
+//! actuator, two wings"): each coupler end's force along delta1 is
+//! f_L = sigma [k (phi delta1_cmd - delta1_L) - b delta1_L'] - (rho - 1) sigma k (delta1_L - delta1_R) / 2
+//! (f_R mirrored), with the left pivot at delta2 - y and the right at delta3 + y, y the central
+//! link's lateral shift in equilibrium, y = C (-f_L n_L + f_R n_R). With rho = 1 and C = 0 (the
+//! defaults) each wing is the one-sided system above and is integrated on its own.
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
@@ -57,6 +64,15 @@ pub enum ModelError {
         value: f64,
         range: String,
     },
+    /// The central link found no stable lateral equilibrium (its lateral compliance is too large
+    /// for the coupler forces, or a wing was driven to its singularity by the central link's
+    /// lateral shift).
+    #[error(
+        "central link: no stable lateral equilibrium with \
+         `central_link_lateral_compliance_m_per_n` = {compliance_m_per_n} m/N \
+         (lower it, or the drive)"
+    )]
+    CentralLink { compliance_m_per_n: f64 },
     /// No periodic state was reached within the allowed number of cycles.
     #[error(
         "no periodic state after {cycles} cycles (last cycle-to-cycle change {change_rad} rad)"
@@ -156,31 +172,102 @@ impl FlyState {
         FlyState { left: w, right: w }
     }
 
-    /// Both wings at rest in static equilibrium with `input` (theta = theta_w(delta1, delta2|3)).
+    /// Both wings at rest in static equilibrium with `input`: theta = theta_w(phi delta1, delta2|3)
+    /// (eq. 1 at the actuator's unloaded position; the right pivot at 0 if grounded), or, with
+    /// flexure stiffness, where the actuator's and the flexures' torques balance.
     pub fn at_equilibrium(p: &FlyParams, input: &ActuatorInput) -> Result<Self, ModelError> {
         input.check()?;
-        let left = WingState::at_rest(p, input.delta1_m, input.delta2_m).map_err(|source| {
-            ModelError::Linkage {
+        let d1 = p.losses.power_force_factor * input.delta1_m;
+        let d3 = right_pivot_m(p, input.delta3_m);
+        let left =
+            WingState::at_rest(p, d1, input.delta2_m).map_err(|source| ModelError::Linkage {
                 side: Side::Left,
                 source,
-            }
+            })?;
+        let right = WingState::at_rest(p, d1, d3).map_err(|source| ModelError::Linkage {
+            side: Side::Right,
+            source,
         })?;
-        let right = WingState::at_rest(p, input.delta1_m, input.delta3_m).map_err(|source| {
-            ModelError::Linkage {
-                side: Side::Right,
-                source,
-            }
-        })?;
-        Ok(FlyState { left, right })
+        let mut s = FlyState { left, right };
+        if p.losses.flexure_stiffness_n_m_per_rad > 0.0 {
+            static_balance(p, &mut s, input.delta1_m, input.delta2_m, d3)?;
+        }
+        Ok(s)
     }
+}
+
+/// Newton on both wing angles (rates zero) until the accelerations vanish: the static balance of
+/// actuator, central link and flexures. Starts from the kinematic angles in `s`.
+fn static_balance(
+    p: &FlyParams,
+    s: &mut FlyState,
+    d1: f64,
+    d2: f64,
+    d3: f64,
+) -> Result<(), ModelError> {
+    let k = Consts::new(p);
+    let (ml, hl, mr, hr) = (
+        s.left.mid_rad(),
+        1.0 / s.left.half_rad(),
+        s.right.mid_rad(),
+        1.0 / s.right.half_rad(),
+    );
+    let fail = |s: &FlyState| coupled_error(&k, &s.left, &s.right, d2, d3);
+    let acc = |tl: f64, tr: f64| {
+        accel_pair(&k, (tl, 0.0, ml, hl), (tr, 0.0, mr, hr), d1, d2, d3).map(|[a, b, _]| [a, b])
+    };
+    const EPS_RAD: f64 = 1.0e-7;
+    for _ in 0..50 {
+        let (tl, tr) = (s.left.theta_rad, s.right.theta_rad);
+        let f0 = acc(tl, tr).ok_or_else(|| fail(s))?;
+        let fl = acc(tl + EPS_RAD, tr).ok_or_else(|| fail(s))?;
+        let fr = acc(tl, tr + EPS_RAD).ok_or_else(|| fail(s))?;
+        let j = [
+            [(fl[0] - f0[0]) / EPS_RAD, (fr[0] - f0[0]) / EPS_RAD],
+            [(fl[1] - f0[1]) / EPS_RAD, (fr[1] - f0[1]) / EPS_RAD],
+        ];
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        if !(det.is_finite() && det != 0.0) {
+            return Err(fail(s));
+        }
+        let dl = (f0[0] * j[1][1] - f0[1] * j[0][1]) / det;
+        let dr = (f0[1] * j[0][0] - f0[0] * j[1][0]) / det;
+        let shift = |w: &mut WingState, d: f64| {
+            w.theta_rad -= d;
+            w.last_max_rad -= d;
+            w.last_min_rad -= d;
+        };
+        shift(&mut s.left, dl);
+        shift(&mut s.right, dr);
+        if dl.abs().max(dr.abs()) < 1.0e-12 {
+            return Ok(());
+        }
+    }
+    Err(fail(s))
 }
 
 /// Constants of the equation of motion, gathered once per step.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Consts {
     pub linkage: Linkage,
+    /// Each wing's common-mode share of the actuator's stiffness, sigma k_act [N/m].
     pub k: f64,
+    /// Each wing's common-mode share of the actuator's damping, sigma b_act [N s/m].
     pub b: f64,
+    /// Fraction of the nominal force delivered (`power_force_factor`).
+    pub phi: f64,
+    /// Differential minus common stiffness, (rho - 1) sigma k_act [N/m].
+    pub dk: f64,
+    /// rho (`central_link_rocking_ratio`).
+    pub rho: f64,
+    /// Central link's lateral compliance [m/N].
+    pub compliance: f64,
+    /// Flexure stiffness and damping in wing space, and whether either is non-zero.
+    pub kf: f64,
+    pub bf: f64,
+    pub flexure: bool,
+    /// eq. (9)'s quadratic fit (A, B, C) in place of the exact inverse (one wing; `None`: exact).
+    pub fit: Option<(f64, f64, f64)>,
     pub j_yy: f64,
     pub j_zz: f64,
     pub r_cp: f64,
@@ -191,10 +278,26 @@ pub(crate) struct Consts {
 
 impl Consts {
     pub fn new(p: &FlyParams) -> Self {
+        let sigma = p.coupling.power_wing_share;
+        let k = p.power.stiffness_n_per_m * sigma;
+        let b = p.power_damping_n_s_per_m * sigma;
+        let rho_1 = p.coupling.central_link_rocking_ratio - 1.0;
+        let (kf, bf) = (
+            p.losses.flexure_stiffness_n_m_per_rad,
+            p.losses.flexure_damping_n_m_s_per_rad,
+        );
         Consts {
             linkage: p.linkage,
-            k: p.power.stiffness_n_per_m,
-            b: p.power_damping_n_s_per_m,
+            k,
+            b,
+            phi: p.losses.power_force_factor,
+            dk: rho_1 * k,
+            rho: p.coupling.central_link_rocking_ratio,
+            compliance: p.coupling.central_link_lateral_compliance_m_per_n,
+            kf,
+            bf,
+            flexure: kf != 0.0 || bf != 0.0,
+            fit: None,
             j_yy: p.wing.j_yy_kg_m2,
             j_zz: p.wing.j_zz_kg_m2,
             r_cp: p.wing.r_cp_m,
@@ -270,12 +373,31 @@ pub(crate) fn accel(
     mid: f64,
     inv_half: f64,
 ) -> Option<f64> {
-    let (st, ct) = sin_cos_stroke(theta);
-    let (d1, g) = kinematics::inverse_raw(&k.linkage, st, ct, d2)?;
+    let (d1, g) = match k.fit {
+        None => {
+            let (st, ct) = sin_cos_stroke(theta);
+            kinematics::inverse_raw(&k.linkage, st, ct, d2)?
+        }
+        Some((a, b, c)) => ((a * theta + b) * theta + c, 2.0 * a * theta + b), // eq. (9)
+    };
     if g.is_nan() || g <= 0.0 {
         return None;
     }
-    let generalized_act = (k.k * (d1cmd - d1) - k.b * g * omega) * g; // eqs. (5)-(8)
+    let generalized_act = (k.k * (k.phi * d1cmd - d1) - k.b * g * omega) * g; // eqs. (5)-(8)
+    Some(wing_accel(k, theta, omega, mid, inv_half, generalized_act))
+}
+
+/// The wing's acceleration given the generalized force of its transmission (eqs. 5-8 times
+/// d delta1/d theta): adds drag (eq. 17), the inertia gradient (eq. 10) and the flexures.
+#[inline(always)]
+fn wing_accel(
+    k: &Consts,
+    theta: f64,
+    omega: f64,
+    mid: f64,
+    inv_half: f64,
+    generalized_act: f64,
+) -> f64 {
     let (_, sp, cp, sp_dpsi) = rotation(theta, mid, inv_half);
     // alpha = pi/2 - psi: sin(alpha) = cos(psi), cos(alpha) = sin(psi), cos(2 alpha) = -cos(2 psi).
     let c2a = cp * cp - sp * sp;
@@ -283,7 +405,102 @@ pub(crate) fn accel(
     let drag_torque = -k.c * omega * omega.abs() * drag_coef * k.r_cp; // eq. (17)
     let inertia = k.j_yy * cp * cp + k.j_zz * sp * sp; // eq. (10)
     let gyro = (k.j_zz - k.j_yy) * cp * sp_dpsi * omega * omega; // (1/2) dI/dtheta theta'^2
-    Some((generalized_act + drag_torque - gyro) / inertia)
+    if k.flexure {
+        (generalized_act + drag_torque - gyro - (k.kf * theta + k.bf * omega)) / inertia
+    } else {
+        (generalized_act + drag_torque - gyro) / inertia
+    }
+}
+
+/// One wing's state as the coupled accelerations read it: (theta, omega, mid-stroke, 1/half-stroke).
+pub(crate) type WingAt = (f64, f64, f64, f64);
+
+/// One side of the coupled transmission at the central link's lateral position.
+#[derive(Clone, Copy)]
+struct SideAt {
+    /// Coupler end's position along delta1 [m].
+    d1: f64,
+    /// d delta1 / d theta [m/rad].
+    g: f64,
+    /// d delta1 / d delta2 at fixed theta (the coupler's slope h/s) [-].
+    n: f64,
+    /// d n / d delta2 [1/m].
+    dn: f64,
+}
+
+/// Largest Newton iterations for the central link's lateral equilibrium.
+const LATERAL_ITERATIONS: usize = 40;
+/// Newton stops when its step is below this [m] (1e-9 um).
+const LATERAL_TOL_M: f64 = 1.0e-15;
+
+/// Both wings' accelerations in the coupled transmission (docs/model.md, "One power actuator,
+/// two wings") and the central link's lateral displacement y [m] (toward the left wing):
+/// `[left, right, y]`. `None` past a linkage singularity or without a stable lateral
+/// equilibrium.
+///
+/// Each coupler end's force along delta1 (eqs. 5-8, shared by the central link):
+/// f_L = sigma k (phi delta1_cmd - delta1_L) - sigma b delta1_L' - (rho - 1) sigma k Delta / 2,
+/// f_R likewise with + (rho - 1) ..., Delta = delta1_L - delta1_R; the central link's lateral
+/// equilibrium y = C (-f_L n_L + f_R n_R) with the couplers' slopes n = d delta1 / d delta2, the
+/// left pivot seen at delta2 - y and the right at delta3 + y.
+#[inline(always)]
+pub(crate) fn accel_pair(
+    k: &Consts,
+    l: WingAt,
+    r: WingAt,
+    d1cmd: f64,
+    d2: f64,
+    d3: f64,
+) -> Option<[f64; 3]> {
+    let (sl, cl) = sin_cos_stroke(l.0);
+    let (sr, cr) = sin_cos_stroke(r.0);
+    let c = k.phi * d1cmd;
+    let side = |s: f64, co: f64, d: f64| -> Option<SideAt> {
+        let (d1, g, n, dn) = kinematics::inverse_full(&k.linkage, s, co, d)?;
+        (g > 0.0).then_some(SideAt { d1, g, n, dn })
+    };
+    // Forces on both coupler ends with the central link at y (its lateral rate neglected).
+    let forces = |y: f64| -> Option<(SideAt, SideAt, f64, f64)> {
+        let a = side(sl, cl, d2 - y)?;
+        let b = side(sr, cr, d3 + y)?;
+        let coupling = k.dk * (a.d1 - b.d1) * 0.5;
+        let fl = k.k * (c - a.d1) - k.b * a.g * l.1 - coupling;
+        let fr = k.k * (c - b.d1) - k.b * b.g * r.1 + coupling;
+        Some((a, b, fl, fr))
+    };
+    let mut y = 0.0;
+    let mut at = forces(y)?;
+    if k.compliance > 0.0 {
+        let mut converged = false;
+        for _ in 0..LATERAL_ITERATIONS {
+            let (a, b, fl, fr) = at;
+            let residual = y - k.compliance * (-fl * a.n + fr * b.n);
+            // d/dy of the lateral force (the force's rate terms left out: Newton still converges).
+            let both = 0.5 * k.dk * (a.n + b.n);
+            let dfl = k.k * a.n + both;
+            let dfr = -k.k * b.n - both;
+            let slope = 1.0 - k.compliance * (-dfl * a.n + fl * a.dn + dfr * b.n + fr * b.dn);
+            if slope.is_nan() || slope <= 0.0 {
+                return None;
+            }
+            let step = residual / slope;
+            y -= step;
+            at = forces(y)?;
+            if step.abs() <= LATERAL_TOL_M {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            return None;
+        }
+    }
+    let (a, b, fl, fr) = at;
+    Some([
+        wing_accel(k, l.0, l.1, l.2, l.3, fl * a.g),
+        wing_accel(k, r.0, r.1, r.2, r.3, fr * b.g),
+        y,
+    ])
 }
 
 /// One RK4 step of one wing with the drive command at the step's start, middle and end.
@@ -381,6 +598,135 @@ fn rk4_pair(
     (ok(left) && ok(right)).then_some([left, right])
 }
 
+/// RK4 of both wings of the coupled transmission, the drive command at the step's start, middle
+/// and end: the same stages as `rk4_pair`, with `accel_pair`.
+#[inline(always)]
+pub(crate) fn rk4_coupled(
+    k: &Consts,
+    l: &WingState,
+    r: &WingState,
+    d1: [f64; 3],
+    d2: f64,
+    d3: f64,
+    h: f64,
+) -> Option<[(f64, f64); 2]> {
+    let (ml, hl, mr, hr) = (
+        l.mid_rad(),
+        1.0 / l.half_rad(),
+        r.mid_rad(),
+        1.0 / r.half_rad(),
+    );
+    let (tl0, ol0, tr0, or0) = (l.theta_rad, l.omega_rad_s, r.theta_rad, r.omega_rad_s);
+    let [al1, ar1, _] = accel_pair(k, (tl0, ol0, ml, hl), (tr0, or0, mr, hr), d1[0], d2, d3)?;
+    let (tl1, ol1, tr1, or1) = (
+        tl0 + 0.5 * h * ol0,
+        ol0 + 0.5 * h * al1,
+        tr0 + 0.5 * h * or0,
+        or0 + 0.5 * h * ar1,
+    );
+    let [al2, ar2, _] = accel_pair(k, (tl1, ol1, ml, hl), (tr1, or1, mr, hr), d1[1], d2, d3)?;
+    let (tl2, ol2, tr2, or2) = (
+        tl0 + 0.5 * h * ol1,
+        ol0 + 0.5 * h * al2,
+        tr0 + 0.5 * h * or1,
+        or0 + 0.5 * h * ar2,
+    );
+    let [al3, ar3, _] = accel_pair(k, (tl2, ol2, ml, hl), (tr2, or2, mr, hr), d1[1], d2, d3)?;
+    let (tl3, ol3, tr3, or3) = (tl0 + h * ol2, ol0 + h * al3, tr0 + h * or2, or0 + h * ar3);
+    let [al4, ar4, _] = accel_pair(k, (tl3, ol3, ml, hl), (tr3, or3, mr, hr), d1[2], d2, d3)?;
+    let left = (
+        tl0 + h / 6.0 * (ol0 + 2.0 * ol1 + 2.0 * ol2 + ol3),
+        ol0 + h / 6.0 * (al1 + 2.0 * al2 + 2.0 * al3 + al4),
+    );
+    let right = (
+        tr0 + h / 6.0 * (or0 + 2.0 * or1 + 2.0 * or2 + or3),
+        or0 + h / 6.0 * (ar1 + 2.0 * ar2 + 2.0 * ar3 + ar4),
+    );
+    let ok = |(t, o): (f64, f64)| t.is_finite() && o.is_finite();
+    (ok(left) && ok(right)).then_some([left, right])
+}
+
+/// Largest omega * h of the coupled transmission's differential mode in one RK4 sub-step.
+const DIFFERENTIAL_OMEGA_H: f64 = 0.5;
+
+/// RK4 sub-steps a coupled step of `h` takes: the differential mode, sqrt(rho) times faster than
+/// the common mode (omega_d^2 = rho sigma k g'^2 / J_yy, g' of the stiffer wing now), stays
+/// within `DIFFERENTIAL_OMEGA_H` per sub-step. 1 for rho <= 1 (the common mode is the caller's).
+#[inline(always)]
+fn sub_steps(k: &Consts, l: &WingState, r: &WingState, d2: f64, d3: f64, h: f64) -> u32 {
+    if k.rho <= 1.0 {
+        return 1;
+    }
+    let g = |w: &WingState, d: f64| {
+        let (s, c) = sin_cos_stroke(w.theta_rad);
+        kinematics::inverse_raw(&k.linkage, s, c, d).map_or(0.0, |(_, g)| g.abs())
+    };
+    let g = g(l, d2).max(g(r, d3));
+    let omega = (k.rho * k.k / k.j_yy).sqrt() * g;
+    ((omega * h / DIFFERENTIAL_OMEGA_H).ceil()).clamp(1.0, 64.0) as u32
+}
+
+/// Advances both wings of the coupled transmission by `h` (in sub-steps, `sub_steps`), the power
+/// command `d1(f)` at the fraction f in [0, 1] of the step; on failure both are left unchanged.
+/// Returns the last stroke extreme each wing passed, if any.
+#[inline(always)]
+pub(crate) fn advance_pair(
+    k: &Consts,
+    l: &mut WingState,
+    r: &mut WingState,
+    d1: impl Fn(f64) -> f64,
+    d2: f64,
+    d3: f64,
+    h: f64,
+) -> Result<[Option<(bool, f64)>; 2], ModelError> {
+    let m = sub_steps(k, l, r, d2, d3, h);
+    let (mut nl, mut nr) = (*l, *r);
+    let mut revs = [None, None];
+    let hs = h / m as f64;
+    for j in 0..m {
+        let f = |x: f64| d1((j as f64 + x) / m as f64);
+        let Some([a, b]) = rk4_coupled(k, &nl, &nr, [f(0.0), f(0.5), f(1.0)], d2, d3, hs) else {
+            return Err(coupled_error(k, &nl, &nr, d2, d3));
+        };
+        for (rev, (w, n)) in revs.iter_mut().zip([(&mut nl, a), (&mut nr, b)]) {
+            if let Some(x) = reversal(w.theta_rad, w.omega_rad_s, n.1, hs) {
+                *rev = Some(x);
+            }
+            commit(w, n, hs);
+        }
+    }
+    *l = nl;
+    *r = nr;
+    Ok(revs)
+}
+
+/// Which part of the coupled transmission failed: a wing past its singularity (with the central
+/// link where it stands, or laterally centred), or the central link's lateral equilibrium.
+fn coupled_error(k: &Consts, l: &WingState, r: &WingState, d2: f64, d3: f64) -> ModelError {
+    let mut slopes = [0.0; 2];
+    for (i, (w, d, side)) in [(l, d2, Side::Left), (r, d3, Side::Right)]
+        .into_iter()
+        .enumerate()
+    {
+        match kinematics::inverse_with_slope(&k.linkage, w.theta_rad, d) {
+            Err(source) => return ModelError::Linkage { side, source },
+            Ok((_, g)) => slopes[i] = g,
+        }
+    }
+    if k.compliance > 0.0 {
+        return ModelError::CentralLink {
+            compliance_m_per_n: k.compliance,
+        };
+    }
+    // A stage of the step left the singularity-free region: name the wing nearer its toggle.
+    let (w, d, side) = if slopes[0] <= slopes[1] {
+        (l, d2, Side::Left)
+    } else {
+        (r, d3, Side::Right)
+    };
+    linkage_error(k, w.theta_rad, d, side)
+}
+
 /// Stores a step's result and the stroke extreme it passed, if any.
 #[inline(always)]
 fn commit(w: &mut WingState, (theta, omega): (f64, f64), h: f64) {
@@ -440,14 +786,28 @@ pub fn step(
     }
     let k = Consts::new(p);
     let d1 = [input.delta1_m; 3];
+    let d3 = right_pivot_m(p, input.delta3_m);
     let mut next = *s;
+    if !p.coupling.wings_independent() {
+        advance_pair(
+            &k,
+            &mut next.left,
+            &mut next.right,
+            |_| input.delta1_m,
+            input.delta2_m,
+            d3,
+            dt_s,
+        )?;
+        *s = next;
+        return Ok(());
+    }
     match rk4_pair(
         &k,
         &s.left,
         &s.right,
         input.delta1_m,
         input.delta2_m,
-        input.delta3_m,
+        d3,
         dt_s,
     ) {
         Some([l, r]) => {
@@ -457,11 +817,45 @@ pub fn step(
         None => {
             // Find which wing failed, for the error.
             advance_wing(&k, &mut next.left, d1, input.delta2_m, dt_s, Side::Left)?;
-            advance_wing(&k, &mut next.right, d1, input.delta3_m, dt_s, Side::Right)?;
+            advance_wing(&k, &mut next.right, d1, d3, dt_s, Side::Right)?;
         }
     }
     *s = next;
     Ok(())
+}
+
+/// The right pivot's displacement: delta3, or 0 when it is grounded (`right_pivot_grounded`).
+#[inline(always)]
+pub(crate) fn right_pivot_m(p: &FlyParams, delta3_m: f64) -> f64 {
+    if p.coupling.right_pivot_moves() {
+        delta3_m
+    } else {
+        0.0
+    }
+}
+
+/// The central link's lateral displacement toward the left wing [m] in this state (0 for a
+/// laterally rigid central link): y = C (-f_L n_L + f_R n_R) (docs/model.md, "One power
+/// actuator, two wings").
+pub fn central_link_lateral_m(
+    p: &FlyParams,
+    s: &FlyState,
+    input: &ActuatorInput,
+) -> Result<f64, ModelError> {
+    input.check()?;
+    let k = Consts::new(p);
+    let d3 = right_pivot_m(p, input.delta3_m);
+    let at = |w: &WingState| (w.theta_rad, w.omega_rad_s, w.mid_rad(), 1.0 / w.half_rad());
+    accel_pair(
+        &k,
+        at(&s.left),
+        at(&s.right),
+        input.delta1_m,
+        input.delta2_m,
+        d3,
+    )
+    .map(|[_, _, y]| y)
+    .ok_or_else(|| coupled_error(&k, &s.left, &s.right, input.delta2_m, d3))
 }
 
 /// A force and torque about the body's centre of mass, body frame (REP-103: x head, y left,
@@ -575,6 +969,46 @@ pub fn output(p: &FlyParams, s: &FlyState, _input: &ActuatorInput) -> FlyOutput 
 
 #[cfg(test)]
 mod tests {
+    /// The coupled transmission with no cross-stiffness (rho = 1) and a laterally rigid central
+    /// link (C = 0) is the per-wing model `step` integrates: the same numbers, bit for bit, for
+    /// any actuator share, force factor and flexure losses.
+    #[test]
+    fn coupled_transmission_in_its_independent_limit_is_the_per_wing_model_bit_for_bit() {
+        use super::*;
+        let mut shares = FlyParams::paper();
+        shares.coupling.power_wing_share = 0.5;
+        shares.losses.power_force_factor = 0.8;
+        shares.losses.flexure_stiffness_n_m_per_rad = 2e-6;
+        shares.losses.flexure_damping_n_m_s_per_rad = 1e-9;
+        for p in [FlyParams::paper(), shares] {
+            assert!(p.coupling.wings_independent());
+            let k = Consts::new(&p);
+            let mut independent = FlyState::rest(&p);
+            let mut coupled = independent;
+            for i in 0..3000 {
+                let t = i as f64 * p.step_s;
+                let input = ActuatorInput {
+                    delta1_m: 3e-4 * (500.0 * t).sin(),
+                    delta2_m: -8e-5,
+                    delta3_m: 6e-5,
+                };
+                step(&p, &mut independent, &input, p.step_s).expect("independent");
+                let FlyState { left, right } = &mut coupled;
+                advance_pair(
+                    &k,
+                    left,
+                    right,
+                    |_| input.delta1_m,
+                    input.delta2_m,
+                    input.delta3_m,
+                    p.step_s,
+                )
+                .expect("coupled");
+                assert_eq!(independent, coupled, "step {i}");
+            }
+        }
+    }
+
     #[test]
     fn interleaved_pair_step_equals_the_single_wing_step() {
         use super::*;

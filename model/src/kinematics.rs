@@ -114,6 +114,20 @@ pub(crate) fn inverse_raw(
     cos_t: f64,
     delta2_m: f64,
 ) -> Option<(f64, f64)> {
+    inverse_full(l, sin_t, cos_t, delta2_m).map(|(d, g, _, _)| (d, g))
+}
+
+/// `inverse_raw` with the coupler's slope n = d delta1 / d delta2 at fixed theta (= h / s, the
+/// lateral over the delta1 component of the coupler, so a coupler force f along delta1 pushes
+/// its pivot-side end laterally by f n) and dn / d delta2 = L1^2 / s^3 [1/m]:
+/// (delta1, d delta1/d theta, n, dn/d delta2).
+#[inline(always)]
+pub(crate) fn inverse_full(
+    l: &Linkage,
+    sin_t: f64,
+    cos_t: f64,
+    delta2_m: f64,
+) -> Option<(f64, f64, f64, f64)> {
     let l24 = l.l2_m - l.l4_m;
     let px = l.l3_m * cos_t + l24 * sin_t;
     let py = -l.l3_m * sin_t + l24 * cos_t;
@@ -124,8 +138,9 @@ pub(crate) fn inverse_raw(
     }
     let s = s2.sqrt();
     let delta1 = l.l1_m + l24 - py - s;
-    let g = px - h / s * py;
-    Some((delta1, g))
+    let n = h / s;
+    let g = px - n * py;
+    Some((delta1, g, n, l.l1_m * l.l1_m / (s2 * s)))
 }
 
 /// Exact inverse of eq. (1): the power displacement delta1 [m] that puts the wing at theta_w.
@@ -191,6 +206,15 @@ pub struct StrokeStats {
     pub mean_rad: f64,
     /// Total stroke max - min [rad].
     pub total_rad: f64,
+}
+
+impl StrokeStats {
+    /// Mid-range stroke (max + min) / 2 [rad]: the centre of the stroke, which differs from the
+    /// time average `mean_rad` when the stroke dwells longer on one side (docs/model.md, "Mean
+    /// stroke").
+    pub fn mid_range_rad(&self) -> f64 {
+        0.5 * (self.max_rad + self.min_rad)
+    }
 }
 
 /// Samples per cycle for kinematic time averages (exact for trigonometric polynomials of lower

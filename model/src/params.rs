@@ -83,6 +83,82 @@ pub struct Body {
     pub wing_base_z_m: f64,
 }
 
+/// How the one power actuator drives both wings through the central link (docs/model.md,
+/// "One power actuator, two wings"). The defaults are today's per-wing model: each wing is the
+/// paper's one-sided system of eq. (18), driven by the whole actuator, independent of the other.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Coupling {
+    /// sigma: the share of the power actuator's force, stiffness and damping (eqs. 5-7) each
+    /// wing's transmission takes in the symmetric stroke [-]. 1 (default): each wing driven by the
+    /// whole actuator (the paper's one-sided model, Section III); 0.5: one actuator on the central
+    /// link drives both transmissions (the mechanism, Fig. 2).
+    pub power_wing_share: f64,
+    /// rho: stiffness and damping of the central link's differential (rocking) mode, in which
+    /// the two couplers' ends move apart along delta1, relative to its common mode [-]. 1
+    /// (default): no cross-stiffness, the two sides independent; large: the rigid central link of
+    /// the paper's kinematics (both couplers at one delta1); 0: a central link free to rock
+    /// (equal forces on both couplers).
+    pub central_link_rocking_ratio: f64,
+    /// Lateral compliance of the central link, 1 / k_lat [m/N] (Section IV, Table II: "the lateral
+    /// stiffness of the transmission is not infinite"). 0 (default): laterally rigid, as the
+    /// kinematics assume, so a control actuator cannot move the opposite wing through it.
+    pub central_link_lateral_compliance_m_per_n: f64,
+    /// 1: the right wing's pivot is attached to ground (Section IV's test device: one control
+    /// actuator, on the left) and delta3 is ignored; 0 (default): it rides on the right control
+    /// actuator.
+    pub right_pivot_grounded: f64,
+}
+
+impl Default for Coupling {
+    fn default() -> Self {
+        Coupling {
+            power_wing_share: 1.0,
+            central_link_rocking_ratio: 1.0,
+            central_link_lateral_compliance_m_per_n: 0.0,
+            right_pivot_grounded: 0.0,
+        }
+    }
+}
+
+impl Coupling {
+    /// Whether the two wings are independent one-sided systems (no cross-stiffness, laterally
+    /// rigid central link): the per-wing integration of `dynamics` applies exactly.
+    pub fn wings_independent(&self) -> bool {
+        self.central_link_rocking_ratio == 1.0
+            && self.central_link_lateral_compliance_m_per_n == 0.0
+    }
+
+    /// Whether delta3 moves the right pivot (false: grounded, delta3 ignored).
+    pub fn right_pivot_moves(&self) -> bool {
+        self.right_pivot_grounded == 0.0
+    }
+}
+
+/// Losses and departures from the ideal stand the paper names but does not quantify (Section IV:
+/// "over-estimation of the power actuator force and displacement ... debris and epoxy in the
+/// flexure gaps"). Neutral by default; ready for a calibration against the measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Losses {
+    /// Fraction of the nominal force k_act * delta1_cmd (eq. 5), hence of the free displacement,
+    /// the power actuator delivers [-]; 1 (default): nominal.
+    pub power_force_factor: f64,
+    /// Torsional stiffness of the transmission's flexures lumped in wing space about
+    /// theta_w = 0 [N m/rad] (neglected in Section III); 0 (default): none.
+    pub flexure_stiffness_n_m_per_rad: f64,
+    /// Viscous loss of the transmission's flexures in wing space [N m s/rad]; 0 (default): none.
+    pub flexure_damping_n_m_s_per_rad: f64,
+}
+
+impl Default for Losses {
+    fn default() -> Self {
+        Losses {
+            power_force_factor: 1.0,
+            flexure_stiffness_n_m_per_rad: 0.0,
+            flexure_damping_n_m_s_per_rad: 0.0,
+        }
+    }
+}
+
 /// Every parameter of the fly model, SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FlyParams {
@@ -104,6 +180,12 @@ pub struct FlyParams {
     pub body: Body,
     /// Default fixed integration step [s] (RK4; see `docs/model.md`, "Step size").
     pub step_s: f64,
+    /// How the power actuator and the central link couple the two wings (default: independent).
+    #[serde(default)]
+    pub coupling: Coupling,
+    /// Losses of the built stand (default: none).
+    #[serde(default)]
+    pub losses: Losses,
 }
 
 /// Bad parameters, found at load time.
@@ -239,10 +321,36 @@ flat_params! {
     "body_wing_base_y_m" => body.wing_base_y_m, 0.0, false, 0.05, "wing bases' |y| from the centre of mass [m]";
     "body_wing_base_z_m" => body.wing_base_z_m, -0.05, false, 0.05, "wing bases' z from the centre of mass [m]";
     "step_s" => step_s, 0.0, true, 1.0e-3, "fixed RK4 step [s]";
+    "power_wing_share" => coupling.power_wing_share, 0.0, true, 1.0, "share of the power actuator's force, stiffness and damping each wing takes [-] (1: one-sided eq. 18 per wing; 0.5: one actuator for both)";
+    "central_link_rocking_ratio" => coupling.central_link_rocking_ratio, 0.0, true, RHO_MAX, "central link's differential over common-mode stiffness [-] (1: wings independent; large: rigid link)";
+    "central_link_lateral_compliance_m_per_n" => coupling.central_link_lateral_compliance_m_per_n, 0.0, false, 1.0e-3, "central link's lateral compliance 1/k_lat [m/N] (0: rigid; Table II)";
+    "right_pivot_grounded" => coupling.right_pivot_grounded, 0.0, false, 1.0, "right wing pivot grounded, delta3 ignored [-] (1: Section IV) or on its control actuator (0)";
+    "power_force_factor" => losses.power_force_factor, 0.0, true, 2.0, "fraction of the nominal power force k_act delta1_cmd delivered [-] (eq. 5; Section IV)";
+    "flexure_stiffness_n_m_per_rad" => losses.flexure_stiffness_n_m_per_rad, 0.0, false, 1.0e-3, "transmission flexure stiffness in wing space [N m/rad] (Section IV)";
+    "flexure_damping_n_m_s_per_rad" => losses.flexure_damping_n_m_s_per_rad, 0.0, false, 1.0e-5, "transmission flexure damping in wing space [N m s/rad] (Section IV)";
 }
 
+/// Largest `central_link_rocking_ratio`: the differential mode oscillates sqrt(rho) times faster
+/// than the common one, and the coupled integration sub-steps to resolve it (at most 20x here);
+/// the Table II strokes change by 0.15 deg from rho = 100 to 400, so 400 is rigid enough.
+pub const RHO_MAX: f64 = 400.0;
+
 /// Names of the presets `FlyParams::preset` knows.
-pub const PRESETS: &[&str] = &[Preset::Paper.name(), Preset::Fig9.name()];
+pub const PRESETS: &[&str] = &[
+    Preset::Paper.name(),
+    Preset::Fig9.name(),
+    Preset::TestDevice.name(),
+];
+
+/// The Section IV test device's coupling (`Preset::TestDevice`, docs/model.md "Presets"): the
+/// `paper` wings with their calibrated common mode (sigma = 1), a rigid central link, its lateral
+/// compliance, the right pivot grounded.
+pub const TEST_DEVICE_COUPLING: Coupling = Coupling {
+    power_wing_share: 1.0,
+    central_link_rocking_ratio: 100.0,
+    central_link_lateral_compliance_m_per_n: 2.5e-4,
+    right_pivot_grounded: 1.0,
+};
 
 /// Table I: power actuator free displacement, +-415 um (the drive's and the plans' largest
 /// |delta1| = amplitude + |offset|).
@@ -294,6 +402,8 @@ impl FlyParams {
                 wing_base_z_m: 0.0,
             },
             step_s: 1.0e-4,
+            coupling: Coupling::default(),
+            losses: Losses::default(),
         }
     }
 
@@ -309,6 +419,14 @@ impl FlyParams {
         for spec in PARAMETERS {
             let value = flat_get(self, spec.name).unwrap_or(f64::NAN);
             spec.check(value)?;
+        }
+        let grounded = self.coupling.right_pivot_grounded;
+        if grounded != 0.0 && grounded != 1.0 {
+            return Err(ParamError::OutOfRange {
+                name: "right_pivot_grounded",
+                value: grounded,
+                range: "{0, 1} (0: on the control actuator, 1: grounded)".into(),
+            });
         }
         for (name, value, limit_name, limit) in [
             (

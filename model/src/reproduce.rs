@@ -4,10 +4,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{advance_wing, Consts, ModelError, Side, WingState};
+use crate::dynamics::{
+    advance_pair, advance_wing, right_pivot_m, Consts, ModelError, Side, WingState,
+};
 use crate::kinematics::{self, StrokeStats};
 use crate::params::FlyParams;
 use crate::steady::{steady_state, CycleAverage, DriveSetpoint, SteadyOptions};
+use crate::{ActuatorInput, FlyState};
 
 /// The paper's drive amplitude (Sections II-IV) [m].
 pub const DRIVE_AMPLITUDE_M: f64 = 300e-6;
@@ -194,7 +197,8 @@ pub struct TimeHistory {
     pub kinematic_rad: Vec<f64>,
 }
 
-/// Fig. 7: `cycles` settled cycles of one wing at `frequency_hz`, delta2, +-300 um drive.
+/// Fig. 7: `cycles` settled cycles of one wing at `frequency_hz`, delta2, +-300 um drive (the
+/// right wing at delta3 = delta2, or grounded; through the central link if the wings couple).
 pub fn time_history(
     p: &FlyParams,
     frequency_hz: f64,
@@ -218,6 +222,21 @@ pub fn time_history(
         last_max_rad: kin.max_rad,
         last_min_rad: kin.min_rad,
     };
+    let coupled = !p.coupling.wings_independent();
+    let d3 = right_pivot_m(p, delta2_m);
+    let mut right = if coupled {
+        FlyState::at_equilibrium(
+            p,
+            &ActuatorInput {
+                delta1_m: 0.0,
+                delta2_m,
+                delta3_m: d3,
+            },
+        )?
+        .right
+    } else {
+        w
+    };
     let d1 = |i: u32, frac: f64| DRIVE_AMPLITUDE_M * (w_dt * (i as f64 + frac)).sin();
     let skip = settle.cycles_to_settle + 1;
     let mut out = TimeHistory {
@@ -234,14 +253,18 @@ pub fn time_history(
                     kinematics::stroke_angle(&p.linkage, d1(i, 0.0), delta2_m).map_err(lerr)?,
                 );
             }
-            advance_wing(
-                &k,
-                &mut w,
-                [d1(i, 0.0), d1(i, 0.5), d1(i, 1.0)],
-                delta2_m,
-                h,
-                Side::Left,
-            )?;
+            if coupled {
+                advance_pair(&k, &mut w, &mut right, |f| d1(i, f), delta2_m, d3, h)?;
+            } else {
+                advance_wing(
+                    &k,
+                    &mut w,
+                    [d1(i, 0.0), d1(i, 0.5), d1(i, 1.0)],
+                    delta2_m,
+                    h,
+                    Side::Left,
+                )?;
+            }
         }
     }
     Ok(out)

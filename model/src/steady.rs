@@ -4,7 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{advance_wing, cross, wing_output, Consts, ModelError, Side, WingState};
+use crate::dynamics::{
+    advance_pair, advance_wing, cross, right_pivot_m, wing_output, Consts, ModelError, Side,
+    WingState,
+};
 use crate::kinematics::{self, StrokeStats};
 use crate::params::FlyParams;
 
@@ -201,6 +204,151 @@ fn run_cycle(
     Ok(st)
 }
 
+/// The drive of one settled cycle: `n` steps of `period / n` (at least `steps_per_cycle`, more if
+/// a step would exceed `max_step_s`).
+fn drive_of(sp: &DriveSetpoint, opts: &SteadyOptions) -> Drive {
+    let min_n = (1.0 / (sp.frequency_hz * opts.max_step_s)).ceil();
+    let n = (opts.steps_per_cycle.max(8) as f64).max(min_n).min(1.0e7) as u32;
+    let period = 1.0 / sp.frequency_hz;
+    Drive {
+        n,
+        h: period / n as f64,
+        omega_dt: std::f64::consts::TAU / n as f64,
+        amp: sp.amplitude_m,
+        offset: sp.offset_m,
+    }
+}
+
+/// A wing at rest at the kinematic angle of the drive's offset, eq. (11) normalised by the
+/// kinematic stroke of the drive (the actuator's unloaded displacement: phi times the command).
+fn start_wing(
+    p: &FlyParams,
+    sp: &DriveSetpoint,
+    d2: f64,
+    side: Side,
+) -> Result<WingState, ModelError> {
+    let lerr = |source| ModelError::Linkage { side, source };
+    let phi = p.losses.power_force_factor;
+    let theta0 = kinematics::stroke_angle(&p.linkage, phi * sp.offset_m, d2).map_err(lerr)?;
+    let kin =
+        kinematics::stroke_stats_offset(&p.linkage, phi * sp.amplitude_m, phi * sp.offset_m, d2)
+            .map_err(lerr)?;
+    Ok(WingState {
+        theta_rad: theta0,
+        omega_rad_s: 0.0,
+        last_max_rad: kin.max_rad,
+        last_min_rad: kin.min_rad,
+    })
+}
+
+/// Both wings of the coupled transmission run together (docs/model.md, "One power actuator, two
+/// wings") until both repeat (the same test as `settle_wing`, on both), then averaged over the
+/// settled period.
+fn settle_pair(
+    p: &FlyParams,
+    sp: &DriveSetpoint,
+    d3: f64,
+    opts: &SteadyOptions,
+) -> Result<CycleAverage, ModelError> {
+    let k = Consts::new(p);
+    let drive = drive_of(sp, opts);
+    let d2 = sp.delta2_m;
+    let mut w = [
+        start_wing(p, sp, d2, Side::Left)?,
+        start_wing(p, sp, d3, Side::Right)?,
+    ];
+    let run = |w: &mut [WingState; 2], steps: u32, acc: &mut dyn FnMut(&[WingState; 2])| {
+        let mut st = [CycleStats::default(); 2];
+        let mut sum = [0.0; 2];
+        for (s, wi) in st.iter_mut().zip(w.iter()) {
+            s.max = wi.theta_rad;
+            s.min = wi.theta_rad;
+        }
+        for i in 0..steps {
+            acc(w);
+            for j in 0..2 {
+                sum[j] += w[j].theta_rad;
+            }
+            let [l, r] = w;
+            let i0 = (i % drive.n) as f64;
+            let d1 = |f: f64| drive.offset + drive.amp * (drive.omega_dt * (i0 + f)).sin();
+            let revs = advance_pair(&k, l, r, d1, d2, d3, drive.h)?;
+            for j in 0..2 {
+                if let Some((is_max, ext)) = revs[j] {
+                    if is_max {
+                        st[j].max = st[j].max.max(ext);
+                    } else {
+                        st[j].min = st[j].min.min(ext);
+                    }
+                }
+                st[j].max = st[j].max.max(w[j].theta_rad);
+                st[j].min = st[j].min.min(w[j].theta_rad);
+            }
+        }
+        for j in 0..2 {
+            st[j].mean = sum[j] / steps as f64;
+        }
+        Ok::<_, ModelError>(st)
+    };
+    let mut hist = [[CycleStats::default(); 2]; 3];
+    let mut cycles = 0u32;
+    let mut change = f64::INFINITY;
+    let change_of =
+        |a: &[CycleStats; 2], b: &[CycleStats; 2]| a[0].change(&b[0]).max(a[1].change(&b[1]));
+    let period = loop {
+        if cycles >= opts.max_cycles.max(opts.min_cycles + 2) {
+            return Err(ModelError::NotSettled {
+                cycles,
+                change_rad: change,
+            });
+        }
+        let st = run(&mut w, drive.n, &mut |_| {})?;
+        hist = [hist[1], hist[2], st];
+        cycles += 1;
+        if cycles > opts.min_cycles {
+            change = change_of(&st, &hist[1]);
+            if change < opts.settle_tol_rad {
+                break 1;
+            }
+            if cycles > opts.min_cycles + 1 && change_of(&st, &hist[0]) < opts.settle_tol_rad {
+                break 2;
+            }
+        }
+    };
+    let mut lift = [0.0; 2];
+    let mut torque = [0.0; 3];
+    let total_steps = drive.n * period;
+    let st = run(&mut w, total_steps, &mut |w| {
+        for (j, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+            let o = wing_output(p, &w[j], side);
+            let t = cross(o.center_of_pressure_m, o.force_n);
+            lift[j] += o.force_n[0];
+            for (acc, ti) in torque.iter_mut().zip(t) {
+                *acc += ti;
+            }
+        }
+    })?;
+    let m = total_steps as f64;
+    let stats = |c: &CycleStats| StrokeStats {
+        max_rad: c.max,
+        min_rad: c.min,
+        mean_rad: c.mean,
+        total_rad: c.max - c.min,
+    };
+    Ok(CycleAverage {
+        left: stats(&st[0]),
+        right: stats(&st[1]),
+        lift_n: (lift[0] + lift[1]) / m,
+        left_lift_n: lift[0] / m,
+        right_lift_n: lift[1] / m,
+        torque_yaw_nm: torque[2] / m,
+        torque_pitch_nm: torque[1] / m,
+        frequency_hz: sp.frequency_hz,
+        cycles_to_settle: cycles,
+        period_cycles: period,
+    })
+}
+
 fn settle_wing(
     p: &FlyParams,
     sp: &DriveSetpoint,
@@ -208,27 +356,22 @@ fn settle_wing(
     side: Side,
     opts: &SteadyOptions,
 ) -> Result<WingResult, ModelError> {
-    let k = Consts::new(p);
-    let min_n = (1.0 / (sp.frequency_hz * opts.max_step_s)).ceil();
-    let n = (opts.steps_per_cycle.max(8) as f64).max(min_n).min(1.0e7) as u32;
-    let period = 1.0 / sp.frequency_hz;
-    let drive = Drive {
-        n,
-        h: period / n as f64,
-        omega_dt: std::f64::consts::TAU / n as f64,
-        amp: sp.amplitude_m,
-        offset: sp.offset_m,
-    };
-    let lerr = |source| ModelError::Linkage { side, source };
-    let theta0 = kinematics::stroke_angle(&p.linkage, sp.offset_m, d2).map_err(lerr)?;
-    let kin = kinematics::stroke_stats_offset(&p.linkage, sp.amplitude_m, sp.offset_m, d2)
-        .map_err(lerr)?;
-    let mut w = WingState {
-        theta_rad: theta0,
-        omega_rad_s: 0.0,
-        last_max_rad: kin.max_rad,
-        last_min_rad: kin.min_rad,
-    };
+    settle_wing_with(p, &Consts::new(p), sp, d2, side, opts)
+}
+
+/// `settle_wing` with given constants of the equation of motion (e.g. the quadratic fit of
+/// eq. (9) in place of the exact inverse).
+fn settle_wing_with(
+    p: &FlyParams,
+    k: &Consts,
+    sp: &DriveSetpoint,
+    d2: f64,
+    side: Side,
+    opts: &SteadyOptions,
+) -> Result<WingResult, ModelError> {
+    let k = *k;
+    let drive = drive_of(sp, opts);
+    let mut w = start_wing(p, sp, d2, side)?;
     let mut hist: [CycleStats; 3] = [CycleStats::default(); 3];
     let mut cycles = 0u32;
     let mut change = f64::INFINITY;
@@ -294,6 +437,28 @@ fn settle_wing(
     })
 }
 
+/// The settled response of the left wing alone (independent wings) with the paper's quadratic fit
+/// of eq. (9) in place of the exact inverse of eq. (1): delta1 = A theta^2 + B theta + C at
+/// delta2, fitted over the kinematic stroke of the drive (`kinematics::quadratic_fit`). For
+/// departure 4 of docs/model.md: what the paper's own transmission model does to Fig. 8.
+pub fn left_wing_quadratic_fit(
+    p: &FlyParams,
+    sp: &DriveSetpoint,
+    opts: &SteadyOptions,
+) -> Result<StrokeStats, ModelError> {
+    sp.check(p)?;
+    let fit =
+        kinematics::quadratic_fit(&p.linkage, sp.amplitude_m, sp.delta2_m).map_err(|source| {
+            ModelError::Linkage {
+                side: Side::Left,
+                source,
+            }
+        })?;
+    let mut k = Consts::new(p);
+    k.fit = Some((fit.a_m_per_rad2, fit.b_m_per_rad, fit.c_m));
+    settle_wing_with(p, &k, sp, sp.delta2_m, Side::Left, opts).map(|r| r.stats)
+}
+
 /// Runs the model from rest under the sinusoidal drive until the response is periodic
 /// (detected: max, min and mean stroke repeat within `settle_tol_rad` after one or two drive
 /// cycles) and returns the averages over the settled period.
@@ -308,15 +473,19 @@ pub fn steady_state(
             dt_s: opts.max_step_s,
         });
     }
+    let d3 = right_pivot_m(p, sp.delta3_m);
+    if !p.coupling.wings_independent() {
+        return settle_pair(p, sp, d3, opts);
+    }
     let left = settle_wing(p, sp, sp.delta2_m, Side::Left, opts)?;
-    let right = if sp.delta3_m == sp.delta2_m {
+    let right = if d3 == sp.delta2_m {
         // Mirror image: same stroke and lift, y-torques equal, z/x torques mirrored.
         WingResult {
             torque_nm: [-left.torque_nm[0], left.torque_nm[1], -left.torque_nm[2]],
             ..left
         }
     } else {
-        settle_wing(p, sp, sp.delta3_m, Side::Right, opts)?
+        settle_wing(p, sp, d3, Side::Right, opts)?
     };
     Ok(CycleAverage {
         left: left.stats,
@@ -330,4 +499,44 @@ pub fn steady_state(
         cycles_to_settle: left.cycles.max(right.cycles),
         period_cycles: left.period.max(right.period),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The joint settling of the coupled transmission, given independent wings, finds the
+    /// per-wing settled response (each wing's trajectory is the same; only when both are found
+    /// periodic differs, within the settling tolerance).
+    #[test]
+    fn joint_settling_in_the_independent_limit_is_the_per_wing_settling() {
+        let p = FlyParams::paper();
+        let o = SteadyOptions::default();
+        for (f, d2, d3) in [
+            (80.0, 100e-6, 0.0),
+            (40.0, -100e-6, 50e-6),
+            (150.0, 0.0, -100e-6),
+        ] {
+            let sp = DriveSetpoint::paper(f, d2, d3);
+            let a = steady_state(&p, &sp, &o).expect("per wing");
+            let b = settle_pair(&p, &sp, d3, &o).expect("joint");
+            for (x, y) in [(a.left, b.left), (a.right, b.right)] {
+                for (u, v) in [
+                    (x.max_rad, y.max_rad),
+                    (x.min_rad, y.min_rad),
+                    (x.mean_rad, y.mean_rad),
+                ] {
+                    assert!((u - v).abs() < o.settle_tol_rad, "{f} Hz: {u} {v}");
+                }
+            }
+            assert!(
+                (a.lift_n - b.lift_n).abs() < 1e-3 * a.lift_n.abs().max(1e-9),
+                "{f} Hz"
+            );
+            assert!(
+                (a.torque_yaw_nm - b.torque_yaw_nm).abs() < 2e-3 * 1e-6,
+                "{f} Hz"
+            );
+        }
+    }
 }

@@ -2,7 +2,10 @@
 //! or of the integration, and fails if the physics broke.
 
 use fly_model::kinematics::{self, KinematicsError};
-use fly_model::reproduce::{predictions, targets};
+use fly_model::reproduce::{
+    linspace, one_wing, predictions, resonance_hz, targets, FrequencySweep,
+};
+use fly_model::steady::left_wing_quadratic_fit;
 use fly_model::{
     output, steady_state, step, ActuatorInput, DriveSetpoint, FlyParams, FlyState, ModelError,
     SteadyOptions,
@@ -472,4 +475,114 @@ fn bad_setpoints_name_the_value_and_range() {
     )
     .unwrap_err();
     assert!(matches!(e, ModelError::Linkage { .. }), "{e}");
+}
+
+#[test]
+fn the_80_hz_peak_is_drag_limited_not_the_linear_resonance() {
+    // docs/model.md, "Resonance": with the calibrated inertia the linear natural frequency
+    // sqrt(k g'^2 / J_yy) of the transmission lies far above 80 Hz; the peak at 80 Hz is where
+    // the air's drag, growing with the stroke, caps the amplitude. Driven gently, the peak moves
+    // up to the linear one with the actuator's damping ratio.
+    let p = FlyParams::paper();
+    let l = &p.linkage;
+    let k = p.power.stiffness_n_per_m;
+    let tau = std::f64::consts::TAU;
+    for d2 in [-100.0 * UM, 0.0, 100.0 * UM] {
+        let (_, g) = kinematics::inverse_with_slope(l, 0.0, d2).expect("g");
+        let f_n = (k * g * g / p.wing.j_yy_kg_m2).sqrt() / tau;
+        assert!(f_n > 115.0, "{d2}: {f_n} Hz");
+    }
+    // "J_yy = k / T^2 at 80 Hz" would be three times the calibrated wing.
+    let (_, g0) = kinematics::inverse_with_slope(l, 0.0, 0.0).expect("g0");
+    let w80 = tau * 80.0;
+    assert!(k * g0 * g0 / (w80 * w80) > 2.5 * p.wing.j_yy_kg_m2);
+    let o = SteadyOptions::default();
+    let full = resonance_hz(&p, 0.0, 60.0, 100.0, 9, &o).expect("peak");
+    assert!((full - 80.0).abs() < 5.0, "{full}");
+    let gentle = |amp: f64| {
+        let f = linspace(80.0, 160.0, 17);
+        let total_rad = f
+            .iter()
+            .map(|&f| {
+                let sp = DriveSetpoint {
+                    amplitude_m: amp,
+                    ..DriveSetpoint::paper(f, 0.0, 0.0)
+                };
+                steady_state(&p, &sp, &o).ok().map(|c| c.left.total_rad)
+            })
+            .collect();
+        FrequencySweep {
+            delta2_m: 0.0,
+            frequency_hz: f,
+            total_rad,
+        }
+        .resonance_hz()
+        .expect("peak")
+    };
+    let w_n = (k * g0 * g0 / p.wing.j_yy_kg_m2).sqrt();
+    let zeta = p.power_damping_n_s_per_m * g0 * g0 / (2.0 * p.wing.j_yy_kg_m2 * w_n);
+    let linear_peak = w_n * (1.0 - 2.0 * zeta * zeta).sqrt() / tau;
+    let small = gentle(15.0 * UM);
+    assert!(
+        (small - linear_peak).abs() < 0.08 * linear_peak && small > 1.4 * full,
+        "+-15 um: {small} Hz, linear {linear_peak} Hz, +-300 um: {full} Hz"
+    );
+}
+
+#[test]
+fn the_quadratic_fit_of_eq9_enlarges_the_fig8_mean_shift() {
+    // docs/model.md, "Where the defended set misses": the paper's quadratic fit does not
+    // symmetrise the stroke; with it the Fig. 8 mean stroke moves further over +-100 um, in
+    // both the time average and the mid-range.
+    let p = FlyParams::paper();
+    let o = SteadyOptions::default();
+    let exact = |d2: f64| one_wing(&p, 80.0, d2, &o).expect("exact").left;
+    let fit = |d2: f64| {
+        left_wing_quadratic_fit(&p, &DriveSetpoint::paper(80.0, d2, d2), &o).expect("fit")
+    };
+    let (e_lo, e_hi, f_lo, f_hi) = (
+        exact(-100.0 * UM),
+        exact(100.0 * UM),
+        fit(-100.0 * UM),
+        fit(100.0 * UM),
+    );
+    let change = |a: &kinematics::StrokeStats, b: &kinematics::StrokeStats| {
+        (
+            deg(a.mean_rad - b.mean_rad),
+            deg(a.mid_range_rad() - b.mid_range_rad()),
+        )
+    };
+    let (e_mean, e_mid) = change(&e_lo, &e_hi);
+    let (f_mean, f_mid) = change(&f_lo, &f_hi);
+    assert!(
+        f_mean > e_mean + 3.0,
+        "time average: fit {f_mean}, exact {e_mean}"
+    );
+    assert!(f_mid > e_mid + 3.0, "mid-range: fit {f_mid}, exact {e_mid}");
+    // The fit's own error stays a few degrees of stroke (the exact inverse costs the same).
+    assert!(deg(f_lo.total_rad - e_lo.total_rad).abs() < 5.0);
+}
+
+#[test]
+fn fig9_preset_minus100_response_is_flat_so_its_peak_depends_on_the_grid() {
+    // docs/model.md, "Fig. 9": at delta2 = -100 um the fig9 preset's total stroke changes by
+    // less than a degree from 40 to 65 Hz, so where a sweep puts "the resonance" depends on its
+    // grid.
+    let p = FlyParams::preset("fig9").expect("fig9");
+    let o = SteadyOptions::default();
+    let totals: Vec<f64> = linspace(40.0, 65.0, 26)
+        .iter()
+        .map(|&f| {
+            deg(one_wing(&p, f, -100.0 * UM, &o)
+                .expect("settled")
+                .left
+                .total_rad)
+        })
+        .collect();
+    let spread = totals.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - totals.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(spread < 1.0, "{spread} deg over 40-65 Hz");
+    let coarse = resonance_hz(&p, -100.0 * UM, 30.0, 150.0, 25, &o).expect("coarse");
+    let fine = resonance_hz(&p, -100.0 * UM, 30.0, 90.0, 61, &o).expect("fine");
+    assert!((coarse - fine).abs() > 5.0, "{coarse} vs {fine} Hz");
 }
