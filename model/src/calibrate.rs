@@ -178,8 +178,10 @@ fn objective(res: &[Residual]) -> f64 {
         .sum()
 }
 
-/// The physical starting point (docs/model.md): J from the 80 Hz resonance of k_act / T^2,
-/// b_act for the measured Q ~ 1.2, c = rho/2 int r^2 chord dr of a 14 mm x 3 mm wing.
+/// The physical starting point (docs/model.md): J = k_act g'^2 / (2 pi 80 Hz)^2, as if 80 Hz
+/// were the linear resonance (the calibration ends 3x lighter: the 80 Hz peak is drag-limited,
+/// docs/model.md "Resonance"), b_act for the measured Q ~ 1.2, c = rho/2 int r^2 chord dr of a
+/// 14 mm x 3 mm wing.
 pub fn physical_estimate() -> CalibratedSet {
     CalibratedSet {
         j_yy: 1.8e-10,

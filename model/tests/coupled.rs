@@ -378,3 +378,53 @@ fn bad_coupling_parameters_are_named_with_their_range() {
         "{e:?}"
     );
 }
+
+#[test]
+fn coupled_steps_are_within_a_tenth_of_a_degree_of_a_four_times_finer_step() {
+    // The differential mode of a rigid link is ~10x faster than the strokes; the coupled
+    // integration sub-steps it, so the default steps are as good as for the per-wing model.
+    let p = Preset::TestDevice.params();
+    let o = SteadyOptions::default();
+    let fine = SteadyOptions {
+        steps_per_cycle: o.steps_per_cycle * 4,
+        max_step_s: o.max_step_s / 4.0,
+        ..o
+    };
+    for f in [40.0, 80.0, 150.0] {
+        for d2 in [-100.0 * UM, 100.0 * UM] {
+            let sp = DriveSetpoint::paper(f, d2, 0.0);
+            let a = steady_state(&p, &sp, &o).expect("default");
+            let b = steady_state(&p, &sp, &fine).expect("fine");
+            assert!(
+                deg(a.left.total_rad - b.left.total_rad).abs() < 0.1,
+                "{f} Hz"
+            );
+            assert!(
+                deg(a.right.total_rad - b.right.total_rad).abs() < 0.1,
+                "{f} Hz"
+            );
+        }
+    }
+    // `step` at the plant's 100 us against 25 us, 0.25 s from rest at 80 Hz.
+    let run = |dt: f64| {
+        let mut s = FlyState::rest(&p);
+        let n = (0.25 / dt).round() as usize;
+        let (mut hi, mut lo) = (f64::NEG_INFINITY, f64::INFINITY);
+        for i in 0..n {
+            let t = i as f64 * dt;
+            let input = ActuatorInput {
+                delta1_m: 300.0 * UM * (std::f64::consts::TAU * 80.0 * t).sin(),
+                delta2_m: 100.0 * UM,
+                delta3_m: 0.0,
+            };
+            step(&p, &mut s, &input, dt).expect("step");
+            if t > 0.2 {
+                hi = hi.max(s.right.theta_rad);
+                lo = lo.min(s.right.theta_rad);
+            }
+        }
+        deg(hi - lo)
+    };
+    let (coarse, finer) = (run(p.step_s), run(p.step_s / 4.0));
+    assert!((coarse - finer).abs() < 0.1, "{coarse} vs {finer}");
+}
