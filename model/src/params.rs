@@ -2,7 +2,8 @@
 //!
 //! `FlyParams::paper()` is the defended set (Table I of the paper plus the calibrated values the
 //! paper does not give; see `docs/model.md`, "Calibration"); `FlyParams::preset("fig9")` the
-//! strongest alternative. `validate()` checks every value and that the linkage stays clear of its
+//! strongest alternative; `FlyParams::preset("test_device")` Section IV's test device (the wings
+//! coupled through the central link, the right pivot grounded; docs/model.md "Presets"). `validate()` checks every value and that the linkage stays clear of its
 //! singularity over the whole operating range.
 
 use std::collections::BTreeMap;
@@ -331,8 +332,8 @@ flat_params! {
 }
 
 /// Largest `central_link_rocking_ratio`: the differential mode oscillates sqrt(rho) times faster
-/// than the common one, and the coupled integration sub-steps to resolve it (at most 20x here);
-/// the Table II strokes change by 0.15 deg from rho = 100 to 400, so 400 is rigid enough.
+/// than the common one, and the coupled integration sub-steps to resolve it (20x the common mode
+/// here); the test device's Table II strokes move by at most 1.1 deg from rho = 100 to 400.
 pub const RHO_MAX: f64 = 400.0;
 
 /// Names of the presets `FlyParams::preset` knows.
