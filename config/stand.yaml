@@ -64,7 +64,7 @@ fly_plant:
     tracking_noise_rad: 0.0
     # -, [0, 2^63-1]: seed of the tracking noise.
     noise_seed: 0
-    # paper | fig9: fly_model preset; the model.* parameters default to its values.
+    # paper | fig9 | test_device: fly_model preset; the model.* parameters default to its values.
     model_preset: paper
     # model.<name>: any fly_model parameter overrides the preset, e.g. (units in the name):
     #   model.step_s (s, (0, 1e-3], RK4 step), model.l1_m .. model.l4_m (m, (0, 0.01], eq. 1),

@@ -240,3 +240,89 @@ fn the_plant_gets_every_block_with_a_reader_on_another_host() {
         "wing_angle on host C silent for {silence:.2} s of wall time"
     );
 }
+
+/// `ROS_STATIC_PEERS` where multicast does not reach (issue #18, item 1): two hosts whose
+/// links drop all multicast (`scripts/multihost no-multicast`, nftables). The drive on host A
+/// knows nobody; a tool on host B finds it only when B names A in `ROS_STATIC_PEERS` (rustdds
+/// patch 19: SPDP also by unicast to the peers' well-known ports). Without the variable the
+/// same tool, on the same layout, gets nothing: that control shows multicast is really gone.
+#[test]
+fn a_static_peer_is_found_where_multicast_does_not_reach() {
+    let mut stand = Stand::new("multihost_static_peers");
+    let script = repo_root().join("scripts/multihost");
+    let hosts = stand.spawn("hosts", &script, &["sandbox", "2", "--", "sleep", "600"]);
+    hosts
+        .wait_log(Duration::from_secs(30), "2 hosts up")
+        .unwrap_or_else(|e| panic!("{e}: {}", stand.proc("hosts").log()));
+    let sandbox = stand.proc("hosts").pid().to_string();
+    let env = [("FLYSTAND_MULTIHOST_PID", sandbox.as_str())];
+    let nomcast = stand.spawn_env("no_multicast", &script, &["no-multicast"], &env);
+    assert!(
+        nomcast
+            .wait_exit(Duration::from_secs(30))
+            .unwrap()
+            .success(),
+        "{}",
+        nomcast.log()
+    );
+
+    let drive = harness::bin_path("fly_drive").display().to_string();
+    let mut args = vec!["exec".to_string(), "A".to_string(), drive];
+    args.extend(stand_set::node_args(&[
+        "-p",
+        "clock_mode:=real_time",
+        "-p",
+        "lockstep_wait_for:=''",
+    ]));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    stand.spawn_env("fly_drive", &script, &refs, &env);
+    stand
+        .proc("fly_drive")
+        .wait_log(Duration::from_secs(30), " up (domain")
+        .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+
+    let flystand = harness::bin_path("flystand").display().to_string();
+    let state = stand_set::name(&topics::DRIVE_STATE);
+    let echo = |timeout: &str| {
+        vec![
+            "exec".to_string(),
+            "B".to_string(),
+            flystand.clone(),
+            "topic".to_string(),
+            "echo".to_string(),
+            state.clone(),
+            "--once".to_string(),
+            "--timeout".to_string(),
+            timeout.to_string(),
+        ]
+    };
+    // The control: without static peers, no discovery across the multicast-less link.
+    let a = echo("8");
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    let control = stand.spawn_env("echo_no_peers", &script, &refs, &env);
+    let st = control.wait_exit(Duration::from_secs(60)).unwrap();
+    let log = control.log();
+    assert!(
+        !st.success(),
+        "host B heard host A without static peers, so multicast still works: {log}"
+    );
+
+    let a = echo("60");
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    let peers = [
+        ("FLYSTAND_MULTIHOST_PID", sandbox.as_str()),
+        ("ROS_STATIC_PEERS", "10.213.0.1"),
+    ];
+    let found = stand.spawn_env("echo_static_peer", &script, &refs, &peers);
+    let st = found.wait_exit(Duration::from_secs(90)).unwrap();
+    let log = found.log();
+    assert!(
+        st.success(),
+        "host B did not hear host A through its static peer: {log}"
+    );
+    assert!(
+        stand.proc("fly_drive").try_status().is_none(),
+        "{}",
+        stand.logs()
+    );
+}

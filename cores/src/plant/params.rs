@@ -27,7 +27,7 @@ crate::param_table! {
         tracking_noise_rad: f64 = 0.0, unit("rad"), range(0.0, 0.5);
         /// seed of the tracking noise
         noise_seed: u64 = 0, range(0.0, i64::MAX as f64);
-        /// fly_model preset the model.* defaults come from (paper | fig9)
+        /// fly_model preset the model.* defaults come from (paper | fig9 | test_device)
         model_preset: String = "paper";
         lockstep_wait_for: String = WAIT_FOR_DEFAULT, describe(WAIT_FOR_DESCRIPTION);
     }

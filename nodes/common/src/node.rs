@@ -86,12 +86,46 @@ pub enum DiscoveryRange {
 }
 
 /// Domain and discovery settings from the environment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Discovery {
     /// `ROS_DOMAIN_ID`, 0 to 232 (default 0).
     pub domain_id: u16,
     /// Discovery range.
     pub range: DiscoveryRange,
+    /// `ROS_STATIC_PEERS`: hosts announced to by unicast SPDP besides multicast (rustdds
+    /// patch 19), so discovery reaches them where multicast does not.
+    pub static_peers: Vec<IpAddr>,
+}
+
+/// `ROS_STATIC_PEERS` as ROS 2 Jazzy reads it: addresses or host names separated by `;`
+/// (blanks around them and empty entries ignored); a host name stands for every address it
+/// resolves to.
+fn static_peers(text: &str) -> Result<Vec<IpAddr>, NodeError> {
+    let mut out: Vec<IpAddr> = Vec::new();
+    for entry in text.split(';').map(str::trim).filter(|e| !e.is_empty()) {
+        let addrs: Vec<IpAddr> = match entry.parse::<IpAddr>() {
+            Ok(a) => vec![a],
+            Err(_) => std::net::ToSocketAddrs::to_socket_addrs(&(entry, 0))
+                .map(|it| it.map(|a| a.ip()).collect())
+                .unwrap_or_default(),
+        };
+        if addrs.is_empty() {
+            return Err(NodeError::Env {
+                var: "ROS_STATIC_PEERS",
+                value: text.to_string(),
+                reason: format!(
+                    "`{entry}` is neither an IP address nor a host name that resolves \
+                     (entries are separated by `;`)"
+                ),
+            });
+        }
+        for a in addrs {
+            if !out.contains(&a) {
+                out.push(a);
+            }
+        }
+    }
+    Ok(out)
 }
 
 impl Discovery {
@@ -134,7 +168,26 @@ impl Discovery {
                 _ => DiscoveryRange::Subnet,
             },
         };
-        Ok(Discovery { domain_id, range })
+        let static_peers = match nonempty("ROS_STATIC_PEERS") {
+            Some(text) => static_peers(&text)?,
+            None => Vec::new(),
+        };
+        if !static_peers.is_empty() && range != DiscoveryRange::Subnet {
+            return Err(NodeError::Env {
+                var: "ROS_STATIC_PEERS",
+                value: get("ROS_STATIC_PEERS").unwrap_or_default(),
+                reason: format!(
+                    "static peers need ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (the default) here, \
+                     not {range:?}: with a narrower range rustdds advertises no locator a peer \
+                     on another host could answer to"
+                ),
+            });
+        }
+        Ok(Discovery {
+            domain_id,
+            range,
+            static_peers,
+        })
     }
 
     /// The participant of a tool (not a node: no `--enclave`) from the process environment:
@@ -174,7 +227,7 @@ impl Discovery {
             }
         }
         let b = match self.range {
-            DiscoveryRange::Subnet => b,
+            DiscoveryRange::Subnet => b.static_peers(self.static_peers.iter().copied()),
             DiscoveryRange::Localhost => b
                 .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
                 .same_host_loopback(true),
@@ -468,10 +521,15 @@ impl NodeConfig {
             None => Shutdown::on_signals().map_err(|e| dds(&e))?,
         };
         log::info!(
-            "node {} up (domain {}, discovery {:?})",
+            "node {} up (domain {}, discovery {:?}{})",
             self.names.fully_qualified(),
             self.discovery.domain_id,
-            self.discovery.range
+            self.discovery.range,
+            if self.discovery.static_peers.is_empty() {
+                String::new()
+            } else {
+                format!(", static peers {:?}", self.discovery.static_peers)
+            }
         );
         let use_sim_time = self.params.bool(USE_SIM_TIME)?;
         let mut node = FlyNode {
@@ -726,6 +784,35 @@ mod tests {
             DiscoveryRange::Subnet
         );
         assert!(r(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN")]).is_err());
+    }
+
+    #[test]
+    fn static_peers_from_environment() {
+        let p = |v: &[(&str, &str)]| Discovery::from_env(env(v)).map(|d| d.static_peers);
+        assert_eq!(p(&[]).unwrap(), Vec::<IpAddr>::new());
+        assert_eq!(
+            p(&[("ROS_STATIC_PEERS", " 10.213.0.1; ;fd00::2;10.213.0.1; ")]).unwrap(),
+            [
+                "10.213.0.1".parse::<IpAddr>().unwrap(),
+                "fd00::2".parse().unwrap()
+            ]
+        );
+        let named = p(&[("ROS_STATIC_PEERS", "localhost")]).unwrap();
+        assert!(named.contains(&"127.0.0.1".parse().unwrap()), "{named:?}");
+        let e = p(&[("ROS_STATIC_PEERS", "10.0.0.1;no-such-host.invalid")])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("ROS_STATIC_PEERS") && e.contains("`no-such-host.invalid`"),
+            "{e}"
+        );
+        let e = p(&[
+            ("ROS_STATIC_PEERS", "10.0.0.1"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("SUBNET"), "{e}");
     }
 
     #[test]

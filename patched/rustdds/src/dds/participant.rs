@@ -78,6 +78,9 @@ pub struct DomainParticipantBuilder {
 
   same_host_loopback: bool, // prefer loopback for same-host peers + localhost SPDP discovery peers
 
+  // flystand patch 19: unicast SPDP destinations (ROS_STATIC_PEERS).
+  static_peers: Vec<IpAddr>,
+
   socket_receive_buffer_size: usize,
   socket_send_buffer_size: usize,
 
@@ -93,6 +96,7 @@ impl DomainParticipantBuilder {
       domain_id,
       only_networks: None,
       same_host_loopback: true,
+      static_peers: Vec::new(),
       socket_receive_buffer_size: Self::DEFAULT_SOCKET_RECEIVE_BUFFER_SIZE,
       socket_send_buffer_size: Self::DEFAULT_SOCKET_SEND_BUFFER_SIZE,
       #[cfg(feature = "security")]
@@ -126,6 +130,17 @@ impl DomainParticipantBuilder {
   /// `src/rtps/loopback_same_host_design.md`.
   pub fn same_host_loopback(mut self, enabled: bool) -> Self {
     self.same_host_loopback = enabled;
+    self
+  }
+
+  /// flystand patch 19: hosts to announce this participant to by unicast SPDP (ROS 2's
+  /// `ROS_STATIC_PEERS`, the "initial peers" of other DDS implementations): the well-known
+  /// SPDP unicast ports of participant ids `0..SPDP_LOCALHOST_PEER_COUNT` on each address, in
+  /// addition to multicast. A peer found so is matched as one found by multicast (its SPDP
+  /// reader's locators are then used both ways), so discovery works where multicast does not
+  /// reach, and only one side needs the other in its list.
+  pub fn static_peers(mut self, peers: impl IntoIterator<Item = impl Into<IpAddr>>) -> Self {
+    self.static_peers = peers.into_iter().map(Into::into).collect();
     self
   }
 
@@ -344,6 +359,7 @@ impl DomainParticipantBuilder {
       self.socket_send_buffer_size,
       self.only_networks,
       self.same_host_loopback,
+      self.static_peers,
       dp_waker,
       discovery_sample_sender,
     )?;
@@ -987,6 +1003,7 @@ impl DomainParticipantDisc {
     socket_send_buffer_size: usize,
     only_networks: Option<Vec<IpAddr>>,
     same_host_loopback: bool,
+    static_peers: Vec<IpAddr>,
     dp_waker: LoopWaker,
     discovery_sample_sender: ReadySender<mio1::Token>,
   ) -> CreateResult<Self> {
@@ -1004,6 +1021,7 @@ impl DomainParticipantDisc {
       socket_send_buffer_size,
       only_networks,
       same_host_loopback,
+      static_peers,
       dp_waker,
       discovery_sample_sender,
     )?;
@@ -1267,6 +1285,7 @@ impl DomainParticipantInner {
     socket_send_buffer_size: usize,
     only_networks: Option<Vec<IpAddr>>,
     same_host_loopback: bool,
+    static_peers: Vec<IpAddr>,
     dp_waker: LoopWaker,
     discovery_sample_sender: ReadySender<mio1::Token>,
   ) -> CreateResult<Self> {
@@ -1361,6 +1380,14 @@ impl DomainParticipantInner {
       .iter()
       .map(
         |(t, l)| match l.to_locator_address(only_networks.as_deref()) {
+          // flystand patch 19: with static peers multicast may not reach this participant, so
+          // it advertises unicast locators only (it still listens to multicast), and peers
+          // answer and send to it by unicast.
+          _ if !static_peers.is_empty()
+            && (*t == DISCOVERY_MUL_LISTENER_TOKEN || *t == USER_TRAFFIC_MUL_LISTENER_TOKEN) =>
+          {
+            (*t, vec![])
+          }
           Ok(locs) => (*t, locs),
           Err(e) => {
             error!("No local network address for token {t:?}: {e:?}");
@@ -1443,6 +1470,7 @@ impl DomainParticipantInner {
           only_networks_for_ev_loop,
           socket_send_buffer_size,
           same_host_loopback,
+          static_peers,
           reader_ready_rx,
           writer_ready_rx,
           dp_waker,

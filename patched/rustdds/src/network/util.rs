@@ -177,6 +177,26 @@ pub fn localhost_spdp_peer_locators(
     .collect()
 }
 
+/// flystand patch 19: `addr:spdp_well_known_unicast_port(domain_id, pid)` for every static
+/// peer `addr` and `pid` in `0..max_participants` (ROS_STATIC_PEERS).
+pub fn static_peer_spdp_locators(
+  peers: &[IpAddr],
+  domain_id: u16,
+  max_participants: u16,
+) -> Vec<Locator> {
+  peers
+    .iter()
+    .flat_map(|addr| {
+      (0..max_participants).map(move |pid| {
+        Locator::from(SocketAddr::new(
+          *addr,
+          crate::network::constant::spdp_well_known_unicast_port(domain_id, pid),
+        ))
+      })
+    })
+    .collect()
+}
+
 pub fn get_local_unicast_locators_filtered(
   port: u16,
   only_networks: Option<&[IpAddr]>,

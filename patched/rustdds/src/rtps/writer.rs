@@ -200,6 +200,11 @@ pub(crate) struct Writer {
   // `src/rtps/loopback_same_host_design.md`.
   extra_unicast_destinations: Vec<Locator>,
 
+  // flystand patch 19: send to every reader with a unicast locator by unicast (a participant
+  // with static peers: where multicast does not reach, a participant found by its unicast
+  // announcement must be answered, and sent its data, by unicast too).
+  prefer_unicast: bool,
+
   // Whether route selection may prefer a same-host peer's loopback locator.
   // Mirrors the participant-builder `same_host_loopback` knob; `true` by
   // default. Passed into `DefaultRouteSelector` on every route resolution.
@@ -348,6 +353,7 @@ impl Writer {
       requested_incompatible_qos_count: 0,
       udp_sender,
       extra_unicast_destinations: Vec::new(),
+      prefer_unicast: false,
       prefer_loopback_same_host: true,
       interface_observations,
       local_interfaces,
@@ -1801,6 +1807,11 @@ impl Writer {
     readers: &mut dyn Iterator<Item = &RtpsReaderProxy>,
     class: TrafficClass,
   ) -> BTreeSet<SocketId> {
+    let preferred_mode = if self.prefer_unicast {
+      DeliveryMode::Unicast
+    } else {
+      preferred_mode
+    };
     // Interface-aware transmit (see src/rtps/transmit_design.md): each reader
     // carries a pre-resolved `SendRoute`. When the route is known we emit a
     // single datagram per distinct destination (`RouteKey`), targeting one
@@ -1977,6 +1988,11 @@ impl Writer {
   /// [`Self::extra_unicast_destinations`].
   pub fn set_extra_unicast_destinations(&mut self, locators: Vec<Locator>) {
     self.extra_unicast_destinations = locators;
+  }
+
+  /// flystand patch 19: send to each reader by unicast where it has a unicast locator.
+  pub fn set_prefer_unicast(&mut self, enabled: bool) {
+    self.prefer_unicast = enabled;
   }
 
   /// Enable/disable preferring a same-host peer's loopback locator during route
