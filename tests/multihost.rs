@@ -17,6 +17,7 @@ mod harness;
 use std::time::Duration;
 
 use fly_msgs::topics;
+use harness::multihost::Hosts;
 use harness::stand_set::{self, published_counts};
 use harness::{python, repo_root, wait_until, Stand};
 use serde_json::Value;
@@ -249,33 +250,12 @@ fn the_plant_gets_every_block_with_a_reader_on_another_host() {
 #[test]
 fn a_static_peer_is_found_where_multicast_does_not_reach() {
     let mut stand = Stand::new("multihost_static_peers");
-    let script = repo_root().join("scripts/multihost");
-    let hosts = stand.spawn("hosts", &script, &["sandbox", "2", "--", "sleep", "600"]);
-    hosts
-        .wait_log(Duration::from_secs(30), "2 hosts up")
-        .unwrap_or_else(|e| panic!("{e}: {}", stand.proc("hosts").log()));
-    let sandbox = stand.proc("hosts").pid().to_string();
-    let env = [("FLYSTAND_MULTIHOST_PID", sandbox.as_str())];
-    let nomcast = stand.spawn_env("no_multicast", &script, &["no-multicast"], &env);
-    assert!(
-        nomcast
-            .wait_exit(Duration::from_secs(30))
-            .unwrap()
-            .success(),
-        "{}",
-        nomcast.log()
-    );
-
+    let hosts = Hosts::sandbox(&mut stand, 2);
+    hosts.run(&mut stand, "no_multicast", &["no-multicast"]);
     let drive = harness::bin_path("fly_drive").display().to_string();
-    let mut args = vec!["exec".to_string(), "A".to_string(), drive];
-    args.extend(stand_set::node_args(&[
-        "-p",
-        "clock_mode:=real_time",
-        "-p",
-        "lockstep_wait_for:=''",
-    ]));
-    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-    stand.spawn_env("fly_drive", &script, &refs, &env);
+    let args =
+        stand_set::node_args(&["-p", "clock_mode:=real_time", "-p", "lockstep_wait_for:=''"]);
+    hosts.on(&mut stand, "fly_drive", "A", &drive, &args);
     stand
         .proc("fly_drive")
         .wait_log(Duration::from_secs(30), " up (domain")
@@ -284,22 +264,24 @@ fn a_static_peer_is_found_where_multicast_does_not_reach() {
     let flystand = harness::bin_path("flystand").display().to_string();
     let state = stand_set::name(&topics::DRIVE_STATE);
     let echo = |timeout: &str| {
-        vec![
-            "exec".to_string(),
-            "B".to_string(),
-            flystand.clone(),
-            "topic".to_string(),
-            "echo".to_string(),
-            state.clone(),
-            "--once".to_string(),
-            "--timeout".to_string(),
-            timeout.to_string(),
+        [
+            "exec",
+            "B",
+            &flystand,
+            "topic",
+            "echo",
+            &state,
+            "--once",
+            "--timeout",
+            timeout,
         ]
+        .map(str::to_string)
     };
     // The control: without static peers, no discovery across the multicast-less link.
     let a = echo("8");
     let refs: Vec<&str> = a.iter().map(String::as_str).collect();
-    let control = stand.spawn_env("echo_no_peers", &script, &refs, &env);
+    hosts.spawn(&mut stand, "echo_no_peers", &refs, &[]);
+    let control = stand.proc("echo_no_peers");
     let st = control.wait_exit(Duration::from_secs(60)).unwrap();
     let log = control.log();
     assert!(
@@ -309,11 +291,13 @@ fn a_static_peer_is_found_where_multicast_does_not_reach() {
 
     let a = echo("60");
     let refs: Vec<&str> = a.iter().map(String::as_str).collect();
-    let peers = [
-        ("FLYSTAND_MULTIHOST_PID", sandbox.as_str()),
-        ("ROS_STATIC_PEERS", "10.213.0.1"),
-    ];
-    let found = stand.spawn_env("echo_static_peer", &script, &refs, &peers);
+    hosts.spawn(
+        &mut stand,
+        "echo_static_peer",
+        &refs,
+        &[("ROS_STATIC_PEERS", "10.213.0.1")],
+    );
+    let found = stand.proc("echo_static_peer");
     let st = found.wait_exit(Duration::from_secs(90)).unwrap();
     let log = found.log();
     assert!(

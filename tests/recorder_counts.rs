@@ -17,23 +17,12 @@ use std::time::Duration;
 
 use fly_msgs::fly::StrokeEstimate;
 use fly_msgs::topics::{self, Reliability};
-use fly_recorder::{BagMetadata, BagReader, MessageFilter};
+use fly_recorder::BagMetadata;
 use harness::stand_set::{self, listed_counts, published_counts, NODES};
 use harness::{wait_until, Stand};
 
 /// Stand time recorded after the set flies, s (real time: the stand runs at real-time factor 1).
 const FLY_S: f64 = 3.0;
-
-/// Messages per topic in the bag's MCAP files, read back.
-fn mcap_counts(bag: &std::path::Path) -> BTreeMap<String, u64> {
-    let r = BagReader::open(bag).unwrap_or_else(|e| panic!("open {}: {e}", bag.display()));
-    let mut out = BTreeMap::new();
-    for m in r.messages(&MessageFilter::default()).expect("messages") {
-        let m = m.expect("message");
-        *out.entry(m.topic.to_string()).or_insert(0u64) += 1;
-    }
-    out
-}
 
 /// Runs the set with the recorder, `plant_rate_hz` for wing_angle/wing_forces; returns the
 /// report lines. Panics on the first reliable topic whose bag count differs from its publishers'.
@@ -81,37 +70,10 @@ fn check_counts(name: &str, plant_rate_hz: f64) -> Vec<String> {
         published.get(&wing).copied().unwrap_or(0) >= want,
         "the plant's shutdown lines report too few wing angles: {published:?}"
     );
-    let reliable: Vec<(String, u64)> = topics::ALL
-        .iter()
-        .filter(|t| t.qos.reliability == Reliability::Reliable)
-        // Not recorded by `-a` (fly_recorder::topics::select): its batching is scheduling.
-        .filter(|t| t.name != topics::STAND_PROGRESS.name)
-        .filter_map(|t| {
-            let n = stand_set::name(t);
-            published.get(&n).map(|c| (n, *c))
-        })
-        .collect();
+    let reliable = stand_set::reliable_published(&published);
     // The recorder has everything once its bag lists every published message but those
     // published before it was matched with their writer (live counts in metadata.yaml).
-    let done = wait_until(
-        Duration::from_secs(30),
-        "the bag to list every message",
-        || {
-            let Ok(m) = BagMetadata::read_dir(&bag) else {
-                return false;
-            };
-            let l = listed_counts(&bag);
-            reliable.iter().all(|(t, c)| {
-                let early = m
-                    .custom_data
-                    .as_ref()
-                    .and_then(|d| d.get(&format!("before_match {t}")))
-                    .and_then(|v| v.parse::<u64>().ok())
-                    .unwrap_or(0);
-                l.get(t).copied().unwrap_or(0) + early >= *c
-            })
-        },
-    );
+    let done = stand_set::wait_bag_lists_all(&bag, &reliable, Duration::from_secs(30));
     let rec = stand.proc("fly_recorder");
     rec.signal(libc::SIGINT);
     let st = rec.wait_exit(Duration::from_secs(30)).unwrap();
@@ -129,38 +91,13 @@ fn check_counts(name: &str, plant_rate_hz: f64) -> Vec<String> {
         "{:?}",
         meta.custom_data
     );
-    let listed = listed_counts(&bag);
-    let read = mcap_counts(&bag);
+    let read = stand_set::mcap_counts(&bag);
     let mut report = vec![format!(
         "{name}: wing_angle at {plant_rate_hz} Hz, {} messages in the bag",
         meta.message_count
     )];
-    let custom = |key: &str| -> Option<u64> {
-        meta.custom_data
-            .as_ref()
-            .and_then(|m| m.get(key))
-            .and_then(|v| v.parse().ok())
-    };
-    let mut bad = Vec::new();
-    for (t, c) in &reliable {
-        let (l, r) = (
-            listed.get(t).copied().unwrap_or(0),
-            read.get(t).copied().unwrap_or(0),
-        );
-        let early = custom(&format!("before_match {t}"))
-            .unwrap_or_else(|| panic!("no `before_match {t}` in the bag's custom_data"));
-        let gaps = custom(&format!("dropped {t}")).unwrap_or(u64::MAX);
-        report.push(format!(
-            "  {t}: published {c}, metadata.yaml {l}, read {r}, published before the recorder \
-             matched {early}, sequence gaps {gaps}"
-        ));
-        if l != r || r + early != *c || gaps != 0 {
-            bad.push(format!(
-                "{t}: publishers sent {c} ({early} before the recorder was matched), the bag \
-                 lists {l} and holds {r} readable, sequence gaps {gaps}"
-            ));
-        }
-    }
+    let (lines, bad) = stand_set::reliable_count_report(&bag, &reliable);
+    report.extend(lines);
     for t in topics::ALL
         .iter()
         .filter(|t| t.qos.reliability == Reliability::BestEffort)

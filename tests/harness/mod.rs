@@ -9,6 +9,7 @@ pub use fly_testkit::*;
 pub mod capture;
 pub mod expect;
 pub mod fastdds;
+pub mod multihost;
 pub mod params;
 pub mod replay;
 pub mod security;

@@ -576,3 +576,98 @@ pub fn params_with_drive(dir: &std::path::Path, name: &str, value: &str) -> Path
     std::fs::write(&p, text).expect("write parameter file");
     p
 }
+
+/// The reliable topics of the table that `published` (summed `published N on TOPIC` lines)
+/// names, with their counts; `stand/progress` is left out (not recorded by `-a`).
+pub fn reliable_published(published: &BTreeMap<String, u64>) -> Vec<(String, u64)> {
+    topics::ALL
+        .iter()
+        .filter(|t| t.qos.reliability == topics::Reliability::Reliable)
+        // Not recorded by `-a` (fly_recorder::topics::select): its batching is scheduling.
+        .filter(|t| t.name != topics::STAND_PROGRESS.name)
+        .filter_map(|t| {
+            let n = name(t);
+            published.get(&n).map(|c| (n, *c))
+        })
+        .collect()
+}
+
+/// `before_match TOPIC` of the bag's custom_data: messages published before the recorder was
+/// matched with their writer.
+fn before_match(meta: &fly_recorder::BagMetadata, topic: &str) -> Option<u64> {
+    meta.custom_data
+        .as_ref()
+        .and_then(|d| d.get(&format!("before_match {topic}")))
+        .and_then(|v| v.parse::<u64>().ok())
+}
+
+/// Waits (up to `timeout`) until the live bag lists every message of `reliable` but those
+/// published before the recorder matched their writer.
+pub fn wait_bag_lists_all(
+    bag: &std::path::Path,
+    reliable: &[(String, u64)],
+    timeout: Duration,
+) -> Result<Duration, String> {
+    wait_until(timeout, "the bag to list every message", || {
+        let Ok(m) = fly_recorder::BagMetadata::read_dir(bag) else {
+            return false;
+        };
+        let l = listed_counts(bag);
+        reliable
+            .iter()
+            .all(|(t, c)| l.get(t).copied().unwrap_or(0) + before_match(&m, t).unwrap_or(0) >= *c)
+    })
+}
+
+/// Messages per topic in a finished bag's MCAP files, read back.
+pub fn mcap_counts(bag: &std::path::Path) -> BTreeMap<String, u64> {
+    let r = fly_recorder::BagReader::open(bag)
+        .unwrap_or_else(|e| panic!("open {}: {e}", bag.display()));
+    let mut out = BTreeMap::new();
+    for m in r
+        .messages(&fly_recorder::MessageFilter::default())
+        .expect("messages")
+    {
+        let m = m.expect("message");
+        *out.entry(m.topic.to_string()).or_insert(0u64) += 1;
+    }
+    out
+}
+
+/// Per reliable topic of a finished bag: a report line, and a failure line unless the bag's
+/// count (metadata.yaml and the messages read back) plus those published before the recorder
+/// matched equals the publishers' count with no sequence gap.
+pub fn reliable_count_report(
+    bag: &std::path::Path,
+    reliable: &[(String, u64)],
+) -> (Vec<String>, Vec<String>) {
+    let meta = fly_recorder::BagMetadata::read_dir(bag).expect("metadata.yaml");
+    let listed = listed_counts(bag);
+    let read = mcap_counts(bag);
+    let (mut report, mut bad) = (Vec::new(), Vec::new());
+    for (t, c) in reliable {
+        let (l, r) = (
+            listed.get(t).copied().unwrap_or(0),
+            read.get(t).copied().unwrap_or(0),
+        );
+        let early = before_match(&meta, t)
+            .unwrap_or_else(|| panic!("no `before_match {t}` in the bag's custom_data"));
+        let gaps = meta
+            .custom_data
+            .as_ref()
+            .and_then(|m| m.get(&format!("dropped {t}")))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(u64::MAX);
+        report.push(format!(
+            "  {t}: published {c}, metadata.yaml {l}, read {r}, published before the recorder \
+             matched {early}, sequence gaps {gaps}"
+        ));
+        if l != r || r + early != *c || gaps != 0 {
+            bad.push(format!(
+                "{t}: publishers sent {c} ({early} before the recorder was matched), the bag \
+                 lists {l} and holds {r} readable, sequence gaps {gaps}"
+            ));
+        }
+    }
+    (report, bad)
+}
