@@ -5,7 +5,8 @@
 //! state publisher on host B, the recorder (`-a`) on host C. The lockstep stand runs on through
 //! the loss, and every reliable topic loses nothing: the bag holds exactly what the publishers
 //! counted (`published N on TOPIC` at their exit) but what they published before the recorder
-//! matched them, with no sequence gap.
+//! matched them, with no sequence gap. And the lockstep stand split so at 5 % loss records, on
+//! every data topic, byte for byte what it records with every node on one host and no loss.
 //!
 //! Run inside a private network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test multihost_loss'`.
@@ -25,16 +26,28 @@ use harness::{wait_until, Stand};
 /// stand time).
 const WING_ANGLES: u64 = 2000;
 
-/// Which host runs which node.
-fn host_of(node: &str) -> &'static str {
+/// The split: which host runs which node (the recorder is on host C).
+fn split(node: &str) -> &'static str {
     match node {
         "fly_drive" | "fly_plant" | "fly_torque_sensor" => "A",
         _ => "B",
     }
 }
 
-fn split_stand_loses_nothing_at(loss_pct: u32) {
-    let mut stand = Stand::new(&format!("multihost_loss_{loss_pct}"));
+/// Every node on host A (the recorder on host C).
+fn one_host(_: &str) -> &'static str {
+    "A"
+}
+
+/// Runs the stand placed by `host_of` at `loss_pct` % loss until its bag holds [`WING_ANGLES`]
+/// wing angles, stops it and checks that no reliable message was lost; returns the stand
+/// (which holds the bag's folder) and the bag.
+fn stand_loses_nothing(
+    name: &str,
+    loss_pct: u32,
+    host_of: fn(&str) -> &'static str,
+) -> (Stand, std::path::PathBuf) {
+    let mut stand = Stand::new(name);
     let hosts = Hosts::sandbox(&mut stand, 3);
     hosts.run(&mut stand, "loss", &["loss", &loss_pct.to_string()]);
     let exe = |n: &str| harness::bin_path(n).display().to_string();
@@ -94,7 +107,7 @@ fn split_stand_loses_nothing_at(loss_pct: u32) {
     let st = rec.wait_exit(Duration::from_secs(30)).unwrap();
     assert!(st.success(), "fly_recorder exited with {st}");
     // The loss was real: every host's drop rule counted datagrams.
-    for host in ["A", "B", "C"] {
+    for host in ["A", "B", "C"].into_iter().filter(|_| loss_pct > 0) {
         let args = [
             "exec",
             host,
@@ -126,14 +139,80 @@ fn split_stand_loses_nothing_at(loss_pct: u32) {
         published.get(&wing).copied().unwrap_or(0) >= WING_ANGLES,
         "{published:?}"
     );
+    (stand, bag)
+}
+
+/// The stand's data topics whose records must agree between two lockstep runs.
+const DATA_TOPICS: [&str; 9] = [
+    "/fly/drive/samples",
+    "/fly/wing_angle",
+    "/fly/wing_forces",
+    "/fly/body_torque",
+    "/fly/stroke",
+    "/fly/controller/status",
+    "/fly/drive/state",
+    "/fly/torque_sensor/status",
+    "/tf",
+];
+
+/// Per data topic, (log time, CDR bytes) in log-time order.
+fn record(bag: &std::path::Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+    let reader = fly_recorder::BagReader::open(bag).expect("open bag");
+    let mut r: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    let filter = fly_recorder::MessageFilter::topics(DATA_TOPICS);
+    for m in reader.messages(&filter).expect("messages") {
+        let m = m.expect("message");
+        r.entry(m.topic.to_string())
+            .or_default()
+            .push((m.log_time_ns, m.data));
+    }
+    for v in r.values_mut() {
+        v.sort_by_key(|(t, _)| *t);
+    }
+    r
 }
 
 #[test]
 fn a_split_stand_loses_no_reliable_message_at_1_percent_loss() {
-    split_stand_loses_nothing_at(1);
+    stand_loses_nothing("multihost_loss_1", 1, split);
 }
 
+/// At 5 % loss, and (issue #18, item 4) the lockstep stand split over three hosts records what
+/// the same stand records on one host without loss: every data topic, byte for byte at the
+/// same stand times, up to where the shorter of the two runs stopped.
 #[test]
-fn a_split_stand_loses_no_reliable_message_at_5_percent_loss() {
-    split_stand_loses_nothing_at(5);
+fn a_split_stand_at_5_percent_loss_loses_nothing_and_records_what_one_host_records() {
+    let (_one, one_bag) = stand_loses_nothing("multihost_one_host", 0, one_host);
+    let (_split, split_bag) = stand_loses_nothing("multihost_loss_5", 5, split);
+    let (a, b) = (record(&one_bag), record(&split_bag));
+    // The runs were stopped at different stand times: compare up to the earlier end.
+    let end = |r: &BTreeMap<String, Vec<(u64, Vec<u8>)>>| {
+        r.get("/fly/wing_angle")
+            .and_then(|v| v.last())
+            .map_or(0, |m| m.0)
+    };
+    let until = end(&a).min(end(&b));
+    for t in DATA_TOPICS {
+        let cut = |r: &BTreeMap<String, Vec<(u64, Vec<u8>)>>| -> Vec<(u64, Vec<u8>)> {
+            r.get(t)
+                .map(|v| v.iter().filter(|m| m.0 <= until).cloned().collect())
+                .unwrap_or_default()
+        };
+        let (x, y) = (cut(&a), cut(&b));
+        assert!(!x.is_empty(), "{t}: nothing recorded on one host");
+        if let Some(i) = x.iter().zip(&y).position(|(p, q)| p != q) {
+            panic!(
+                "{t}: one host and the split differ at #{i} (log times {} and {})",
+                x[i].0, y[i].0
+            );
+        }
+        eprintln!("{t}: {} messages alike up to {until} ns", x.len());
+        assert_eq!(
+            x.len(),
+            y.len(),
+            "{t}: {} messages on one host, {} split, up to {until} ns",
+            x.len(),
+            y.len()
+        );
+    }
 }
