@@ -6,7 +6,9 @@
 //! the loss, and every reliable topic loses nothing: the bag holds exactly what the publishers
 //! counted (`published N on TOPIC` at their exit) but what they published before the recorder
 //! matched them, with no sequence gap. And the lockstep stand split so at 5 % loss records, on
-//! every data topic, byte for byte what it records with every node on one host and no loss.
+//! every data topic, byte for byte what it records with every node on one host and no loss. A
+//! 2 s partition between the drive's and the controller's host makes the real-time drive SAFE and
+//! the stand resumes after it.
 //!
 //! Run inside a private network namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test --test multihost_loss'`.
@@ -215,4 +217,133 @@ fn a_split_stand_at_5_percent_loss_loses_nothing_and_records_what_one_host_recor
             y.len()
         );
     }
+}
+
+/// A partition for 2 s between the drive's host (A) and the controller's host (B), issue #18
+/// item 2, with the drive in real time (its watchdog is the wall-time safety of a real stand):
+/// the drive goes SAFE within its watchdog timeout of the controller's last command, the
+/// recorder on host C (which still hears both) records the gap in `drive/command`, and once the
+/// link returns the controller's commands reach the drive again and it leaves SAFE, with no
+/// process restarted.
+#[test]
+fn a_partition_between_drive_and_controller_makes_the_drive_safe_then_the_stand_resumes() {
+    let mut stand = Stand::new("multihost_partition");
+    let hosts = Hosts::sandbox(&mut stand, 3);
+    let exe = |n: &str| harness::bin_path(n).display().to_string();
+    let bag = stand.dir.path().join("bag");
+    let mut rec = vec![
+        "-o".to_string(),
+        bag.display().to_string(),
+        "-a".to_string(),
+    ];
+    rec.extend(stand_set::node_args(&[]));
+    hosts.on(&mut stand, "fly_recorder", "C", &exe("fly_recorder"), &rec);
+    stand
+        .proc("fly_recorder")
+        .wait_log(Duration::from_secs(30), "recording ")
+        .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+    for n in NODES {
+        let extra: &[&str] = if n == "fly_drive" {
+            &["-p", "clock_mode:=real_time"]
+        } else {
+            &[]
+        };
+        hosts.on(
+            &mut stand,
+            n,
+            split(n),
+            &exe(n),
+            &stand_set::node_args(extra),
+        );
+        stand
+            .proc(n)
+            .wait_log(Duration::from_secs(60), " up (domain")
+            .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+    }
+    let commands = stand_set::name(&topics::DRIVE_COMMAND);
+    let listed = |bag: &std::path::Path| listed_counts(bag).get(&commands).copied().unwrap_or(0);
+    wait_until(Duration::from_secs(60), "drive commands in the bag", || {
+        listed(&bag) >= 200
+    })
+    .unwrap_or_else(|e| panic!("{e}: {:?}", listed_counts(&bag)));
+
+    hosts.run(&mut stand, "partition", &["partition", "A", "B"]);
+    // The fault's duration is the scenario's input (2 s of wall time: the drive is real time).
+    std::thread::sleep(Duration::from_secs(2));
+    hosts.run(&mut stand, "heal", &["heal"]);
+    let healed_at = listed(&bag);
+    wait_until(
+        Duration::from_secs(60),
+        "commands again after the partition",
+        || listed(&bag) >= healed_at + 200,
+    )
+    .unwrap_or_else(|e| panic!("{e}: {:?}", listed_counts(&bag)));
+    for n in NODES.iter().chain(&["fly_recorder"]) {
+        if let Some(st) = stand.proc(n).try_status() {
+            panic!("{n} exited with {st}: {}", stand.logs());
+        }
+    }
+    for n in NODES.iter().rev().chain(&["fly_recorder"]) {
+        let p = stand.proc(n);
+        p.signal(libc::SIGINT);
+        let st = p.wait_exit(Duration::from_secs(30)).unwrap();
+        assert!(st.success(), "{n} exited with {st}: {}", p.log());
+    }
+
+    let reader = fly_recorder::BagReader::open(&bag).expect("open bag");
+    let state_topic = stand_set::name(&topics::DRIVE_STATE);
+    let filter = fly_recorder::MessageFilter::topics([commands.clone(), state_topic.clone()]);
+    let (mut command_times, mut states) = (Vec::new(), Vec::new());
+    for m in reader.messages(&filter).expect("messages") {
+        let m = m.expect("message");
+        if *m.topic == *commands {
+            command_times.push(m.log_time_ns);
+        } else {
+            let s: fly_msgs::fly::DriveState = fly_msgs::cdr::decode(&m.data).unwrap();
+            states.push((m.log_time_ns, s));
+        }
+    }
+    // The partition: the longest silence of drive/command in the bag.
+    let (gap_start, gap_end) = command_times
+        .windows(2)
+        .map(|w| (w[0], w[1]))
+        .max_by_key(|(a, b)| b - a)
+        .expect("drive commands");
+    let gap_s = (gap_end - gap_start) as f64 * 1e-9;
+    assert!(
+        (1.5..10.0).contains(&gap_s),
+        "the recorder's longest drive/command gap is {gap_s:.2} s, not the 2 s partition"
+    );
+    let watchdog_s = stand_set::file_param_f64("fly_drive", "watchdog_timeout_s", 0.25);
+    let safe = fly_msgs::fly::DriveState::STATE_SAFE;
+    let first_safe = states
+        .iter()
+        .find(|(t, s)| *t > gap_start && s.state == safe)
+        .map(|(t, _)| (*t - gap_start) as f64 * 1e-9)
+        .unwrap_or_else(|| panic!("the drive never went SAFE in the partition: {states:?}"));
+    // The drive checks its watchdog every block (10 ms) and publishes each change at once.
+    assert!(
+        first_safe <= watchdog_s + 0.1,
+        "the drive went SAFE {first_safe:.3} s after the last command (watchdog {watchdog_s} s)"
+    );
+    assert!(
+        states
+            .iter()
+            .filter(|(t, _)| *t < gap_start)
+            .all(|(_, s)| s.state != safe),
+        "SAFE before the partition"
+    );
+    let resumed = states
+        .iter()
+        .find(|(t, s)| *t > gap_end && s.state == fly_msgs::fly::DriveState::STATE_RUNNING)
+        .map(|(t, _)| (*t - gap_end) as f64 * 1e-9);
+    assert!(
+        resumed.is_some_and(|r| r < 1.0),
+        "the drive did not leave SAFE within 1 s of the link's return: {resumed:?}"
+    );
+    eprintln!(
+        "partition: commands silent {gap_s:.2} s; SAFE {first_safe:.3} s after the last \
+         command; RUNNING {:.3} s after the first command back",
+        resumed.unwrap_or(f64::NAN)
+    );
 }
