@@ -310,3 +310,54 @@ fn a_static_peer_is_found_where_multicast_does_not_reach() {
         stand.logs()
     );
 }
+
+/// A host that dies (issue #18, item 2): the plant and the torque sensor on host B are killed
+/// (SIGKILL: no goodbye on the wire), and the drive on host A names the nodes it lost once
+/// their participants' leases expire (ros2-client patch 5, `fly_node::lost_peer_report`).
+#[test]
+fn the_nodes_of_a_host_that_dies_are_reported_by_name() {
+    let mut stand = Stand::new("multihost_host_dies");
+    let hosts = Hosts::sandbox(&mut stand, 2);
+    let exe = |n: &str| harness::bin_path(n).display().to_string();
+    let drive_args =
+        stand_set::node_args(&["-p", "clock_mode:=real_time", "-p", "lockstep_wait_for:=''"]);
+    hosts.on(&mut stand, "fly_drive", "A", &exe("fly_drive"), &drive_args);
+    for n in ["fly_plant", "fly_torque_sensor"] {
+        hosts.on(&mut stand, n, "B", &exe(n), &stand_set::node_args(&[]));
+    }
+    for n in ["fly_drive", "fly_plant", "fly_torque_sensor"] {
+        stand
+            .proc(n)
+            .wait_log(Duration::from_secs(30), " up (domain")
+            .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+    }
+    // Host A's graph holds host B's nodes (their ros_discovery_info is what names them).
+    let flystand = exe("flystand");
+    let mut k = 0;
+    wait_until(
+        Duration::from_secs(60),
+        "host B's nodes listed on host A",
+        || {
+            k += 1;
+            let name = format!("node_list_{k}");
+            let args = ["exec", "A", flystand.as_str(), "node", "list"];
+            let list = hosts.run(&mut stand, &name, &args);
+            list.contains("/fly/fly_plant") && list.contains("/fly/fly_torque_sensor")
+        },
+    )
+    .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+    for n in ["fly_plant", "fly_torque_sensor"] {
+        stand.proc(n).signal(libc::SIGKILL);
+    }
+    for n in ["/fly/fly_plant", "/fly/fly_torque_sensor"] {
+        stand
+            .proc("fly_drive")
+            .wait_log(Duration::from_secs(90), &format!("lost {n}"))
+            .unwrap_or_else(|e| panic!("{e}: {}", stand.proc("fly_drive").log()));
+    }
+    let log = stand.proc("fly_drive").log();
+    assert!(log.contains("its process or its host is gone"), "{log}");
+    for l in log.lines().filter(|l| l.contains("lost /fly")) {
+        eprintln!("{l}");
+    }
+}

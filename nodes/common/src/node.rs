@@ -515,6 +515,18 @@ impl NodeConfig {
                 log::error!("ros2-client spinner stopped: {e}");
             }
         });
+        // Peers that go: named from their last ros_discovery_info (ros2-client patch 5).
+        if let Some(events) = node.status_receiver() {
+            crate::exec::spawn(async move {
+                while let Ok(e) = events.recv().await {
+                    if let ros2_client::NodeEvent::ParticipantLost { nodes, reason, .. } = e {
+                        if let Some((level, text)) = lost_peer_report(&nodes, &reason) {
+                            log::log!(level, "{text}");
+                        }
+                    }
+                }
+            });
+        }
         crate::logging::attach(&self.names.node, node.logging_handle());
         let shutdown = match &self.shutdown {
             Some(s) => s.clone(),
@@ -546,6 +558,31 @@ impl NodeConfig {
         }
         Ok(node)
     }
+}
+
+/// What a node logs when another participant goes: a warning naming its nodes when its lease
+/// expired (its process was killed, or its host died or was cut off), a note when it said
+/// goodbye; nothing for a participant that held no node (a tool, a plain DDS peer).
+pub fn lost_peer_report(
+    nodes: &[String],
+    reason: &rustdds::LostReason,
+) -> Option<(log::Level, String)> {
+    if nodes.is_empty() {
+        return None;
+    }
+    let names = nodes.join(", ");
+    Some(match reason {
+        rustdds::LostReason::Timeout { lease, elapsed } => (
+            log::Level::Warn,
+            format!(
+                "lost {names}: nothing heard from its participant for {:.1} s (lease {:.1} s): \
+                 its process or its host is gone, or the network to it",
+                elapsed.to_std().as_secs_f64(),
+                lease.to_std().as_secs_f64()
+            ),
+        ),
+        rustdds::LostReason::Disposed => (log::Level::Info, format!("{names} left the graph")),
+    })
 }
 
 /// A running flystand ROS 2 node.
@@ -784,6 +821,26 @@ mod tests {
             DiscoveryRange::Subnet
         );
         assert!(r(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN")]).is_err());
+    }
+
+    #[test]
+    fn a_lost_peer_is_named_a_warning_when_its_lease_expired_a_note_when_it_left() {
+        let nodes = vec!["/fly/fly_plant".to_string(), "/fly/fly_sensor".to_string()];
+        let timeout = rustdds::LostReason::Timeout {
+            lease: rustdds::Duration::from_secs(10),
+            elapsed: rustdds::Duration::from_millis(10_500),
+        };
+        let (level, text) = lost_peer_report(&nodes, &timeout).unwrap();
+        assert_eq!(level, log::Level::Warn);
+        assert!(
+            text.starts_with("lost /fly/fly_plant, /fly/fly_sensor: ")
+                && text.contains("for 10.5 s (lease 10.0 s)"),
+            "{text}"
+        );
+        let (level, text) = lost_peer_report(&nodes, &rustdds::LostReason::Disposed).unwrap();
+        assert_eq!(level, log::Level::Info);
+        assert_eq!(text, "/fly/fly_plant, /fly/fly_sensor left the graph");
+        assert_eq!(lost_peer_report(&[], &timeout), None);
     }
 
     #[test]

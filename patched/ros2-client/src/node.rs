@@ -53,6 +53,13 @@ pub enum NodeEvent {
   Graph(GraphEvent),
   /// A `ros_discovery_info` update from another Participant.
   ParticipantEntities(ParticipantEntitiesInfo),
+  /// flystand patch 5: another Participant is gone (its lease expired, or it said goodbye),
+  /// with the fully qualified names of the nodes its last `ros_discovery_info` listed.
+  ParticipantLost {
+    gid: Gid,
+    nodes: Vec<String>,
+    reason: LostReason,
+  },
 }
 
 /// Best-effort [`GraphEntity`] for a DDS-matched remote entity.
@@ -379,6 +386,22 @@ impl Spinner {
                 writers.remove(&guid);
               }
               Some(GraphEvent::EntityUndeclared(guid_entity(EntityKind::Publisher, guid)))
+            }
+            // flystand patch 5: say which nodes went with a lost participant.
+            DomainParticipantStatusEvent::ParticipantLost { id, reason } => {
+              // The participant's GUID: its prefix and ENTITYID_PARTICIPANT (00 00 01 c1).
+              let mut bytes = [0u8; 16];
+              bytes[..12].copy_from_slice(id.as_ref());
+              bytes[12..].copy_from_slice(&[0x00, 0x00, 0x01, 0xc1]);
+              let gid = Gid::from(GUID::from_bytes(bytes));
+              let nodes = self.external_nodes.lock().unwrap()
+                .remove(&gid)
+                .unwrap_or_default()
+                .iter()
+                .map(|n| n.fully_qualified_name())
+                .collect();
+              self.send_status_event(&NodeEvent::ParticipantLost { gid, nodes, reason });
+              None
             }
 
             _ => None,
@@ -1068,7 +1091,7 @@ impl Node {
       .filter_map(|event| async move {
         match event {
           NodeEvent::Graph(g) => Some(g),
-          NodeEvent::ParticipantEntities(_) => None,
+          NodeEvent::ParticipantEntities(_) | NodeEvent::ParticipantLost { .. } => None,
         }
       })
   }
