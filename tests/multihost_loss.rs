@@ -187,13 +187,15 @@ fn a_split_stand_at_5_percent_loss_loses_nothing_and_records_what_one_host_recor
     let (_one, one_bag) = stand_loses_nothing("multihost_one_host", 0, one_host);
     let (_split, split_bag) = stand_loses_nothing("multihost_loss_5", 5, split);
     let (a, b) = (record(&one_bag), record(&split_bag));
-    // The runs were stopped at different stand times: compare up to the earlier end.
+    // The runs were stopped at different stand times: compare up to the earlier end, less a
+    // margin of four strokes at 80 Hz (a run stopped in its last stroke has not published what
+    // the stand owed at its end: that stroke's estimate, the controller's answer).
     let end = |r: &BTreeMap<String, Vec<(u64, Vec<u8>)>>| {
         r.get("/fly/wing_angle")
             .and_then(|v| v.last())
             .map_or(0, |m| m.0)
     };
-    let until = end(&a).min(end(&b));
+    let until = end(&a).min(end(&b)).saturating_sub(50_000_000);
     for t in DATA_TOPICS {
         let cut = |r: &BTreeMap<String, Vec<(u64, Vec<u8>)>>| -> Vec<(u64, Vec<u8>)> {
             r.get(t)
