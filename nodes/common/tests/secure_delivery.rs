@@ -1,5 +1,5 @@
-//! Pins the `patched/rustdds` security changes (patched/README.md, rustdds sections 13 and 14)
-//! with two participants secured by a keystore of the stand's governance
+//! Pins the `patched/rustdds` security changes (patched/README.md, rustdds sections 13 to 17 and
+//! 19) with participants secured by a keystore of the stand's governance
 //! (`config/security/governance.xml`: `torque_setpoint` metadata and data ENCRYPT):
 //! - 14: every sample arrives whatever its length; unpatched, a payload whose length is not a
 //!   multiple of 4 failed to decrypt (the DATA submessage's padding was taken for the footer);
@@ -14,12 +14,21 @@
 //!   the plugins' lock, then the participant's, and `create_topic` the other way round;
 //! - 16: a reader of a protected topic that goes away is disposed on the secure SEDP writer
 //!   only: the peer sees it go and logs no plain dispose of a protected topic.
+//! - 19: discovery starting to authenticate a new participant while its notification queue to
+//!   the stalled event loop is full waits without holding the Discovery DB: creating a reader
+//!   returns; unpatched discovery waited holding the DB's write lock (in a node the event loop
+//!   then waited for the DB to update a participant: the participant's DDS stopped for good).
 //!
 //! Run inside a loopback-only namespace:
 //! `unshare -n sh -c 'ip link set lo up && cargo test -p fly_node --test secure_delivery'`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap fails the test
 
+mod stall;
+
 use std::path::Path;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::task::{Context, Poll, Waker};
 use std::time::{Duration, Instant};
 
 use fly_msgs::topics;
@@ -28,8 +37,11 @@ use fly_node::{
     security::{keystore::Keystore, policy::Policy},
     testing::assert_private_netns,
 };
-use futures::StreamExt;
-use rustdds::{DomainParticipant, QosPolicies};
+use futures::{Stream, StreamExt};
+use rustdds::{
+    DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity, StatusEvented, TopicKind,
+};
+use stall::{Gate, OpenOnDrop};
 
 /// Authentication (PKI-DH handshake) and then matching.
 const TIMEOUT: Duration = Duration::from_secs(20);
@@ -115,8 +127,17 @@ async fn collect(r: &RawReader, n: usize) -> Vec<Vec<u8>> {
     got
 }
 
+/// This file's tests run at once, but for the one that watches its participant's discovery
+/// thread in `/proc` (every participant's has the same name): that one runs alone.
+static ALONE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn beside_others() -> std::sync::RwLockReadGuard<'static, ()> {
+    ALONE.read().unwrap_or_else(|e| e.into_inner())
+}
+
 fn deliver(domain: u16, readers: usize) {
     assert_private_netns();
+    let _beside = beside_others();
     let tmp = tempfile::tempdir().unwrap();
     let ks = keystore(tmp.path(), domain);
     let a = participant(&ks, "/t/a", domain);
@@ -183,6 +204,7 @@ fn capture_logs() {
 #[test]
 fn a_reader_of_the_writers_own_secured_participant_gets_its_encrypted_samples() {
     assert_private_netns();
+    let _beside = beside_others();
     let domain = 53;
     let tmp = tempfile::tempdir().unwrap();
     let ks = keystore(tmp.path(), domain);
@@ -216,6 +238,7 @@ fn a_reader_of_the_writers_own_secured_participant_gets_its_encrypted_samples() 
 #[test]
 fn a_protected_reader_that_goes_is_disposed_on_the_secure_channel_only() {
     assert_private_netns();
+    let _beside = beside_others();
     capture_logs();
     let domain = 54;
     let tmp = tempfile::tempdir().unwrap();
@@ -261,6 +284,7 @@ fn a_protected_reader_that_goes_is_disposed_on_the_secure_channel_only() {
 #[test]
 fn topics_and_readers_created_from_two_threads_at_once_do_not_deadlock() {
     assert_private_netns();
+    let _beside = beside_others();
     let domain = 55;
     let tmp = tempfile::tempdir().unwrap();
     let ks = keystore(tmp.path(), domain);
@@ -296,4 +320,171 @@ fn encrypted_samples_of_every_length_arrive() {
 #[test]
 fn two_readers_of_one_topic_in_one_secured_participant_both_get_every_sample() {
     deliver(52, 2);
+}
+
+#[test]
+fn authenticating_a_participant_never_holds_the_discovery_db_while_discovery_waits() {
+    assert_private_netns();
+    let _alone = ALONE.write().unwrap_or_else(|e| e.into_inner());
+    let domain = 56;
+    let tmp = tempfile::tempdir().unwrap();
+    let ks = keystore(tmp.path(), domain);
+    let before = stall::discovery_threads();
+    let a = participant(&ks, "/t/a", domain);
+    let discovery = match stall::discovery_threads()
+        .into_iter()
+        .filter(|t| !before.contains(t))
+        .collect::<Vec<_>>()[..]
+    {
+        [tid] => tid,
+        ref new => panic!("not one new discovery thread for a: {new:?}"),
+    };
+    let c = participant(&ks, "/t/b", domain);
+    let qos = QosPolicyBuilder::new().build();
+    let topic = |dp: &DomainParticipant, name: &str| {
+        dp.create_topic(
+            name.to_string(),
+            "std_msgs::msg::dds_::String_".to_string(),
+            &qos,
+            TopicKind::NoKey,
+        )
+        .unwrap()
+    };
+    let publisher = a.create_publisher(&qos).unwrap();
+    let subscriber = a.create_subscriber(&qos).unwrap();
+    let mut noop = Context::from_waker(Waker::noop());
+
+    // A reader of `a` matched with a writer of the secured participant `c`.
+    let c_writer = c
+        .create_publisher(&qos)
+        .unwrap()
+        .create_datawriter_no_key_cdr::<String>(&topic(&c, "rt/plain/c"), None)
+        .unwrap();
+    let mut c_reader = subscriber
+        .create_datareader_no_key_cdr::<String>(&topic(&a, "rt/plain/c"), None)
+        .unwrap();
+    let start = Instant::now();
+    'authenticated: loop {
+        c_writer.write("hello".to_string(), None).unwrap();
+        let sent = Instant::now();
+        while sent.elapsed() < Duration::from_millis(200) {
+            if c_reader.take_next_sample().unwrap().is_some() {
+                break 'authenticated;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert!(start.elapsed() < TIMEOUT, "a never got c's samples");
+    }
+    // A writer whose liveliness assertions go through discovery to the event loop: one
+    // notification each.
+    let asserting = publisher
+        .create_datawriter_no_key_cdr::<String>(
+            &topic(&a, "rt/plain/asserting"),
+            Some(
+                QosPolicyBuilder::new()
+                    .liveliness(rustdds::policy::Liveliness::ManualByTopic {
+                        lease_duration: rustdds::Duration::INFINITE,
+                    })
+                    .build(),
+            ),
+        )
+        .unwrap();
+
+    // Stall 1: the event loop wakes a reader of `a` as it sends its writer's sample, in its
+    // writer pass, after it has taken discovery's notifications.
+    let stall_gate = Arc::new(Gate::default());
+    // Stall 2: the status stream of c's reader: the event loop reports c's writer lost as it
+    // takes the first notification queued below.
+    let lost_gate = Arc::new(Gate::default());
+    let _open = OpenOnDrop(vec![Arc::clone(&stall_gate), Arc::clone(&lost_gate)]);
+    let t = topic(&a, "rt/plain/stall");
+    let reader = subscriber
+        .create_datareader_no_key_cdr::<String>(&t, None)
+        .unwrap();
+    let staller = publisher
+        .create_datawriter_no_key_cdr::<String>(&t, None)
+        .unwrap();
+    let mut stream = Box::pin(reader.async_sample_stream());
+    stall::arm_own_reader(&staller, &mut stream, &stall_gate, TIMEOUT);
+    let mut c_status = Box::pin(c_reader.as_async_status_stream());
+    while let Poll::Ready(s) = Pin::as_mut(&mut c_status).poll_next(&mut noop) {
+        s.expect("status stream ended");
+    }
+    let waker = Waker::from(Arc::clone(&lost_gate));
+    let p = Pin::as_mut(&mut c_status).poll_next(&mut Context::from_waker(&waker));
+    assert!(p.is_pending(), "a status of c's reader");
+    // Created before the stall: only the reader's creation is under test.
+    let other = topic(&a, "rt/plain/other");
+    staller.write("stall".to_string(), None).unwrap();
+    assert!(
+        stall_gate.wait_woken(TIMEOUT),
+        "the event loop never woke the reader"
+    );
+
+    // While the event loop is stalled, discovery fills its queue to it: first c is ignored
+    // (one ParticipantLost), then assertions one by one until discovery waits on the full queue.
+    a.ignore_participant(c.guid().prefix).unwrap();
+    assert_eq!(
+        stall::settle(discovery, TIMEOUT),
+        stall::Settled::Idle,
+        "discovery waited on the event loop before the queue was full"
+    );
+    let mut assertions = 0;
+    while stall::settle_after(
+        discovery,
+        || asserting.assert_liveliness().unwrap(),
+        TIMEOUT,
+    ) == stall::Settled::Idle
+    {
+        assertions += 1;
+        assert!(
+            assertions <= 64,
+            "discovery never waited on the stalled event loop"
+        );
+    }
+    // A participant `a` has not seen: its announcement waits unread for the event loop's next
+    // pass. It goes to every participant id's port of the host in turn (`a` is 0, `c` 1), so
+    // once `c` starts to authenticate `b`, `a` has it too.
+    let c_status = c.status_listener();
+    while c_status.try_recv_status().is_some() {}
+    let b = participant(&ks, "/t/b", domain);
+    let b_prefix = b.guid().prefix;
+    let t0 = Instant::now();
+    while !std::iter::from_fn(|| c_status.try_recv_status()).any(|e| {
+        matches!(e, rustdds::DomainParticipantStatusEvent::Authentication { participant, .. }
+            if participant == b_prefix)
+    }) {
+        assert!(t0.elapsed() < TIMEOUT, "c never heard of b");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // The event loop reads b's announcement, then stalls at the first notification it takes
+    // (c lost): discovery sends its last assertion, the queue is full again, and discovery
+    // starts to authenticate b, notifying the event loop through that full queue.
+    let switches = stall::voluntary_switches(discovery);
+    stall_gate.open();
+    assert!(
+        lost_gate.wait_woken(TIMEOUT),
+        "the event loop never reported c's writer lost"
+    );
+    let t0 = Instant::now();
+    while stall::voluntary_switches(discovery) == switches {
+        assert!(t0.elapsed() < TIMEOUT, "discovery never went on");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert!(
+        stall::waits_in_futex(discovery, TIMEOUT),
+        "discovery never waited on the stalled event loop for b's authentication"
+    );
+
+    // Creating an endpoint must not wait for the event loop.
+    let outcome = stall::create_reader_within(&subscriber, &other, Duration::from_secs(5));
+    lost_gate.open();
+    drop(b);
+    if let Err(waited) = outcome {
+        panic!(
+            "create_datareader still waiting after {waited:?} while the event loop was stalled: \
+             discovery holds the Discovery DB while it notifies the event loop of an \
+             authentication"
+        );
+    }
 }

@@ -1414,8 +1414,13 @@ impl SecureDiscovery {
     discovery_db: &Arc<RwLock<DiscoveryDB>>,
     discovery_updated_sender: &WakeSender<DiscoveryNotificationType>,
   ) {
-    let mut db = discovery_db_write(discovery_db);
-    db.update_authentication_status(participant_guid_prefix, new_status);
+    // flystand patch 19: the Discovery DB is released before the notification. Its queue to
+    // the DP event loop is bounded (a blocking send), and the event loop takes the DB's read
+    // lock for a notification it has just taken from it (`update_participant`): discovery,
+    // having refilled the queue meanwhile, waited on it with the write lock held, and neither
+    // thread moved again (the participant's DDS stopped for good).
+    discovery_db_write(discovery_db)
+      .update_authentication_status(participant_guid_prefix, new_status);
 
     send_discovery_notification(
       discovery_updated_sender,
