@@ -109,22 +109,40 @@ fn a_fastdds_operator_reads_the_secured_stand_and_its_encrypted_commands_move_th
 
     let capture = LoopbackCapture::start(vec![b"left_stroke".to_vec(), MARKER.as_bytes().to_vec()]);
     let op = security::enclave_dir(&ks, "operator");
-    let (ok, r, log) = peer(&mut stand, "fd_listen", Some(&op), &["listen", "4"]);
+    // 4 s from the first wing angle, waited for up to 30 s: the peer's secured discovery with
+    // the five nodes (a handshake and a key exchange each) took 3.5 s of a fixed 4 s window
+    // with the cores loaded, and sometimes all of it (0 wing angles).
+    let (ok, r, log) = peer(
+        &mut stand,
+        "fd_listen",
+        Some(&op),
+        &["--timeout", "30", "listen", "4"],
+    );
     let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
     assert!(ok, "{log}");
     assert!(
         num(&r, "wing_angle_samples") > 1000.0,
-        "the Fast DDS operator got {} wing angles in 4 s (2 kHz published): {r}",
+        "the Fast DDS operator got {} wing angles in 4 s from its first (2 kHz published): {r}",
         r["wing_angle_samples"]
     );
     assert_eq!(r["joint_names"][0], "left_stroke", "{r}");
     assert!(num(&r, "unauthorized_participants") == 0.0, "{r}");
 
+    // Its writer waits for the drive's reader up to 30 s for the same reason (its default,
+    // 10 s, ran out once with the machine's load average at 11).
     let (ok, r, log) = peer(
         &mut stand,
         "fd_command",
         Some(&op),
-        &["--frame-id", MARKER, "command", "2.5e-4", "3"],
+        &[
+            "--timeout",
+            "30",
+            "--frame-id",
+            MARKER,
+            "command",
+            "2.5e-4",
+            "3",
+        ],
     );
     let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
     assert!(ok, "{log}");
@@ -175,7 +193,12 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
     wait_running(&mut stand, &ks);
 
     // No credentials: discovery sees participants, nothing matches.
-    let (ok, r, log) = peer(&mut stand, "fd_plain_listen", None, &["listen", "3"]);
+    let (ok, r, log) = peer(
+        &mut stand,
+        "fd_plain_listen",
+        None,
+        &["--timeout", "3", "listen", "3"],
+    );
     let r = r.unwrap_or_else(|| panic!("no report:\n{log}"));
     assert!(ok, "{log}");
     assert_eq!(num(&r, "wing_angle_samples"), 0.0, "{r}");

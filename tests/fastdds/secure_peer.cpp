@@ -5,12 +5,14 @@
 //
 // Build: g++ -std=c++17 -O1 secure_peer.cpp -o secure_peer -lfastrtps -lfastcdr
 // Usage: secure_peer [--domain N] [--namespace /fly] [--enclave DIR] [--timeout S] [--frame-id F] [--verbose] MODE ARGS
-//   listen SECONDS             read rt/NS/wing_angle (sensor_msgs/JointState) for SECONDS
+//   listen SECONDS             read rt/NS/wing_angle (sensor_msgs/JointState) for SECONDS from its first
+//                              sample, which it waits up to --timeout seconds for (none: it stops then)
 //   setpoint YAW_NM SECONDS    write rt/NS/torque_setpoint (Vector3Stamped, vector.z = YAW_NM, header.frame_id
 //                              = --frame-id, default body) at 10 Hz
 //   command AMPLITUDE_M SECONDS  write rt/NS/drive/command (DriveCommand SET_AMPLITUDE, header.frame_id =
 //                              --frame-id) at 10 Hz
-// Writers first wait up to --timeout seconds (default 10) for a matched reader. Exit 0 when the mode
+// Writers first wait up to --timeout seconds (default 10) for a matched reader, the listener for its first
+// sample: secured discovery (a handshake and a key exchange with every participant) takes seconds under load. Exit 0 when the mode
 // ran (the numbers tell what matched), 2 on bad arguments, 1 when the participant or an entity could
 // not be created (the reason, e.g. a security error from Fast DDS's log, is on stderr).
 // --domain defaults to $ROS_DOMAIN_ID, else 0. --enclave DIR holds the SROS2 files (identity_ca.cert.pem,
@@ -38,6 +40,7 @@
 #include <atomic>
 #include <chrono>
 #include <climits>
+#include <condition_variable>
 #include <cstdlib>
 #include <iostream>
 #include <mutex>
@@ -236,6 +239,7 @@ public:
     MatchCounts m;
     std::atomic<long> samples{0};
     std::mutex mutex;
+    std::condition_variable got_first;
     bool have_first = false;
     JointState first;
     Clock::time_point start = Clock::now(), first_at, last_at;
@@ -251,7 +255,7 @@ public:
             ++samples;
             std::lock_guard<std::mutex> lock(mutex);
             last_at = Clock::now();
-            if (!have_first) { first = msg; have_first = true; first_at = last_at; }
+            if (!have_first) { first = msg; have_first = true; first_at = last_at; got_first.notify_all(); }
         }
     }
 };
@@ -397,7 +401,14 @@ int main(int argc, char** argv) {
         WingAngleReader rl;
         DataReader* reader = sub ? sub->create_datareader(topic, rq, &rl, StatusMask::all()) : nullptr;
         if (!reader) fail("cannot create the reader on " + prefix + "wing_angle");
-        sleep_s(seconds);
+        bool got_first;
+        {
+            std::unique_lock<std::mutex> lock(rl.mutex);
+            const auto deadline = rl.start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(timeout));
+            got_first = rl.got_first.wait_until(lock, deadline, [&] { return rl.have_first; });
+        }
+        if (got_first) sleep_s(seconds);
+        else note("no wing angle within " + json_num(timeout) + " s");
         reader->set_listener(nullptr);
         std::unique_lock<std::mutex> lock(rl.mutex);
         out << ",\"topic\":" << json_str(prefix + "wing_angle") << ",\"wing_angle_samples\":" << rl.samples
