@@ -423,9 +423,12 @@ fn authenticating_a_participant_never_holds_the_discovery_db_while_discovery_wai
 
     // While the event loop is stalled, discovery fills its queue to it: first c is ignored
     // (one ParticipantLost), then assertions one by one until discovery waits on the full queue.
-    a.ignore_participant(c.guid().prefix).unwrap();
     assert_eq!(
-        stall::settle(discovery, TIMEOUT),
+        stall::settle_after(
+            discovery,
+            || a.ignore_participant(c.guid().prefix).unwrap(),
+            TIMEOUT
+        ),
         stall::Settled::Idle,
         "discovery waited on the event loop before the queue was full"
     );
