@@ -18,7 +18,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use harness::capture::LoopbackCapture;
-use harness::{bin_path, fastdds, security, stand_set, Stand};
+use harness::{bin_path, fastdds, security, stand_set, wait_until, Stand};
 use serde_json::Value;
 
 /// Bytes of the peer's drive commands (their header's frame id) that must never travel in clear.
@@ -277,25 +277,43 @@ fn no_credentials_a_strangers_or_a_denied_enclave_reach_the_drive_and_the_stand_
             .any(|l| l.contains("[fly_drive") && l.contains("SECURITY: (")),
         "the drive logged no security event:\n{logs}"
     );
-    let (ok, diag) = security::flystand(
-        &mut stand,
-        "diagnostics",
-        &ks,
-        None,
-        &[
-            "topic",
-            "echo",
-            "/diagnostics",
-            "--count",
-            "15",
-            "--timeout",
-            "30",
-        ],
+    // /diagnostics carries every node's status in turn: read it until the drive's security
+    // report is among what arrived (a fixed number of messages may all be other nodes').
+    let mut diag = String::new();
+    let mut k = 0;
+    let reported = |d: &str| {
+        d.contains("key: security_events")
+            && d.contains("key: security_last_event")
+            && d.contains("value: enclave /fly/fly_drive")
+    };
+    let found = wait_until(
+        Duration::from_secs(120),
+        "the drive's security report",
+        || {
+            k += 1;
+            let (ok, text) = security::flystand(
+                &mut stand,
+                &format!("diagnostics_{k}"),
+                &ks,
+                None,
+                &[
+                    "topic",
+                    "echo",
+                    "/diagnostics",
+                    "--count",
+                    "15",
+                    "--timeout",
+                    "30",
+                ],
+            );
+            assert!(ok, "{text}");
+            diag.push_str(&text);
+            reported(&diag)
+        },
     );
-    assert!(ok, "{diag}");
     assert!(
-        diag.contains("key: security_events") && diag.contains("key: security_last_event"),
-        "no security event in /diagnostics:\n{diag}"
+        found.is_ok(),
+        "no security event of the drive in /diagnostics:\n{diag}"
     );
     assert!(diag.contains("value: enclave /fly/fly_drive"), "{diag}");
 }
