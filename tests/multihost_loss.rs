@@ -41,6 +41,39 @@ fn one_host(_: &str) -> &'static str {
     "A"
 }
 
+/// Starts the recorder (`-a`, into `<stand>/bag`) on host C, then the node set placed by
+/// `host_of`, the drive (the clock) last with `drive_extra` ROS arguments; returns the bag.
+fn start_stand(
+    stand: &mut Stand,
+    hosts: &Hosts,
+    host_of: fn(&str) -> &'static str,
+    drive_extra: &[&str],
+) -> std::path::PathBuf {
+    let exe = |n: &str| harness::bin_path(n).display().to_string();
+    // The recorder first, so that its readers exist when the nodes' writers appear.
+    let bag = stand.dir.path().join("bag");
+    let mut rec = vec![
+        "-o".to_string(),
+        bag.display().to_string(),
+        "-a".to_string(),
+    ];
+    rec.extend(stand_set::node_args(&[]));
+    hosts.on(stand, "fly_recorder", "C", &exe("fly_recorder"), &rec);
+    stand
+        .proc("fly_recorder")
+        .wait_log(Duration::from_secs(30), "recording ")
+        .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+    for n in NODES {
+        let extra = if n == "fly_drive" { drive_extra } else { &[] };
+        hosts.on(stand, n, host_of(n), &exe(n), &stand_set::node_args(extra));
+        stand
+            .proc(n)
+            .wait_log(Duration::from_secs(60), " up (domain")
+            .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
+    }
+    bag
+}
+
 /// Runs the stand placed by `host_of` at `loss_pct` % loss until its bag holds [`WING_ANGLES`]
 /// wing angles, stops it and checks that no reliable message was lost; returns the stand
 /// (which holds the bag's folder) and the bag.
@@ -52,30 +85,7 @@ fn stand_loses_nothing(
     let mut stand = Stand::new(name);
     let hosts = Hosts::sandbox(&mut stand, 3);
     hosts.run(&mut stand, "loss", &["loss", &loss_pct.to_string()]);
-    let exe = |n: &str| harness::bin_path(n).display().to_string();
-
-    // The recorder first, so that its readers exist when the nodes' writers appear.
-    let bag = stand.dir.path().join("bag");
-    let mut rec = vec![
-        "-o".to_string(),
-        bag.display().to_string(),
-        "-a".to_string(),
-    ];
-    rec.extend(stand_set::node_args(&[]));
-    hosts.on(&mut stand, "fly_recorder", "C", &exe("fly_recorder"), &rec);
-    stand
-        .proc("fly_recorder")
-        .wait_log(Duration::from_secs(30), "recording ")
-        .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
-    // The drive, the clock, last.
-    for n in NODES {
-        let args = stand_set::node_args(&[]);
-        hosts.on(&mut stand, n, host_of(n), &exe(n), &args);
-        stand
-            .proc(n)
-            .wait_log(Duration::from_secs(60), " up (domain")
-            .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
-    }
+    let bag = start_stand(&mut stand, &hosts, host_of, &[]);
     let wing = stand_set::name(&topics::WING_ANGLE);
     wait_until(
         Duration::from_secs(240),
@@ -231,37 +241,7 @@ fn a_split_stand_at_5_percent_loss_loses_nothing_and_records_what_one_host_recor
 fn a_partition_between_drive_and_controller_makes_the_drive_safe_then_the_stand_resumes() {
     let mut stand = Stand::new("multihost_partition");
     let hosts = Hosts::sandbox(&mut stand, 3);
-    let exe = |n: &str| harness::bin_path(n).display().to_string();
-    let bag = stand.dir.path().join("bag");
-    let mut rec = vec![
-        "-o".to_string(),
-        bag.display().to_string(),
-        "-a".to_string(),
-    ];
-    rec.extend(stand_set::node_args(&[]));
-    hosts.on(&mut stand, "fly_recorder", "C", &exe("fly_recorder"), &rec);
-    stand
-        .proc("fly_recorder")
-        .wait_log(Duration::from_secs(30), "recording ")
-        .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
-    for n in NODES {
-        let extra: &[&str] = if n == "fly_drive" {
-            &["-p", "clock_mode:=real_time"]
-        } else {
-            &[]
-        };
-        hosts.on(
-            &mut stand,
-            n,
-            split(n),
-            &exe(n),
-            &stand_set::node_args(extra),
-        );
-        stand
-            .proc(n)
-            .wait_log(Duration::from_secs(60), " up (domain")
-            .unwrap_or_else(|e| panic!("{e}: {}", stand.logs()));
-    }
+    let bag = start_stand(&mut stand, &hosts, split, &["-p", "clock_mode:=real_time"]);
     let commands = stand_set::name(&topics::DRIVE_COMMAND);
     let listed = |bag: &std::path::Path| listed_counts(bag).get(&commands).copied().unwrap_or(0);
     wait_until(Duration::from_secs(60), "drive commands in the bag", || {
